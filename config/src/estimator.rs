@@ -25,8 +25,10 @@ pub enum FilterChoice {
     Kf,
 }
 
-/// How a process waits for its next sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+/// How a process waits for its next sample (`daemon.wait`, and `--wait` on command lines).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum WaitMode {
     /// Sleep in an iceoryx2 WaitSet until the publisher's event wakes the process.
@@ -40,11 +42,31 @@ pub enum WaitMode {
 
 impl WaitMode {
     /// The name used on command lines and in files.
-    pub fn as_str(self) -> &'static str {
+    pub const fn as_str(self) -> &'static str {
         match self {
             WaitMode::Event => "event",
             WaitMode::BusyPoll => "busy-poll",
             WaitMode::Predictive => "predictive",
+        }
+    }
+
+    /// The wire value in `EstimatorStatus::wait_mode` (equal to `wec_messages::WAIT_MODE_*`,
+    /// checked by a test in `wec-transport`).
+    pub const fn as_u32(self) -> u32 {
+        match self {
+            WaitMode::Event => 1,
+            WaitMode::BusyPoll => 2,
+            WaitMode::Predictive => 3,
+        }
+    }
+
+    /// Decodes a wire value; `None` if unknown.
+    pub const fn from_u32(value: u32) -> Option<WaitMode> {
+        match value {
+            1 => Some(WaitMode::Event),
+            2 => Some(WaitMode::BusyPoll),
+            3 => Some(WaitMode::Predictive),
+            _ => None,
         }
     }
 }
@@ -109,14 +131,22 @@ pub struct InputRules {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilterTuning {
-    /// Diagonal of the process noise covariance Q (units of the states squared per step).
+    /// Diagonal of the process noise intensity: continuous white noise on each state, in units of
+    /// the state squared per second (m^2/s, m^2/s^3, .., N^2/s). The filter's discrete Q_k is
+    /// Ts times this, so one tuning holds at every sensor rate.
     pub q_diag: [f64; 7],
     /// Variance of the z measurement noise R, m^2.
     pub r_z_m2: f64,
-    /// Diagonal of the initial covariance P0.
+    /// Diagonal of the initial covariance P0 (units of the states squared); the first
+    /// measurement replaces the z entry by R.
     pub p0_diag: [f64; 7],
     /// The estimate reports "converging" until sqrt(P[f_ex]) is below this and has settled.
     pub converged_std_f_ex_n: f64,
+    /// Settled means: sqrt(P[f_ex]) changed by at most `settle_relative_change` of itself over
+    /// one window of this length, s.
+    pub settle_window_s: f64,
+    /// See `settle_window_s` (a fraction, e.g. 0.01).
+    pub settle_relative_change: f64,
 }
 
 /// The shipped `config/estimator.toml`.
@@ -254,6 +284,20 @@ impl EstimatorConfig {
                 &format!("{name}.converged_std_f_ex_n"),
                 t.converged_std_f_ex_n,
                 "N",
+            )?;
+            v.within(
+                &format!("{name}.settle_window_s"),
+                t.settle_window_s,
+                0.001,
+                60.0,
+                "s",
+            )?;
+            v.within(
+                &format!("{name}.settle_relative_change"),
+                t.settle_relative_change,
+                1e-9,
+                1.0,
+                "(fraction)",
             )?;
         }
         Ok(())

@@ -121,6 +121,19 @@ impl Scenario {
         })
     }
 
+    /// The scenario as seen by buoy `index` of a farm: the same sea state, load and forces, but
+    /// its own waves and sensor noise. Index 0 is the scenario itself; any other index derives
+    /// distinct wave and sensor seeds from the scenario's (a SplitMix64 hash of seed and index),
+    /// so every buoy of `wec-sim run --wecs N` is reproducible and different from the others.
+    pub fn for_wec(&self, index: u32) -> Scenario {
+        let mut s = self.clone();
+        if index != 0 {
+            s.sea.seed = derive_seed(self.sea.seed, index);
+            s.sensors.seed = derive_seed(self.sensors.seed, index);
+        }
+        s
+    }
+
     /// Checks every rule.
     pub fn validate(&self, origin: &Origin) -> Result<(), ConfigError> {
         let v = Validator { origin };
@@ -167,6 +180,14 @@ impl Scenario {
         }
         Ok(())
     }
+}
+
+/// SplitMix64 of the seed advanced by `index` golden-ratio increments: distinct, well-mixed seeds.
+fn derive_seed(seed: u64, index: u32) -> u64 {
+    let mut z = seed.wrapping_add(u64::from(index).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 fn builtin_path(name: &str) -> &'static str {
@@ -235,6 +256,26 @@ mod tests {
         let e = s1_with(|t| t.replace("resistance_ohm = 40.0", "resistance_ohm = 40.0\nohms = 3"))
             .unwrap_err();
         assert!(e.to_string().contains("unknown field `ohms`"), "{e}");
+    }
+
+    #[test]
+    fn for_wec_gives_each_buoy_its_own_seeds() {
+        let s1 = Scenario::builtin("s1").unwrap();
+        assert_eq!(s1.for_wec(0), s1);
+        let mut seen = std::collections::HashSet::new();
+        for i in 0..1000 {
+            let b = s1.for_wec(i);
+            assert_eq!(
+                (b.sea.hs_m, &b.load, &b.name),
+                (s1.sea.hs_m, &s1.load, &s1.name)
+            );
+            assert!(seen.insert(b.sea.seed), "wave seed of buoy {i} repeats");
+            assert!(
+                seen.insert(b.sensors.seed),
+                "sensor seed of buoy {i} repeats"
+            );
+        }
+        assert_eq!(s1.for_wec(7), s1.for_wec(7));
     }
 
     #[test]

@@ -1,0 +1,416 @@
+//! Typed topics: a publish-subscribe service plus an event service of the same name.
+//!
+//! Every topic of the system is a pair of iceoryx2 services with the same name (for example
+//! `wec/1/sensors`): a publish-subscribe service carrying the payload and an event service the
+//! publisher notifies after each send, so subscribers can sleep in a WaitSet instead of
+//! spinning (SPEC §7). [`TopicPublisher`] and [`TopicSubscriber`] open both with
+//! `open_or_create` and the same [`TopicSpec`], so every process can start in any order.
+
+use core::fmt::Debug;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{Node, ServiceName, ZeroCopySend, ipc};
+use wec_messages::{Estimate, EstimatorStatus, PlantTruth, SensorSample};
+
+use crate::error::{Result, TransportError};
+
+/// Quality of service of a topic, used identically by the creating and the opening side.
+///
+/// iceoryx2 sizes the shared memory of each publisher for the worst case,
+/// `max_subscribers * (subscriber_max_buffer_size + subscriber_max_borrowed_samples) +
+/// history_size + loans` samples, so the buffer size is chosen per kind of topic.
+///
+/// When the service already exists (created by another process), iceoryx2 checks that it
+/// offers at least these values; a C/Python client that creates a service must therefore use
+/// at least these values too (or start after one of our processes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TopicSpec {
+    /// Maximum number of publishers (and notifiers) of the topic.
+    pub max_publishers: usize,
+    /// Maximum number of subscribers (and listeners) of the topic.
+    pub max_subscribers: usize,
+    /// Maximum number of nodes (roughly: processes) that may open the topic at once.
+    pub max_nodes: usize,
+    /// Per-subscriber queue length in samples. When a queue is full the oldest sample is
+    /// overwritten (`safe_overflow`), so a slow subscriber loses data but never blocks the
+    /// publisher.
+    pub subscriber_max_buffer_size: usize,
+    /// Samples a subscriber may hold at once (we copy samples out at once, so 2 suffices).
+    pub subscriber_max_borrowed_samples: usize,
+    /// Samples replayed to a late-joining subscriber (0: none; a late estimator must not
+    /// process stale samples).
+    pub history_size: usize,
+    /// Overwrite the oldest sample of a full subscriber queue instead of blocking the publisher.
+    pub safe_overflow: bool,
+}
+
+impl TopicSpec {
+    /// Sample-rate topics (sensors, truth, estimates; up to 10 kHz): 4096 samples per
+    /// subscriber, i.e. 0.4 s at 10 kHz, enough for a subscriber that polls once per ms or a
+    /// CSV recorder that stalls while flushing.
+    pub const STREAM: TopicSpec = TopicSpec {
+        max_publishers: 2,
+        max_subscribers: 16,
+        max_nodes: 32,
+        subscriber_max_buffer_size: 4096,
+        subscriber_max_borrowed_samples: 2,
+        history_size: 0,
+        safe_overflow: true,
+    };
+
+    /// Heartbeat topics (1 Hz estimator status): a minute of backlog per subscriber.
+    pub const HEARTBEAT: TopicSpec = TopicSpec {
+        max_publishers: 2,
+        max_subscribers: 16,
+        max_nodes: 32,
+        subscriber_max_buffer_size: 64,
+        subscriber_max_borrowed_samples: 2,
+        history_size: 0,
+        safe_overflow: true,
+    };
+}
+
+/// A payload type with its topic QoS. Implemented for every message of `wec-messages`.
+pub trait Topic: Debug + Copy + ZeroCopySend + 'static {
+    /// The QoS used for every service carrying this payload.
+    const SPEC: TopicSpec;
+}
+
+impl Topic for SensorSample {
+    const SPEC: TopicSpec = TopicSpec::STREAM;
+}
+impl Topic for PlantTruth {
+    const SPEC: TopicSpec = TopicSpec::STREAM;
+}
+impl Topic for Estimate {
+    const SPEC: TopicSpec = TopicSpec::STREAM;
+}
+impl Topic for EstimatorStatus {
+    const SPEC: TopicSpec = TopicSpec::HEARTBEAT;
+}
+
+fn service_name(name: &str) -> Result<ServiceName> {
+    ServiceName::new(name).map_err(|e| TransportError::InvalidServiceName {
+        name: name.to_owned(),
+        reason: format!("{e:?}"),
+    })
+}
+
+type PubSubFactory<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+fn open_services<T: Topic>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    spec: &TopicSpec,
+) -> Result<(PubSubFactory<T>, EventFactory)> {
+    let service = service_name(name)?;
+    let pubsub = node
+        .service_builder(&service)
+        .publish_subscribe::<T>()
+        .max_publishers(spec.max_publishers)
+        .max_subscribers(spec.max_subscribers)
+        .max_nodes(spec.max_nodes)
+        .subscriber_max_buffer_size(spec.subscriber_max_buffer_size)
+        .subscriber_max_borrowed_samples(spec.subscriber_max_borrowed_samples)
+        .history_size(spec.history_size)
+        .enable_safe_overflow(spec.safe_overflow)
+        .open_or_create()
+        .map_err(|source| TransportError::OpenPubSub {
+            service: name.to_owned(),
+            source,
+        })?;
+    let event = node
+        .service_builder(&service)
+        .event()
+        .max_notifiers(spec.max_publishers)
+        .max_listeners(spec.max_subscribers)
+        .max_nodes(spec.max_nodes)
+        .open_or_create()
+        .map_err(|source| TransportError::OpenEvent {
+            service: name.to_owned(),
+            source,
+        })?;
+    Ok((pubsub, event))
+}
+
+/// Sending side of a topic: a publisher and a notifier on the service of the same name.
+///
+/// Not `Send`: create it on the thread that uses it (iceoryx2 `ipc::Service` ports are
+/// single-threaded).
+pub struct TopicPublisher<T: Topic> {
+    service: String,
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl<T: Topic> Debug for TopicPublisher<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("TopicPublisher")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Topic> TopicPublisher<T> {
+    /// Opens (or creates) topic `service` with the payload's [`Topic::SPEC`].
+    pub fn open(node: &Node<ipc::Service>, service: &str) -> Result<Self> {
+        Self::open_with_spec(node, service, &T::SPEC)
+    }
+
+    /// Opens (or creates) topic `service` with an explicit QoS (all sides must agree).
+    pub fn open_with_spec(
+        node: &Node<ipc::Service>,
+        service: &str,
+        spec: &TopicSpec,
+    ) -> Result<Self> {
+        let (pubsub, event) = open_services::<T>(node, service, spec)?;
+        let publisher = pubsub.publisher_builder().create().map_err(|source| {
+            TransportError::CreatePublisher {
+                service: service.to_owned(),
+                source,
+            }
+        })?;
+        let notifier =
+            event
+                .notifier_builder()
+                .create()
+                .map_err(|source| TransportError::CreateNotifier {
+                    service: service.to_owned(),
+                    source,
+                })?;
+        Ok(Self {
+            service: service.to_owned(),
+            publisher,
+            notifier,
+        })
+    }
+
+    /// The service name.
+    pub fn service_name(&self) -> &str {
+        &self.service
+    }
+
+    /// Copies `value` into shared memory, delivers it to every connected subscriber and wakes
+    /// their listeners. Does not allocate (except to build an error).
+    ///
+    /// Delivery to zero subscribers is not an error: samples sent before a subscriber connects
+    /// are not replayed (history 0).
+    #[inline]
+    pub fn send(&self, value: &T) -> Result<()> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|source| self.loan_error(source))?;
+        let sample = sample.write_payload(*value);
+        sample.send().map_err(|source| self.send_error(source))?;
+        self.notify()
+    }
+
+    /// Loans a sample, lets `fill` write it in place (starting from `T::default()`), then sends
+    /// and notifies. `fill` runs after the loan, right before the send, so it is the place to
+    /// stamp `send_time_ns = monotonic_ns()`.
+    #[inline]
+    pub fn send_with(&self, fill: impl FnOnce(&mut T)) -> Result<()>
+    where
+        T: Default,
+    {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|source| self.loan_error(source))?;
+        fill(sample.payload_mut().write(T::default()));
+        // SAFETY: the payload was fully initialized by `write` above.
+        let sample = unsafe { sample.assume_init() };
+        sample.send().map_err(|source| self.send_error(source))?;
+        self.notify()
+    }
+
+    #[inline]
+    fn notify(&self) -> Result<()> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|source| TransportError::Notify {
+                service: self.service.clone(),
+                source,
+            })
+    }
+
+    #[cold]
+    fn loan_error(&self, source: iceoryx2::port::LoanError) -> TransportError {
+        TransportError::Loan {
+            service: self.service.clone(),
+            source,
+        }
+    }
+
+    #[cold]
+    fn send_error(&self, source: iceoryx2::port::SendError) -> TransportError {
+        TransportError::Send {
+            service: self.service.clone(),
+            source,
+        }
+    }
+}
+
+/// Receiving side of a topic: a subscriber and a listener on the service of the same name.
+///
+/// Not `Send`: create it on the thread that uses it.
+pub struct TopicSubscriber<T: Topic> {
+    service: String,
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+}
+
+impl<T: Topic> Debug for TopicSubscriber<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("TopicSubscriber")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Topic> TopicSubscriber<T> {
+    /// Opens (or creates) topic `service` with the payload's [`Topic::SPEC`]; the subscriber
+    /// queue has the spec's full `subscriber_max_buffer_size`.
+    pub fn open(node: &Node<ipc::Service>, service: &str) -> Result<Self> {
+        Self::open_with_spec(node, service, &T::SPEC)
+    }
+
+    /// Opens (or creates) topic `service` with an explicit QoS (all sides must agree).
+    pub fn open_with_spec(
+        node: &Node<ipc::Service>,
+        service: &str,
+        spec: &TopicSpec,
+    ) -> Result<Self> {
+        let (pubsub, event) = open_services::<T>(node, service, spec)?;
+        let subscriber = pubsub
+            .subscriber_builder()
+            .buffer_size(spec.subscriber_max_buffer_size)
+            .create()
+            .map_err(|source| TransportError::CreateSubscriber {
+                service: service.to_owned(),
+                source,
+            })?;
+        let listener =
+            event
+                .listener_builder()
+                .create()
+                .map_err(|source| TransportError::CreateListener {
+                    service: service.to_owned(),
+                    source,
+                })?;
+        Ok(Self {
+            service: service.to_owned(),
+            subscriber,
+            listener,
+        })
+    }
+
+    /// The service name.
+    pub fn service_name(&self) -> &str {
+        &self.service
+    }
+
+    /// Takes the oldest queued sample, copied out of shared memory (payloads are `Copy`, the
+    /// shared-memory slot is released at once). `Ok(None)` if the queue is empty. Does not
+    /// allocate and does not consume listener notifications.
+    #[inline]
+    pub fn try_recv(&self) -> Result<Option<T>> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(source) => Err(self.receive_error(source)),
+        }
+    }
+
+    /// True if [`try_recv`](Self::try_recv) would return a sample. Cheap (shared-memory reads,
+    /// no system call); this is what the busy-poll wait spins on.
+    #[inline]
+    pub fn has_samples(&self) -> Result<bool> {
+        self.subscriber
+            .has_samples()
+            .map_err(|source| TransportError::Connection {
+                service: self.service.clone(),
+                source,
+            })
+    }
+
+    /// The event listener of the topic, for attaching to a WaitSet of one's own.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Consumes the pending notifications of the listener without blocking (one non-blocking
+    /// system call when notifications are pending). Returns how many notifications were
+    /// pending. Samples are not touched.
+    pub fn drain_events(&self) -> Result<u64> {
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|source| TransportError::ListenerWait {
+                service: self.service.clone(),
+                source,
+            })
+    }
+
+    #[cold]
+    fn receive_error(&self, source: iceoryx2::port::ReceiveError) -> TransportError {
+        TransportError::Receive {
+            service: self.service.clone(),
+            source,
+        }
+    }
+}
+
+/// What a [`Waiter`](crate::Waiter) needs from a subscriber: a non-consuming data check, the
+/// listener to sleep on, and a way to consume its notifications.
+///
+/// Implemented for every [`TopicSubscriber`], so a waiter can mix payload types through
+/// `&[&dyn Waitable]`.
+pub trait Waitable {
+    /// The service name (for error messages).
+    fn service_name(&self) -> &str;
+    /// True if at least one sample is queued.
+    fn has_samples(&self) -> Result<bool>;
+    /// The listener notified after each send.
+    fn listener(&self) -> &Listener<ipc::Service>;
+    /// Consumes pending notifications without blocking.
+    fn drain_events(&self) -> Result<u64>;
+}
+
+impl<T: Topic> Waitable for TopicSubscriber<T> {
+    fn service_name(&self) -> &str {
+        TopicSubscriber::service_name(self)
+    }
+    #[inline]
+    fn has_samples(&self) -> Result<bool> {
+        TopicSubscriber::has_samples(self)
+    }
+    fn listener(&self) -> &Listener<ipc::Service> {
+        TopicSubscriber::listener(self)
+    }
+    fn drain_events(&self) -> Result<u64> {
+        TopicSubscriber::drain_events(self)
+    }
+}
+
+impl<W: Waitable + ?Sized> Waitable for &W {
+    fn service_name(&self) -> &str {
+        (**self).service_name()
+    }
+    #[inline]
+    fn has_samples(&self) -> Result<bool> {
+        (**self).has_samples()
+    }
+    fn listener(&self) -> &Listener<ipc::Service> {
+        (**self).listener()
+    }
+    fn drain_events(&self) -> Result<u64> {
+        (**self).drain_events()
+    }
+}
