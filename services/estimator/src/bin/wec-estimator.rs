@@ -1,0 +1,141 @@
+//! `wec-estimator`: the estimator daemon. Runs in the foreground (systemd style), one filter (or
+//! two) per WEC, until SIGINT or SIGTERM.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use wec_config::{ConfigError, EstimatorConfig, FilterChoice, WaitMode, WecConfig};
+use wec_estimator::daemon::{DaemonSettings, run};
+use wec_transport::{LogFormat, Shutdown, init_logging};
+
+/// Which filters to run per WEC.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FilterArg {
+    /// The extended Kalman filter (nonlinear model).
+    Ekf,
+    /// The linear Kalman filter.
+    Kf,
+    /// Both, side by side on separate topics.
+    Both,
+}
+
+/// The estimator daemon: subscribes to wec/{id}/sensors, runs the EKF (or KF) per WEC and
+/// publishes wec/{id}/estimate/{ekf,kf} per sample and wec/{id}/status/{ekf,kf} each second.
+#[derive(Debug, Parser)]
+#[command(version, about, long_about = None)]
+struct Args {
+    /// Estimator configuration (WECs, filters, wait mode, input rules, tuning).
+    /// Default: the built-in config/estimator.toml.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// WEC configuration (floater, sensors: the sensor period comes from here).
+    /// Default: the built-in config/wec.toml.
+    #[arg(long, value_name = "FILE")]
+    wec_config: Option<PathBuf>,
+    /// WEC ids to serve, overriding `daemon.wecs`: a list (`0,1,5`) or a count (`..N` = 0..N-1).
+    #[arg(long, value_name = "IDS")]
+    wecs: Option<String>,
+    /// Filters per WEC, overriding `daemon.filters`.
+    #[arg(long, value_enum)]
+    filter: Option<FilterArg>,
+    /// How to wait for samples, overriding `daemon.wait` (README: latency and CPU of each).
+    #[arg(long, value_enum)]
+    wait: Option<WaitMode>,
+    /// iceoryx2 prefix of the deployment, overriding `daemon.ipc_prefix`.
+    #[arg(long, value_name = "PREFIX")]
+    prefix: Option<String>,
+    /// Pin the event loop to this CPU (a warning if not permitted).
+    #[arg(long, value_name = "CPU")]
+    cpu: Option<usize>,
+    /// Run under SCHED_FIFO at this priority, 1-99 (a warning if not permitted).
+    #[arg(long, value_name = "PRIO")]
+    fifo: Option<i32>,
+    /// Log format on stderr (level filter: RUST_LOG, default info).
+    #[arg(long, value_enum, default_value_t = LogFormat::Text)]
+    log_format: LogFormat,
+    /// Check the configuration, print it as TOML and exit without starting.
+    #[arg(long)]
+    check: bool,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    init_logging(args.log_format == LogFormat::Json);
+    let settings = match settings(&args) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("wec-estimator: {e}");
+            return ExitCode::from(ConfigError::EXIT_CODE as u8);
+        }
+    };
+    if args.check {
+        match toml::to_string(&settings.estimator) {
+            Ok(text) => println!("{text}"),
+            Err(e) => eprintln!("wec-estimator: {e}"),
+        }
+        return ExitCode::SUCCESS;
+    }
+    match daemon(&settings) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn daemon(settings: &DaemonSettings) -> anyhow::Result<()> {
+    let shutdown = Shutdown::install().context("installing the SIGINT/SIGTERM handler")?;
+    run(settings, &shutdown)?;
+    Ok(())
+}
+
+/// Loads and validates the files, then applies the command line, validating the result again
+/// so an override breaks the same rules a file would.
+fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
+    let wec = WecConfig::load_or_default(args.wec_config.as_deref())?;
+    let mut estimator = EstimatorConfig::load_or_default(args.config.as_deref())?;
+    let cli = wec_config::Origin::Builtin("command line");
+    if let Some(ids) = &args.wecs {
+        estimator.daemon.wecs = parse_wecs(ids).map_err(|rule| ConfigError::Invalid {
+            origin: cli.clone(),
+            key: "--wecs".into(),
+            value: ids.clone(),
+            rule,
+        })?;
+    }
+    if let Some(f) = args.filter {
+        estimator.daemon.filters = match f {
+            FilterArg::Ekf => vec![FilterChoice::Ekf],
+            FilterArg::Kf => vec![FilterChoice::Kf],
+            FilterArg::Both => vec![FilterChoice::Ekf, FilterChoice::Kf],
+        };
+    }
+    if let Some(w) = args.wait {
+        estimator.daemon.wait = w;
+    }
+    if let Some(p) = &args.prefix {
+        estimator.daemon.ipc_prefix = p.clone();
+    }
+    estimator.validate(&cli)?;
+    Ok(DaemonSettings {
+        wec,
+        estimator,
+        cpu: args.cpu,
+        fifo_priority: args.fifo,
+    })
+}
+
+/// `0,1,5` or `..N`.
+fn parse_wecs(text: &str) -> Result<Vec<u32>, String> {
+    let rule = || "must be a list of WEC ids like `0,1,5` or a count like `..10`".to_string();
+    if let Some(n) = text.strip_prefix("..") {
+        let n: u32 = n.trim().parse().map_err(|_| rule())?;
+        return Ok((0..n).collect());
+    }
+    text.split(',')
+        .map(|s| s.trim().parse::<u32>().map_err(|_| rule()))
+        .collect()
+}

@@ -1,0 +1,272 @@
+//! The estimator daemon's event loop: subscribe to each WEC's sensors, run its channels (one per
+//! filter), publish estimates and a status heartbeat, log a summary periodically.
+//!
+//! Per sample the loop takes the sample, runs the channel (input guard and filter step), stamps
+//! and sends the estimate, and records the processing time in a fixed-bucket histogram: no
+//! allocation, no lock, no log on that path.
+
+use std::time::Duration;
+
+use hdrhistogram::Histogram;
+use wec_config::{EstimatorConfig, FilterChoice, WaitMode as ConfigWaitMode, WecConfig};
+use wec_messages::{
+    Estimate as EstimateMsg, EstimatorStatus, FilterKind, STATUS_CONVERGING, STATUS_RT_DEGRADED,
+    STATUS_SHUTTING_DOWN, STATUS_STALE_INPUT, SensorSample, estimate_service, sensors_service,
+    status_service,
+};
+use wec_transport::{
+    Shutdown, TopicPublisher, TopicSubscriber, WaitConfig, WaitMode, WaitOutcome, Waiter,
+    monotonic_ns, open_node,
+};
+
+use crate::channel::{Channel, Counters};
+use crate::filter::Filter;
+
+/// Everything the daemon needs, resolved from the files and the command line.
+#[derive(Debug, Clone)]
+pub struct DaemonSettings {
+    /// The WEC model (floater, sensors: the sensor period comes from here).
+    pub wec: WecConfig,
+    /// The estimator configuration (WEC ids, filters, wait mode, prefix, tuning).
+    pub estimator: EstimatorConfig,
+    /// Pin the event loop to this CPU.
+    pub cpu: Option<usize>,
+    /// Run the event loop under SCHED_FIFO at this priority.
+    pub fifo_priority: Option<i32>,
+}
+
+/// What a run did, per channel, for the final log line and for tests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// (WEC id, filter, counters) per channel.
+    pub channels: Vec<(u32, FilterKind, Counters)>,
+}
+
+/// A filter kind of the configuration as the wire's.
+pub fn filter_kind(choice: FilterChoice) -> FilterKind {
+    match choice {
+        FilterChoice::Ekf => FilterKind::Ekf,
+        FilterChoice::Kf => FilterKind::Kf,
+    }
+}
+
+/// The transport's wait mode for the configured one.
+pub fn wait_mode(mode: ConfigWaitMode) -> WaitMode {
+    match mode {
+        ConfigWaitMode::Event => WaitMode::Event,
+        ConfigWaitMode::BusyPoll => WaitMode::BusyPoll,
+        ConfigWaitMode::Predictive => WaitMode::Predictive,
+    }
+}
+
+struct Output {
+    channel: Channel,
+    estimates: TopicPublisher<EstimateMsg>,
+    status: TopicPublisher<EstimatorStatus>,
+    /// Receipt to estimate sent, ns, over the current status period.
+    processing_ns: Histogram<u64>,
+    /// Received count at the last status message (for the input rate).
+    received_at_last_status: u64,
+}
+
+/// The outputs of one WEC (one per filter); `sensors[i]` feeds `wecs[i]`.
+type WecOutputs = Vec<Output>;
+
+/// Runs the daemon until `shutdown` is requested.
+pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<RunSummary> {
+    let est = &settings.estimator;
+    let d = &est.daemon;
+    let period_s = settings.wec.sensors.period_s;
+    let mut rt_degraded = false;
+    if let Some(cpu) = settings.cpu
+        && let Err(e) = wec_transport::pin_to_cpu(cpu)
+    {
+        tracing::warn!("cannot pin to CPU {cpu}: {e}; running unpinned");
+        rt_degraded = true;
+    }
+    if let Some(prio) = settings.fifo_priority
+        && let Err(e) = wec_transport::set_sched_fifo(prio)
+    {
+        tracing::warn!("cannot use SCHED_FIFO priority {prio}: {e}; running SCHED_OTHER");
+        rt_degraded = true;
+    }
+
+    let node = open_node(&d.ipc_prefix, "wec-estimator")?;
+    let mut sensors = Vec::with_capacity(d.wecs.len());
+    let mut wecs: Vec<WecOutputs> = Vec::with_capacity(d.wecs.len());
+    for &id in &d.wecs {
+        sensors.push(TopicSubscriber::<SensorSample>::open(
+            &node,
+            &sensors_service(id),
+        )?);
+        let mut outputs = Vec::with_capacity(d.filters.len());
+        for &choice in &d.filters {
+            let kind = filter_kind(choice);
+            let filter = Filter::new(choice, &settings.wec, est.tuning(choice), period_s)?;
+            outputs.push(Output {
+                channel: Channel::new(id, filter, est.input.clone()),
+                estimates: TopicPublisher::open(&node, &estimate_service(id, kind))?,
+                status: TopicPublisher::open(&node, &status_service(id, kind))?,
+                processing_ns: Histogram::new_with_bounds(1, 10_000_000_000, 3)?,
+                received_at_last_status: 0,
+            });
+        }
+        wecs.push(outputs);
+    }
+    let mode = wait_mode(d.wait);
+    let period = Duration::from_secs_f64(period_s);
+    let mut wait_cfg = WaitConfig::new(mode).with_sample_period(period);
+    if mode == WaitMode::Predictive {
+        let margin = Duration::from_secs_f64(d.predictive_margin_s);
+        wait_cfg = wait_cfg.with_window(margin, margin.max(period / 4));
+    }
+    let mut waiter = Waiter::new(wait_cfg)?;
+    tracing::info!(
+        wecs = ?d.wecs,
+        filters = ?d.filters,
+        wait = mode.as_str(),
+        prefix = %d.ipc_prefix,
+        period_s,
+        "estimator running"
+    );
+
+    let start_ns = monotonic_ns();
+    let status_period_ns = (d.status_period_s * 1e9) as u64;
+    let log_period_ns = (d.log_period_s * 1e9) as u64;
+    let mut next_status_ns = start_ns + status_period_ns;
+    let mut next_log_ns = start_ns + log_period_ns;
+    let status_flags = if rt_degraded { STATUS_RT_DEGRADED } else { 0 };
+
+    loop {
+        if waiter.wait(&sensors, shutdown)? == WaitOutcome::Shutdown {
+            break;
+        }
+        for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
+            while let Some(sample) = sub.try_recv()? {
+                let receive_ns = monotonic_ns();
+                for out in outputs.iter_mut() {
+                    if let Some(estimate) = out.channel.on_sample(&sample, receive_ns) {
+                        out.estimates.send_with(|slot| {
+                            *slot = estimate;
+                            slot.send_time_ns = monotonic_ns();
+                        })?;
+                        let done = monotonic_ns();
+                        out.processing_ns
+                            .saturating_record(done.saturating_sub(receive_ns).max(1));
+                    }
+                }
+            }
+        }
+        let now = monotonic_ns();
+        if now >= next_status_ns {
+            let elapsed_s = (now - next_status_ns + status_period_ns) as f64 * 1e-9;
+            for out in wecs.iter_mut().flatten() {
+                publish_status(out, now, start_ns, elapsed_s, mode, status_flags)?;
+            }
+            next_status_ns = now + status_period_ns;
+        }
+        if now >= next_log_ns {
+            log_summary(&wecs, now);
+            next_log_ns = now + log_period_ns;
+        }
+    }
+
+    let now = monotonic_ns();
+    for out in wecs.iter_mut().flatten() {
+        publish_status(
+            out,
+            now,
+            start_ns,
+            d.status_period_s,
+            mode,
+            status_flags | STATUS_SHUTTING_DOWN,
+        )?;
+    }
+    log_summary(&wecs, now);
+    let stats = waiter.stats();
+    tracing::info!(?stats, "estimator stopped");
+    Ok(RunSummary {
+        channels: wecs
+            .iter()
+            .flatten()
+            .map(|o| (o.channel.wec_id(), o.channel.kind(), *o.channel.counters()))
+            .collect(),
+    })
+}
+
+fn publish_status(
+    out: &mut Output,
+    now: u64,
+    start_ns: u64,
+    elapsed_s: f64,
+    mode: WaitMode,
+    base_flags: u32,
+) -> anyhow::Result<()> {
+    let ch = &out.channel;
+    let c = *ch.counters();
+    let mut flags = base_flags;
+    if ch.is_stale(now) || ch.last_receive_ns().is_none() {
+        flags |= STATUS_STALE_INPUT;
+    }
+    if ch.is_converging() {
+        flags |= STATUS_CONVERGING;
+    }
+    let h = &out.processing_ns;
+    let (p50, p99, max) = if h.is_empty() {
+        (0, 0, 0)
+    } else {
+        (h.value_at_quantile(0.5), h.value_at_quantile(0.99), h.max())
+    };
+    let status = EstimatorStatus {
+        send_time_ns: 0,
+        uptime_ns: now.saturating_sub(start_ns),
+        received: c.received,
+        used: c.used,
+        rejected: c.rejected,
+        dropped: c.dropped,
+        gap_filled: c.gap_filled,
+        gated: c.gated,
+        resets: c.resets,
+        published: c.published,
+        last_seq: ch.last_seq().unwrap_or(0),
+        last_sample_age_ns: ch
+            .last_receive_ns()
+            .map_or(u64::MAX, |t| now.saturating_sub(t)),
+        proc_p50_ns: p50,
+        proc_p99_ns: p99,
+        proc_max_ns: max,
+        input_rate_hz: (c.received - out.received_at_last_status) as f64 / elapsed_s.max(1e-9),
+        wec_id: ch.wec_id(),
+        filter_kind: ch.kind().as_u32(),
+        flags,
+        wait_mode: mode.as_u32(),
+    };
+    out.status.send_with(|slot| {
+        *slot = status;
+        slot.send_time_ns = monotonic_ns();
+    })?;
+    out.received_at_last_status = c.received;
+    out.processing_ns.reset();
+    Ok(())
+}
+
+fn log_summary(wecs: &[WecOutputs], now: u64) {
+    for out in wecs.iter().flatten() {
+        let ch = &out.channel;
+        let c = ch.counters();
+        tracing::info!(
+            wec = ch.wec_id(),
+            filter = ch.kind().as_str(),
+            received = c.received,
+            used = c.used,
+            rejected = c.rejected,
+            dropped = c.dropped,
+            gap_filled = c.gap_filled,
+            gated = c.gated,
+            resets = c.resets,
+            published = c.published,
+            stale = ch.is_stale(now),
+            "summary"
+        );
+    }
+}

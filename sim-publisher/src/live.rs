@@ -1,0 +1,210 @@
+//! The plant live on iceoryx2: N buoys stepped in real time (or faster), each publishing its
+//! sensor samples on `wec/{id}/sensors` and its true values on `wec/{id}/truth`.
+//!
+//! Pacing uses absolute deadlines (`start + k Ts / speed`, slept with an absolute
+//! `clock_nanosleep`), so the period does not drift however long the run. Every send is
+//! followed by a notification, so subscribers can sleep in a WaitSet. Per sample: no allocation,
+//! no lock, no log; lateness is counted and logged periodically.
+
+use wec_config::{HydroTable, Scenario, WecConfig};
+use wec_messages::{
+    PlantTruth, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample, sensors_service, truth_service,
+};
+use wec_transport::{Shutdown, TopicPublisher, monotonic_ns, open_node, sleep_until_monotonic_ns};
+
+use crate::{Plant, PlantError, PlantSample};
+
+/// How fast the plant runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Speed {
+    /// `factor` times real time (1 = real time).
+    Factor(f64),
+    /// As fast as the machine can (subscribers slower than that lose samples).
+    Max,
+}
+
+impl std::str::FromStr for Speed {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "max" {
+            return Ok(Speed::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(f) if f.is_finite() && f > 0.0 && f <= 1e6 => Ok(Speed::Factor(f)),
+            _ => Err(format!(
+                "`{s}`: must be `max` or a factor of real time > 0 (1 = real time)"
+            )),
+        }
+    }
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    /// The WEC model.
+    pub wec: WecConfig,
+    /// The scenario (buoy i gets `scenario.for_wec(i)`).
+    pub scenario: Scenario,
+    /// The hydrodynamic table.
+    pub hydro: HydroTable,
+    /// Number of buoys.
+    pub wecs: u32,
+    /// WEC id of the first buoy; buoy i is `first_id + i`.
+    pub first_id: u32,
+    /// Simulated seconds to run (None: until stopped).
+    pub duration_s: Option<f64>,
+    /// Pace.
+    pub speed: Speed,
+    /// The deployment's iceoryx2 prefix.
+    pub prefix: String,
+    /// Publish the truth topics too.
+    pub truth: bool,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct LiveSummary {
+    /// Buoys.
+    pub wecs: u32,
+    /// Samples published per buoy.
+    pub samples_per_wec: u64,
+    /// Simulated seconds.
+    pub simulated_s: f64,
+    /// Wall-clock seconds.
+    pub wall_s: f64,
+    /// Periods whose samples were sent more than one period after their deadline.
+    pub late_periods: u64,
+    /// Largest lateness of a period's first send after its deadline, microseconds.
+    pub max_late_us: f64,
+}
+
+/// Errors of a live run.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// A plant could not be built.
+    #[error(transparent)]
+    Plant(#[from] PlantError),
+    /// iceoryx2 failed.
+    #[error(transparent)]
+    Transport(#[from] wec_transport::TransportError),
+}
+
+struct Buoy {
+    id: u32,
+    plant: Plant,
+    sensors: TopicPublisher<SensorSample>,
+    truth: Option<TopicPublisher<PlantTruth>>,
+}
+
+/// Runs the plant live until the duration is over or `shutdown` is requested.
+pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveError> {
+    let node = open_node(&opts.prefix, "wec-sim")?;
+    let mut buoys = Vec::with_capacity(opts.wecs as usize);
+    for i in 0..opts.wecs {
+        let id = opts.first_id + i;
+        let plant = Plant::new_for_wec(&opts.wec, &opts.scenario, &opts.hydro, i)?;
+        let sensors = TopicPublisher::open(&node, &sensors_service(id))?;
+        let truth = if opts.truth {
+            Some(TopicPublisher::open(&node, &truth_service(id))?)
+        } else {
+            None
+        };
+        buoys.push(Buoy {
+            id,
+            plant,
+            sensors,
+            truth,
+        });
+    }
+    let period_s = opts.wec.sensors.period_s;
+    let total = opts.duration_s.map(|d| (d / period_s).round() as u64);
+    let step_ns = match opts.speed {
+        Speed::Factor(f) => Some(period_s * 1e9 / f),
+        Speed::Max => None,
+    };
+    tracing::info!(
+        scenario = %opts.scenario.name,
+        wecs = opts.wecs,
+        first_id = opts.first_id,
+        period_s,
+        speed = ?opts.speed,
+        prefix = %opts.prefix,
+        "plant running"
+    );
+    let start_ns = monotonic_ns();
+    let mut summary = LiveSummary {
+        wecs: opts.wecs,
+        ..LiveSummary::default()
+    };
+    let mut next_log_ns = start_ns + 10_000_000_000;
+    let mut k: u64 = 0;
+    while total.is_none_or(|n| k < n) && !shutdown.requested() {
+        if let Some(step) = step_ns {
+            let deadline = start_ns + (k as f64 * step) as u64;
+            sleep_until_monotonic_ns(deadline);
+            let late_ns = monotonic_ns().saturating_sub(deadline);
+            if late_ns as f64 > step {
+                summary.late_periods += 1;
+            }
+            summary.max_late_us = summary.max_late_us.max(late_ns as f64 * 1e-3);
+        }
+        for b in &mut buoys {
+            let s = b.plant.step();
+            publish(b, &s)?;
+        }
+        k += 1;
+        let now = monotonic_ns();
+        if now >= next_log_ns {
+            tracing::info!(
+                samples_per_wec = k,
+                simulated_s = k as f64 * period_s,
+                late_periods = summary.late_periods,
+                max_late_us = summary.max_late_us,
+                "plant progress"
+            );
+            next_log_ns = now + 10_000_000_000;
+        }
+    }
+    summary.samples_per_wec = k;
+    summary.simulated_s = k as f64 * period_s;
+    summary.wall_s = (monotonic_ns() - start_ns) as f64 * 1e-9;
+    tracing::info!(?summary, "plant stopped");
+    Ok(summary)
+}
+
+#[inline]
+fn publish(b: &Buoy, s: &PlantSample) -> Result<(), LiveError> {
+    let sample_time_ns = (s.t_s * 1e9).round() as u64;
+    b.sensors.send_with(|m| {
+        *m = SensorSample {
+            seq: s.seq,
+            sample_time_ns,
+            send_time_ns: 0,
+            z_m: s.sensors.z_m,
+            f_em_n: s.sensors.f_em_n,
+            wec_id: b.id,
+            flags: SENSOR_Z_VALID | SENSOR_F_EM_VALID,
+        };
+        m.send_time_ns = monotonic_ns();
+    })?;
+    if let Some(truth) = &b.truth {
+        let t = &s.truth;
+        truth.send_with(|m| {
+            *m = PlantTruth {
+                seq: s.seq,
+                sample_time_ns,
+                send_time_ns: 0,
+                eta_m: t.eta_m,
+                f_ex_n: t.f_ex_n,
+                z_m: t.z_m,
+                v_mps: t.v_mps,
+                f_em_n: t.f_em_n,
+                power_w: t.power_w,
+                wec_id: b.id,
+                _reserved: 0,
+            };
+            m.send_time_ns = monotonic_ns();
+        })?;
+    }
+    Ok(())
+}

@@ -1,0 +1,303 @@
+//! Support for the multi-process tests: start the project's binaries as a user would, each test
+//! in its own iceoryx2 deployment (prefix), one test at a time, and clean up what it created.
+//!
+//! The binaries are those of `cargo build --release --workspace --bins` (`scripts/test` builds
+//! them before running the tests).
+
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// Multi-process tests in one test binary run one at a time: the machine has 2 cores and each
+/// test starts several processes.
+static SERIAL: Mutex<()> = Mutex::new(());
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// Whether the long variants (soak, fault loops) were asked for (`WEC_LONG=1`).
+pub fn long_runs() -> bool {
+    std::env::var("WEC_LONG").is_ok_and(|v| v == "1")
+}
+
+/// The directory holding the release binaries (next to this test executable's `deps/`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("current_exe");
+    let deps = exe.parent().expect("test binary has a parent directory");
+    deps.parent().expect("deps/ has a parent").to_path_buf()
+}
+
+/// The path of a project binary; panics with the command that builds it when absent.
+pub fn bin(name: &str) -> PathBuf {
+    let p = bin_dir().join(name);
+    assert!(
+        p.exists(),
+        "{} is missing: run `cargo build --release --workspace --bins` first (scripts/test does)",
+        p.display()
+    );
+    p
+}
+
+/// One test's deployment: a unique iceoryx2 prefix, a scratch directory, the processes it
+/// started. Dropping it kills what is still running and removes the prefix's shared memory.
+pub struct Deployment {
+    /// The iceoryx2 prefix of this test.
+    pub prefix: String,
+    /// Scratch directory for logs and records.
+    pub dir: PathBuf,
+    children: Vec<(String, Child)>,
+    _serial: MutexGuard<'static, ()>,
+}
+
+impl Deployment {
+    /// A new deployment for test `name` (short, file-name safe).
+    pub fn new(name: &str) -> Self {
+        let serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let prefix = format!("wt{}x{}_", std::process::id(), n);
+        let dir =
+            std::env::temp_dir().join(format!("wec-tests-{}-{}-{}", std::process::id(), n, name));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch dir");
+        Self {
+            prefix,
+            dir,
+            children: Vec::new(),
+            _serial: serial,
+        }
+    }
+
+    /// A path in the scratch directory.
+    pub fn path(&self, file: &str) -> PathBuf {
+        self.dir.join(file)
+    }
+
+    /// Starts binary `name` with `args` (and `--prefix` added when `with_prefix`); its stderr
+    /// and stdout go to `<label>.stderr` / `<label>.stdout` in the scratch directory.
+    pub fn start(&mut self, label: &str, name: &str, args: &[&str]) -> u32 {
+        self.start_with(label, name, args, true)
+    }
+
+    /// As [`start`](Self::start), choosing whether to add `--prefix`.
+    pub fn start_with(&mut self, label: &str, name: &str, args: &[&str], with_prefix: bool) -> u32 {
+        let mut cmd = Command::new(bin(name));
+        cmd.args(args);
+        if with_prefix {
+            cmd.args(["--prefix", &self.prefix]);
+        }
+        self.spawn(label, cmd)
+    }
+
+    /// Starts an arbitrary command (e.g. the Python client) under this deployment.
+    pub fn spawn(&mut self, label: &str, mut cmd: Command) -> u32 {
+        let stdout = File::create(self.path(&format!("{label}.stdout"))).expect("stdout file");
+        let stderr = File::create(self.path(&format!("{label}.stderr"))).expect("stderr file");
+        cmd.stdin(Stdio::null()).stdout(stdout).stderr(stderr);
+        if std::env::var_os("RUST_LOG").is_none() {
+            cmd.env("RUST_LOG", "info");
+        }
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {label}: {e}"));
+        let pid = child.id();
+        self.children.push((label.to_string(), child));
+        pid
+    }
+
+    fn child_mut(&mut self, label: &str) -> &mut Child {
+        &mut self
+            .children
+            .iter_mut()
+            .rev()
+            .find(|(l, _)| l == label)
+            .unwrap_or_else(|| panic!("no process labelled {label}"))
+            .1
+    }
+
+    /// Sends `signal` (libc::SIGTERM, SIGKILL, SIGINT) to the process labelled `label`.
+    pub fn signal(&mut self, label: &str, signal: i32) {
+        let pid = self.child_mut(label).id() as i32;
+        // SAFETY: plain kill(2) on a child we started and have not reaped.
+        unsafe {
+            libc::kill(pid, signal);
+        }
+    }
+
+    /// Waits up to `timeout` for the process to exit; `None` if it is still running.
+    pub fn wait(&mut self, label: &str, timeout: Duration) -> Option<ExitStatus> {
+        let child = self.child_mut(label);
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = child.try_wait().expect("try_wait") {
+                return Some(status);
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Waits for a clean exit (code 0) within `timeout`, or panics with the process's log.
+    pub fn expect_success(&mut self, label: &str, timeout: Duration) {
+        match self.wait(label, timeout) {
+            Some(s) if s.success() => {}
+            Some(s) => panic!("{label} exited with {s}\n{}", self.log(label)),
+            None => panic!(
+                "{label} still running after {timeout:?}\n{}",
+                self.log(label)
+            ),
+        }
+    }
+
+    /// Stops a process with SIGTERM and asserts it exits 0 within `timeout`.
+    pub fn stop(&mut self, label: &str, timeout: Duration) {
+        self.signal(label, libc::SIGTERM);
+        self.expect_success(label, timeout);
+    }
+
+    /// Whether the process is still running.
+    pub fn running(&mut self, label: &str) -> bool {
+        self.child_mut(label)
+            .try_wait()
+            .expect("try_wait")
+            .is_none()
+    }
+
+    /// The stderr (log) and stdout of a process so far.
+    pub fn log(&self, label: &str) -> String {
+        let read = |ext: &str| {
+            let mut s = String::new();
+            if let Ok(mut f) = File::open(self.path(&format!("{label}.{ext}"))) {
+                let _ = f.read_to_string(&mut s);
+            }
+            s
+        };
+        format!(
+            "--- {label} stderr ---\n{}\n--- {label} stdout ---\n{}",
+            read("stderr"),
+            read("stdout")
+        )
+    }
+
+    /// The stdout of a process so far.
+    pub fn stdout(&self, label: &str) -> String {
+        std::fs::read_to_string(self.path(&format!("{label}.stdout"))).unwrap_or_default()
+    }
+
+    /// Waits until `label`'s stderr contains `needle` (polling every 20 ms), up to `timeout`.
+    pub fn wait_for_log(&self, label: &str, needle: &str, timeout: Duration) -> bool {
+        wait_until(timeout, || {
+            std::fs::read_to_string(self.path(&format!("{label}.stderr")))
+                .is_ok_and(|s| s.contains(needle))
+        })
+    }
+
+    /// Files under /dev/shm and iceoryx2's directories that still carry this test's prefix.
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let mut found = Vec::new();
+        for root in [
+            "/dev/shm",
+            "/tmp/iceoryx2",
+            "/tmp/iceoryx2/services",
+            "/tmp/iceoryx2/nodes",
+        ] {
+            if let Ok(rd) = std::fs::read_dir(root) {
+                for e in rd.flatten() {
+                    if e.file_name().to_string_lossy().starts_with(&self.prefix) {
+                        found.push(e.path());
+                    }
+                }
+            }
+        }
+        found
+    }
+}
+
+impl Drop for Deployment {
+    fn drop(&mut self) {
+        for (_, child) in &mut self.children {
+            if child.try_wait().ok().flatten().is_none() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+        let _ = wec_transport::cleanup_dead_nodes(&self.prefix);
+        let _ = wec_transport::remove_prefix_files(&self.prefix);
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Polls `cond` every 20 ms until it holds or `timeout` passes.
+pub fn wait_until(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if cond() {
+            return true;
+        }
+        if Instant::now() >= deadline {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A CSV file read as a header and rows of fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Csv {
+    /// Column names.
+    pub header: Vec<String>,
+    /// Rows, as text (compare as text for bit-exact equality of round-tripped f64).
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Csv {
+    /// Reads a CSV file written by one of the project's tools.
+    pub fn read(path: &Path) -> Csv {
+        let text = std::fs::read_to_string(path)
+            .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+        let mut lines = text
+            .lines()
+            .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+        let header = lines
+            .next()
+            .unwrap_or_else(|| panic!("{} is empty", path.display()))
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
+        Csv { header, rows }
+    }
+
+    /// The index of a column.
+    pub fn col(&self, name: &str) -> usize {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header))
+    }
+
+    /// A column parsed as f64.
+    pub fn f64s(&self, name: &str) -> Vec<f64> {
+        let c = self.col(name);
+        self.rows
+            .iter()
+            .map(|r| r[c].parse().expect("number"))
+            .collect()
+    }
+
+    /// A column parsed as u64.
+    pub fn u64s(&self, name: &str) -> Vec<u64> {
+        let c = self.col(name);
+        self.rows
+            .iter()
+            .map(|r| r[c].parse().expect("integer"))
+            .collect()
+    }
+}
