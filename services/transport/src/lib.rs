@@ -79,7 +79,7 @@ mod wait;
 
 pub use clock::{duration_ns, monotonic_ns, sleep_until_monotonic_ns};
 pub use error::{Result, TransportError};
-pub use logging::init_logging;
+pub use logging::{CommonArgs, LogFormat, init_logging};
 pub use node::{
     CleanupReport, DEFAULT_PREFIX, SHM_DIR, cleanup_dead_nodes, iceoryx_config, iceoryx_root_dir,
     open_node, remove_prefix_files,

@@ -23,3 +23,32 @@ pub fn init_logging(json: bool) {
         builder.try_init()
     };
 }
+
+/// The log format flag every binary offers (`--log-format text|json`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    #[default]
+    Text,
+    /// One JSON object per line (for journald / log shippers).
+    Json,
+}
+
+/// The flags every process shares: deployment prefix and log format. Flatten it into a
+/// binary's clap arguments with `#[command(flatten)]`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CommonArgs {
+    /// iceoryx2 prefix of the deployment: processes see each other only with the same prefix.
+    #[arg(long, default_value = "wec_", value_name = "PREFIX")]
+    pub prefix: String,
+    /// Log format on stderr (level filter: RUST_LOG, default info).
+    #[arg(long, value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+impl CommonArgs {
+    /// Installs logging in the chosen format.
+    pub fn init_logging(&self) {
+        init_logging(self.log_format == LogFormat::Json);
+    }
+}
