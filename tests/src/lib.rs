@@ -301,3 +301,6 @@ impl Csv {
             .collect()
     }
 }
+
+/// What `wec-record` logs once it has subscribed (tests wait for it before starting a publisher).
+pub const RECORDER_READY: &str = "recording";

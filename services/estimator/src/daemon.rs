@@ -67,6 +67,8 @@ struct Output {
     processing_ns: Histogram<u64>,
     /// Received count at the last status message (for the input rate).
     received_at_last_status: u64,
+    /// Whether the last check found the input stale (a heartbeat goes out on the transition).
+    reported_stale: bool,
 }
 
 /// The outputs of one WEC (one per filter); `sensors[i]` feeds `wecs[i]`.
@@ -109,13 +111,19 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
                 status: TopicPublisher::open(&node, &status_service(id, kind))?,
                 processing_ns: Histogram::new_with_bounds(1, 10_000_000_000, 3)?,
                 received_at_last_status: 0,
+                reported_stale: false,
             });
         }
         wecs.push(outputs);
     }
     let mode = wait_mode(d.wait);
     let period = Duration::from_secs_f64(period_s);
-    let mut wait_cfg = WaitConfig::new(mode).with_sample_period(period);
+    // Wake at least once per stale limit even without input, so a silent publisher is reported
+    // stale within `stale_after_periods` sensor periods, not at the next 1 s heartbeat.
+    let stale_after = period.mul_f64(est.input.stale_after_periods);
+    let mut wait_cfg = WaitConfig::new(mode)
+        .with_sample_period(period)
+        .with_timeout(stale_after.clamp(Duration::from_millis(1), Duration::from_millis(100)));
     if mode == WaitMode::Predictive {
         let margin = Duration::from_secs_f64(d.predictive_margin_s);
         wait_cfg = wait_cfg.with_window(margin, margin.max(period / 4));
@@ -134,6 +142,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
     let status_period_ns = (d.status_period_s * 1e9) as u64;
     let log_period_ns = (d.log_period_s * 1e9) as u64;
     let mut next_status_ns = start_ns + status_period_ns;
+    let mut last_status_ns = start_ns;
     let mut next_log_ns = start_ns + log_period_ns;
     let status_flags = if rt_degraded { STATUS_RT_DEGRADED } else { 0 };
 
@@ -158,11 +167,19 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
             }
         }
         let now = monotonic_ns();
-        if now >= next_status_ns {
-            let elapsed_s = (now - next_status_ns + status_period_ns) as f64 * 1e-9;
+        // A channel whose input just went stale reports it at once, between heartbeats.
+        let mut stale_now = false;
+        for out in wecs.iter_mut().flatten() {
+            let stale = out.channel.is_stale(now);
+            stale_now |= stale && !out.reported_stale;
+            out.reported_stale = stale;
+        }
+        if now >= next_status_ns || stale_now {
+            let elapsed_s = now.saturating_sub(last_status_ns) as f64 * 1e-9;
             for out in wecs.iter_mut().flatten() {
                 publish_status(out, now, start_ns, elapsed_s, mode, status_flags)?;
             }
+            last_status_ns = now;
             next_status_ns = now + status_period_ns;
         }
         if now >= next_log_ns {
@@ -177,7 +194,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
             out,
             now,
             start_ns,
-            d.status_period_s,
+            now.saturating_sub(last_status_ns) as f64 * 1e-9,
             mode,
             status_flags | STATUS_SHUTTING_DOWN,
         )?;
