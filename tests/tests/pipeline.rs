@@ -161,7 +161,7 @@ fn bridge_replay_of_a_csv_equals_batch() {
             "--max-rate",
             "5000",
             "--wait-subscribers",
-            "2",
+            "1",
         ],
     );
     d.expect_success("bridge", LONG);

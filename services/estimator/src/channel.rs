@@ -297,7 +297,16 @@ mod tests {
     }
 
     fn assert_finite(e: &EstimateMsg) {
-        for x in [e.f_ex_n, e.v_mps, e.z_m, e.var_f_ex_n2, e.var_v_m2ps2, e.var_z_m2, e.innovation_m, e.nis] {
+        for x in [
+            e.f_ex_n,
+            e.v_mps,
+            e.z_m,
+            e.var_f_ex_n2,
+            e.var_v_m2ps2,
+            e.var_z_m2,
+            e.innovation_m,
+            e.nis,
+        ] {
             assert!(x.is_finite(), "non-finite field in {e:?}");
         }
     }
@@ -308,7 +317,12 @@ mod tests {
         for k in 0..2000 {
             let e = ch.on_sample(&sample(k), k * TS_NS).expect("estimate");
             assert_eq!(e.seq, k);
-            assert_eq!(e.flags & !ESTIMATE_CONVERGING, 0, "seq {k}: flags {:#x}", e.flags);
+            assert_eq!(
+                e.flags & !ESTIMATE_CONVERGING,
+                0,
+                "seq {k}: flags {:#x}",
+                e.flags
+            );
             assert_finite(&e);
         }
         let c = ch.counters();
@@ -371,7 +385,10 @@ mod tests {
         }
         let mut s = sample(200);
         s.flags = SENSOR_F_EM_VALID;
-        assert_ne!(ch.on_sample(&s, 200 * TS_NS).unwrap().flags & ESTIMATE_SAMPLE_REJECTED, 0);
+        assert_ne!(
+            ch.on_sample(&s, 200 * TS_NS).unwrap().flags & ESTIMATE_SAMPLE_REJECTED,
+            0
+        );
         let c = ch.counters();
         assert_eq!(c.rejected, 7);
         assert!(c.add_up());

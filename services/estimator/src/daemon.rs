@@ -129,6 +129,9 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
         wait_cfg = wait_cfg.with_window(margin, margin.max(period / 4));
     }
     let mut waiter = Waiter::new(wait_cfg)?;
+    // Listeners attached once for the whole run, not per blocking wait (with many WECs the
+    // per-wait attach and detach cost more than the wake-up).
+    let mut waiter = waiter.attach(&sensors)?;
     tracing::info!(
         wecs = ?d.wecs,
         filters = ?d.filters,
@@ -147,7 +150,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
     let status_flags = if rt_degraded { STATUS_RT_DEGRADED } else { 0 };
 
     loop {
-        if waiter.wait(&sensors, shutdown)? == WaitOutcome::Shutdown {
+        if waiter.wait(shutdown)? == WaitOutcome::Shutdown {
             break;
         }
         for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {

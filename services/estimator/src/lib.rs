@@ -17,6 +17,16 @@
 //! ([`StateEstimator::predict`] then [`StateEstimator::update`]) is O(1) on static nalgebra
 //! matrices and allocates nothing. [`metrics`] scores a record (NMSE and IED, SPEC section 6).
 //!
+//! Initialisation: the filter starts uninitialised; [`StateEstimator::predict`] does nothing
+//! until the first finite measurement, which sets z to the measured value (its variance to R)
+//! and every other state to 0 with the variances of P0. [`StateEstimator::reset`] returns there.
+//! The estimate is flagged `converging` until sqrt(P[f_ex]) has settled below
+//! `converged_std_f_ex_n` (3-4 s with the shipped tuning).
+//!
+//! Tuning (Q, R, P0 and the settling rule) comes from `config/estimator.toml`, whose comments
+//! say how the shipped values were chosen. For an evaluation scenario that switches a force off,
+//! build the filter for [`modelled_wec`] (S2: the device has no friction).
+//!
 //! ```
 //! use wec_config::{EstimatorConfig, WecConfig};
 //! use wec_estimator::{Ekf, StateEstimator};

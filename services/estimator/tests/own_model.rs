@@ -10,10 +10,8 @@ use wec_estimator::{Ekf, Filter, FilterChoice, Kf, StateEstimator};
 fn both_filters_track_f_ex_on_their_own_noise_free_model() {
     let cfg = WecConfig::default();
     let est = EstimatorConfig::default();
-    // At the default 1 kHz and at 10 kHz above 99.5 %. At 100 Hz one sample carries a tenth of
-    // the information of 1 kHz (same 1 mm noise per sample), the gain is lower, the estimate
-    // lags more: above 98.5 % there.
-    for (ts, floor) in [(1e-3, 99.5), (1e-4, 99.5), (1e-2, 98.5)] {
+    // At every supported rate: 1 kHz (default), 10 kHz and 100 Hz.
+    for (ts, floor) in [(1e-3, 99.5), (1e-4, 99.5), (1e-2, 99.5)] {
         let duration = if ts < 1e-3 { 60.0 } else { 120.0 };
 
         let mut ekf = Ekf::new(&cfg, &est.ekf, ts).unwrap();
@@ -23,7 +21,7 @@ fn both_filters_track_f_ex_on_their_own_noise_free_model() {
         let nv = nmse_after(&rec.v_mps, &v_hat, ts, 30.0);
         println!("EKF at Ts = {ts}: NMSE of f_ex {nf:.3} %, of v {nv:.4} %");
         assert!(nf > floor, "EKF at Ts = {ts}: NMSE of f_ex {nf:.3} %");
-        assert!(nv > floor + 0.3, "EKF at Ts = {ts}: NMSE of v {nv:.3} %");
+        assert!(nv > 99.9, "EKF at Ts = {ts}: NMSE of v {nv:.3} %");
         assert!(!ekf.estimate().converging);
 
         let mut kf = Kf::new(&cfg, &est.kf, ts).unwrap();
@@ -33,7 +31,7 @@ fn both_filters_track_f_ex_on_their_own_noise_free_model() {
         let nv = nmse_after(&rec.v_mps, &v_hat, ts, 30.0);
         println!("KF at Ts = {ts}: NMSE of f_ex {nf:.3} %, of v {nv:.4} %");
         assert!(nf > floor, "KF at Ts = {ts}: NMSE of f_ex {nf:.3} %");
-        assert!(nv > floor + 0.3, "KF at Ts = {ts}: NMSE of v {nv:.3} %");
+        assert!(nv > 99.9, "KF at Ts = {ts}: NMSE of v {nv:.3} %");
         assert!(!kf.estimate().converging);
     }
 }

@@ -81,14 +81,14 @@ pub use clock::{duration_ns, monotonic_ns, sleep_until_monotonic_ns};
 pub use error::{Result, TransportError};
 pub use logging::{CommonArgs, LogFormat, init_logging};
 pub use node::{
-    CleanupReport, DEFAULT_PREFIX, SHM_DIR, cleanup_dead_nodes, iceoryx_config, iceoryx_root_dir,
-    open_node, remove_prefix_files,
+    CleanupReport, DEFAULT_PREFIX, IOX2_DEFAULT_PREFIX, SHM_DIR, cleanup_dead_nodes,
+    iceoryx_config, iceoryx_root_dir, open_node, remove_prefix_files,
 };
 pub use rt::{lock_memory, pin_to_cpu, set_sched_fifo, set_timer_slack_ns};
 pub use shutdown::Shutdown;
 pub use topic::{Topic, TopicPublisher, TopicSpec, TopicSubscriber, Waitable};
 pub use wait::{
-    DEFAULT_PREDICTIVE_LATE, DEFAULT_PREDICTIVE_MARGIN, DEFAULT_WAIT_TIMEOUT,
+    AttachedWaiter, DEFAULT_PREDICTIVE_LATE, DEFAULT_PREDICTIVE_MARGIN, DEFAULT_WAIT_TIMEOUT,
     MAX_PROJECTED_PERIODS, MAX_WAIT_SUBSCRIBERS, WaitConfig, WaitMode, WaitOutcome, WaitStats,
     Waiter,
 };

@@ -39,7 +39,7 @@ pub enum LogFormat {
 #[derive(Debug, Clone, clap::Args)]
 pub struct CommonArgs {
     /// iceoryx2 prefix of the deployment: processes see each other only with the same prefix.
-    #[arg(long, default_value = "wec_", value_name = "PREFIX")]
+    #[arg(long, default_value = crate::DEFAULT_PREFIX, value_name = "PREFIX")]
     pub prefix: String,
     /// Log format on stderr (level filter: RUST_LOG, default info).
     #[arg(long, value_enum, default_value_t = LogFormat::Text)]

@@ -28,10 +28,14 @@ use iceoryx2::prelude::{
 
 use crate::error::{Result, TransportError};
 
-/// The prefix iceoryx2 uses when nothing else is configured. Using it as the deployment prefix
-/// means stock iceoryx2 clients (Python, C++, the `iox2` command line tools) see our services
-/// without any configuration.
-pub const DEFAULT_PREFIX: &str = "iox2_";
+/// The deployment prefix of every binary unless `--prefix` (or `daemon.ipc_prefix`) says
+/// otherwise. It differs from iceoryx2's own default ([`IOX2_DEFAULT_PREFIX`]) so that other
+/// iceoryx2 applications on the machine never meet our services by accident; a foreign client
+/// sets it in its iceoryx2 config (`global.prefix`).
+pub const DEFAULT_PREFIX: &str = "wec_";
+
+/// The prefix iceoryx2 uses when nothing else is configured.
+pub const IOX2_DEFAULT_PREFIX: &str = "iox2_";
 
 /// Directory of POSIX shared memory on Linux.
 pub const SHM_DIR: &str = "/dev/shm";
@@ -179,16 +183,16 @@ fn cleanup_dead_nodes_with_config(config: &Config, prefix: &str) -> Result<Clean
 ///
 /// For tests and for wiping a stopped deployment: it does not check whether a process still
 /// uses the files, so never call it on a prefix in use. To protect other deployments it refuses
-/// prefixes shorter than 4 characters and iceoryx2's default prefix ([`DEFAULT_PREFIX`]);
+/// prefixes shorter than 4 characters and iceoryx2's default prefix ([`IOX2_DEFAULT_PREFIX`]);
 /// a dead deployment with the default prefix is repaired with [`cleanup_dead_nodes`] instead.
 pub fn remove_prefix_files(prefix: &str) -> Result<usize> {
     let config = iceoryx_config(prefix)?;
-    if prefix.len() < 4 || prefix == DEFAULT_PREFIX {
+    if prefix.len() < 4 || prefix == IOX2_DEFAULT_PREFIX {
         return Err(TransportError::InvalidPrefix {
             prefix: prefix.to_owned(),
             reason: format!(
                 "remove_prefix_files refuses prefixes shorter than 4 characters and the \
-                 iceoryx2 default `{DEFAULT_PREFIX}`"
+                 iceoryx2 default `{IOX2_DEFAULT_PREFIX}`"
             ),
         });
     }
@@ -268,7 +272,7 @@ mod tests {
         assert!(iceoryx_config("has/slash").is_err());
         let config = iceoryx_config("wec_unit_").unwrap();
         assert_eq!(config.global.prefix.to_string(), "wec_unit_");
-        assert!(remove_prefix_files(DEFAULT_PREFIX).is_err());
+        assert!(remove_prefix_files(IOX2_DEFAULT_PREFIX).is_err());
         assert!(remove_prefix_files("ab").is_err());
     }
 

@@ -4,7 +4,8 @@ use core::fmt;
 use core::time::Duration;
 
 use iceoryx2::prelude::{
-    CallbackProgression, SignalHandlingMode, WaitSet, WaitSetBuilder, WaitSetGuard, ipc,
+    CallbackProgression, SignalHandlingMode, WaitSet, WaitSetAttachmentId, WaitSetBuilder,
+    WaitSetGuard, ipc,
 };
 use iceoryx2::waitset::WaitSetRunResult;
 
@@ -194,10 +195,13 @@ pub struct WaitStats {
 /// * [`WaitMode::Event`]: sleeps in an iceoryx2 WaitSet on the topics' listeners; the publisher's
 ///   notify wakes it. Uses no CPU while idle and shares a core well, but every sample pays a
 ///   kernel wake-up (a unix-datagram send in the publisher, an `epoll_wait` return and a context
-///   switch here: typically 10–50 µs on an idle machine, more under load), and each blocking
-///   wait attaches and detaches the listeners (two `epoll_ctl` calls each) because the
-///   WaitSet's attachment guards borrow the subscribers. iceoryx2's WaitSet also allocates a
-///   small vector per wake-up, so this path is not allocation-free.
+///   switch here: typically 10–50 µs on an idle machine, more under load). [`Waiter::wait`]
+///   attaches and detaches the listeners around each blocking wait, because the WaitSet's
+///   attachment guards borrow the subscribers: about seven system calls per listener (iceoryx2
+///   re-reads `/proc/sys/fs/epoll/max_user_watches` on every attach), which with 100 WECs
+///   costs more than the wake-up itself. A loop over a fixed set of subscribers should use
+///   [`Waiter::attach`], which attaches once. iceoryx2's WaitSet also allocates a small vector
+///   per wake-up, so this path is not allocation-free.
 /// * [`WaitMode::BusyPoll`]: spins on the subscribers' queues (shared-memory reads, no system
 ///   call) with `spin_loop` hints. Lowest and most stable latency (sub-microsecond detection),
 ///   but burns a whole core; use it only on a dedicated, isolated core. The publisher's
@@ -224,20 +228,87 @@ pub struct WaitStats {
 /// slice, in the same order, to every call. Use it on the thread that waits (the predictive
 /// mode lowers that thread's timer slack on its first wait).
 pub struct Waiter {
-    config: WaitConfig,
     waitset: WaitSet<ipc::Service>,
+    core: WaitCore,
+}
+
+/// The waiter's state apart from the WaitSet, so that attachment guards (which borrow the
+/// WaitSet) and this mutable state can be held at the same time.
+struct WaitCore {
+    config: WaitConfig,
     last_arrival_ns: [Option<u64>; MAX_WAIT_SUBSCRIBERS],
     last_len: usize,
     timer_slack_set: bool,
     stats: WaitStats,
 }
 
+/// How a blocking wait reaches the listeners: attach them for this wait only, or use the
+/// attachments of an [`AttachedWaiter`].
+enum Blocker<'g, 'w> {
+    Transient(&'w WaitSet<ipc::Service>),
+    Attached(
+        &'w WaitSet<ipc::Service>,
+        &'g [WaitSetGuard<'w, 'w, ipc::Service>],
+    ),
+}
+
+/// Bit set of subscriber positions (up to [`MAX_WAIT_SUBSCRIBERS`]).
+type Fired = [u64; MAX_WAIT_SUBSCRIBERS / 64];
+
+#[inline]
+fn fired_has(fired: &Fired, i: usize) -> bool {
+    fired[i / 64] & (1u64 << (i % 64)) != 0
+}
+
 impl fmt::Debug for Waiter {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Waiter")
-            .field("config", &self.config)
-            .field("stats", &self.stats)
+            .field("config", &self.core.config)
+            .field("stats", &self.core.stats)
             .finish_non_exhaustive()
+    }
+}
+
+/// A [`Waiter`] with its listeners attached to the WaitSet once, for a loop over a fixed set of
+/// subscribers (see [`Waiter::attach`]). Waits exactly like [`Waiter::wait`] on those
+/// subscribers, without the per-wait attach and detach.
+pub struct AttachedWaiter<'a, W: Waitable> {
+    waitset: &'a WaitSet<ipc::Service>,
+    guards: Vec<WaitSetGuard<'a, 'a, ipc::Service>>,
+    core: &'a mut WaitCore,
+    subs: &'a [W],
+}
+
+impl<W: Waitable> fmt::Debug for AttachedWaiter<'_, W> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("AttachedWaiter")
+            .field("config", &self.core.config)
+            .field("subscribers", &self.subs.len())
+            .field("stats", &self.core.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<W: Waitable> AttachedWaiter<'_, W> {
+    /// As [`Waiter::wait`] on the attached subscribers.
+    pub fn wait(&mut self, shutdown: &Shutdown) -> Result<WaitOutcome> {
+        let blocker = Blocker::Attached(self.waitset, &self.guards);
+        self.core.wait(self.subs, shutdown, &blocker)
+    }
+
+    /// The subscribers waited on.
+    pub fn subscribers(&self) -> &[W] {
+        self.subs
+    }
+
+    /// The wait mode.
+    pub fn mode(&self) -> WaitMode {
+        self.core.config.mode
+    }
+
+    /// Counters since the waiter's creation (or its last reset).
+    pub fn stats(&self) -> WaitStats {
+        self.core.stats
     }
 }
 
@@ -251,33 +322,35 @@ impl Waiter {
             .create::<ipc::Service>()
             .map_err(TransportError::WaitSetCreate)?;
         Ok(Self {
-            config,
             waitset,
-            last_arrival_ns: [None; MAX_WAIT_SUBSCRIBERS],
-            last_len: 0,
-            timer_slack_set: false,
-            stats: WaitStats::default(),
+            core: WaitCore {
+                config,
+                last_arrival_ns: [None; MAX_WAIT_SUBSCRIBERS],
+                last_len: 0,
+                timer_slack_set: false,
+                stats: WaitStats::default(),
+            },
         })
     }
 
     /// The configuration.
     pub fn config(&self) -> &WaitConfig {
-        &self.config
+        &self.core.config
     }
 
     /// The wait mode.
     pub fn mode(&self) -> WaitMode {
-        self.config.mode
+        self.core.config.mode
     }
 
     /// Counters since creation (or the last [`reset_stats`](Self::reset_stats)).
     pub fn stats(&self) -> WaitStats {
-        self.stats
+        self.core.stats
     }
 
     /// Zeroes the counters.
     pub fn reset_stats(&mut self) {
-        self.stats = WaitStats::default();
+        self.core.stats = WaitStats::default();
     }
 
     /// Waits until one of `subs` has a sample ([`WaitOutcome::Ready`]), `timeout` passes
@@ -286,7 +359,80 @@ impl Waiter {
     /// `Ready` after an event wake-up may be spurious (the sample was already consumed); the
     /// caller's drain loop simply finds nothing. Samples are never consumed here. At most
     /// [`MAX_WAIT_SUBSCRIBERS`] subscribers; an empty slice just sleeps until the timeout.
+    ///
+    /// Each blocking wait attaches the listeners to the WaitSet and detaches them again; for a
+    /// loop over the same subscribers, [`attach`](Self::attach) once instead.
     pub fn wait<W: Waitable>(&mut self, subs: &[W], shutdown: &Shutdown) -> Result<WaitOutcome> {
+        self.core
+            .wait(subs, shutdown, &Blocker::Transient(&self.waitset))
+    }
+
+    /// Attaches the listeners of `subs` to the WaitSet once, for as long as the returned
+    /// [`AttachedWaiter`] lives; its [`wait`](AttachedWaiter::wait) then blocks without
+    /// attaching and detaching per call. The busy-poll mode never blocks, so it attaches
+    /// nothing. At most [`MAX_WAIT_SUBSCRIBERS`] subscribers.
+    ///
+    /// ```no_run
+    /// # use wec_transport::*;
+    /// # use wec_messages::*;
+    /// # fn run(node: &IpcNode, shutdown: &Shutdown) -> Result<()> {
+    /// let subs = (0..100)
+    ///     .map(|id| TopicSubscriber::<SensorSample>::open(node, &sensors_service(id)))
+    ///     .collect::<Result<Vec<_>>>()?;
+    /// let mut waiter = Waiter::new(WaitConfig::event())?;
+    /// let mut waiter = waiter.attach(&subs)?;
+    /// while waiter.wait(shutdown)? != WaitOutcome::Shutdown {
+    ///     for sub in &subs {
+    ///         while let Some(sample) = sub.try_recv()? {
+    ///             # let _ = sample;
+    ///         }
+    ///     }
+    /// }
+    /// # Ok(())
+    /// # }
+    /// ```
+    pub fn attach<'a, W: Waitable>(&'a mut self, subs: &'a [W]) -> Result<AttachedWaiter<'a, W>> {
+        if subs.len() > MAX_WAIT_SUBSCRIBERS {
+            return Err(TransportError::TooManySubscribers {
+                given: subs.len(),
+                max: MAX_WAIT_SUBSCRIBERS,
+            });
+        }
+        let Waiter { waitset, core } = self;
+        let mut guards = Vec::with_capacity(subs.len());
+        if core.config.mode != WaitMode::BusyPoll {
+            for sub in subs {
+                guards.push(attach(waitset, sub)?);
+            }
+        }
+        Ok(AttachedWaiter {
+            waitset,
+            guards,
+            core,
+            subs,
+        })
+    }
+}
+
+fn attach<'w, W: Waitable>(
+    waitset: &'w WaitSet<ipc::Service>,
+    sub: &'w W,
+) -> Result<WaitSetGuard<'w, 'w, ipc::Service>> {
+    waitset
+        .attach_notification(sub.listener())
+        .map_err(|source| TransportError::WaitSetAttach {
+            service: sub.service_name().to_owned(),
+            source,
+        })
+}
+
+impl WaitCore {
+    fn wait<W: Waitable>(
+        &mut self,
+        subs: &[W],
+        shutdown: &Shutdown,
+        blocker: &Blocker<'_, '_>,
+    ) -> Result<WaitOutcome> {
         if subs.len() > MAX_WAIT_SUBSCRIBERS {
             return Err(TransportError::TooManySubscribers {
                 given: subs.len(),
@@ -311,12 +457,14 @@ impl Waiter {
             idle_until(deadline_ns, shutdown)
         } else {
             match self.config.mode {
-                WaitMode::Event => self.event_wait(subs, shutdown, deadline_ns)?,
+                WaitMode::Event => self.event_wait(subs, shutdown, deadline_ns, blocker)?,
                 WaitMode::BusyPoll => match self.spin(subs, shutdown, deadline_ns)? {
                     Some(outcome) => outcome,
                     None => WaitOutcome::Timeout,
                 },
-                WaitMode::Predictive => self.predictive_wait(subs, shutdown, deadline_ns)?,
+                WaitMode::Predictive => {
+                    self.predictive_wait(subs, shutdown, deadline_ns, blocker)?
+                }
             }
         };
         if outcome == WaitOutcome::Timeout {
@@ -369,6 +517,7 @@ impl Waiter {
         subs: &[W],
         shutdown: &Shutdown,
         deadline_ns: u64,
+        blocker: &Blocker<'_, '_>,
     ) -> Result<WaitOutcome> {
         loop {
             if shutdown.requested() {
@@ -382,54 +531,15 @@ impl Waiter {
             if now >= deadline_ns {
                 return Ok(WaitOutcome::Timeout);
             }
-            let fired = self.block_once(subs, Duration::from_nanos(deadline_ns - now))?;
+            let fired = block_once(blocker, subs, Duration::from_nanos(deadline_ns - now))?;
             // Consume the notifications that woke us, so the listener is armed again. Doing it
             // before the caller drains the samples means a sample sent after this point
             // notifies anew: no wake-up is lost.
             for (i, sub) in subs.iter().enumerate() {
-                if fired & (1u64 << i) != 0 {
+                if fired_has(&fired, i) {
                     sub.drain_events()?;
                 }
             }
-        }
-    }
-
-    /// One WaitSet wait on all listeners; returns the bit mask of subscribers whose listener
-    /// fired (0 on timeout or interruption by a signal).
-    fn block_once<W: Waitable>(&self, subs: &[W], timeout: Duration) -> Result<u64> {
-        let mut guards: [Option<WaitSetGuard<'_, '_, ipc::Service>>; MAX_WAIT_SUBSCRIBERS] =
-            core::array::from_fn(|_| None);
-        for (slot, sub) in guards.iter_mut().zip(subs) {
-            let guard = self
-                .waitset
-                .attach_notification(sub.listener())
-                .map_err(|source| TransportError::WaitSetAttach {
-                    service: sub.service_name().to_owned(),
-                    source,
-                })?;
-            *slot = Some(guard);
-        }
-        let mut fired = 0u64;
-        let result = self.waitset.wait_and_process_once_with_timeout(
-            |id| {
-                for (i, guard) in guards[..subs.len()].iter().enumerate() {
-                    if let Some(guard) = guard
-                        && id.has_event_from(guard)
-                    {
-                        fired |= 1u64 << i;
-                    }
-                }
-                CallbackProgression::Continue
-            },
-            timeout,
-        );
-        match result.map_err(TransportError::WaitSetRun)? {
-            // Signal handling is disabled, so TerminationRequest cannot occur; an interrupted
-            // wait simply returns and the caller's loop re-checks the shutdown flag.
-            WaitSetRunResult::AllEventsHandled
-            | WaitSetRunResult::StopRequest
-            | WaitSetRunResult::Interrupt
-            | WaitSetRunResult::TerminationRequest => Ok(fired),
         }
     }
 
@@ -440,6 +550,7 @@ impl Waiter {
         subs: &[W],
         shutdown: &Shutdown,
         deadline_ns: u64,
+        blocker: &Blocker<'_, '_>,
     ) -> Result<WaitOutcome> {
         if !self.timer_slack_set {
             self.timer_slack_set = true;
@@ -468,7 +579,7 @@ impl Waiter {
             }
             self.stats.fallbacks += 1;
         }
-        self.event_wait(subs, shutdown, deadline_ns)
+        self.event_wait(subs, shutdown, deadline_ns, blocker)
     }
 
     /// Earliest predicted arrival over all subscribers: for each, the first multiple of the
@@ -486,6 +597,64 @@ impl Waiter {
                 (k <= MAX_PROJECTED_PERIODS).then(|| last + k * period_ns)
             })
             .min()
+    }
+}
+
+/// One WaitSet wait on all listeners; returns the set of subscriber positions whose listener
+/// fired (empty on timeout or interruption by a signal).
+fn block_once<W: Waitable>(
+    blocker: &Blocker<'_, '_>,
+    subs: &[W],
+    timeout: Duration,
+) -> Result<Fired> {
+    match *blocker {
+        Blocker::Attached(waitset, guards) => wait_fired(waitset, timeout, |id, fired| {
+            for (i, guard) in guards.iter().enumerate() {
+                if id.has_event_from(guard) {
+                    fired[i / 64] |= 1u64 << (i % 64);
+                }
+            }
+        }),
+        Blocker::Transient(waitset) => {
+            let mut guards: [Option<WaitSetGuard<'_, '_, ipc::Service>>; MAX_WAIT_SUBSCRIBERS] =
+                core::array::from_fn(|_| None);
+            for (slot, sub) in guards.iter_mut().zip(subs) {
+                *slot = Some(attach(waitset, sub)?);
+            }
+            wait_fired(waitset, timeout, |id, fired| {
+                for (i, guard) in guards[..subs.len()].iter().enumerate() {
+                    if let Some(guard) = guard
+                        && id.has_event_from(guard)
+                    {
+                        fired[i / 64] |= 1u64 << (i % 64);
+                    }
+                }
+            })
+        }
+    }
+}
+
+/// `wait_and_process_once_with_timeout`, `mark` setting the positions of each event's source.
+fn wait_fired(
+    waitset: &WaitSet<ipc::Service>,
+    timeout: Duration,
+    mut mark: impl FnMut(&WaitSetAttachmentId<ipc::Service>, &mut Fired),
+) -> Result<Fired> {
+    let mut fired: Fired = [0; MAX_WAIT_SUBSCRIBERS / 64];
+    let result = waitset.wait_and_process_once_with_timeout(
+        |id| {
+            mark(&id, &mut fired);
+            CallbackProgression::Continue
+        },
+        timeout,
+    );
+    match result.map_err(TransportError::WaitSetRun)? {
+        // Signal handling is disabled, so TerminationRequest cannot occur; an interrupted
+        // wait simply returns and the caller's loop re-checks the shutdown flag.
+        WaitSetRunResult::AllEventsHandled
+        | WaitSetRunResult::StopRequest
+        | WaitSetRunResult::Interrupt
+        | WaitSetRunResult::TerminationRequest => Ok(fired),
     }
 }
 
@@ -564,21 +733,21 @@ mod tests {
                 .with_window(Duration::from_micros(20), Duration::from_micros(30)),
         )
         .unwrap();
-        assert_eq!(w.next_due_ns(1, 1_000_000), None, "nothing seen yet");
-        w.last_arrival_ns[0] = Some(1_000_000);
+        assert_eq!(w.core.next_due_ns(1, 1_000_000), None, "nothing seen yet");
+        w.core.last_arrival_ns[0] = Some(1_000_000);
         // right after the arrival: the next period
-        assert_eq!(w.next_due_ns(1, 1_000_010), Some(1_100_000));
+        assert_eq!(w.core.next_due_ns(1, 1_000_010), Some(1_100_000));
         // inside the late window of the first due time: still that one
-        assert_eq!(w.next_due_ns(1, 1_129_999), Some(1_100_000));
+        assert_eq!(w.core.next_due_ns(1, 1_129_999), Some(1_100_000));
         // after its late window: the one after
-        assert_eq!(w.next_due_ns(1, 1_130_001), Some(1_200_000));
+        assert_eq!(w.core.next_due_ns(1, 1_130_001), Some(1_200_000));
         // the earliest of two subscribers with different phases
-        w.last_arrival_ns[1] = Some(1_050_000);
-        assert_eq!(w.next_due_ns(2, 1_000_010), Some(1_100_000));
-        assert_eq!(w.next_due_ns(2, 1_130_001), Some(1_150_000));
+        w.core.last_arrival_ns[1] = Some(1_050_000);
+        assert_eq!(w.core.next_due_ns(2, 1_000_010), Some(1_100_000));
+        assert_eq!(w.core.next_due_ns(2, 1_130_001), Some(1_150_000));
         // silent for too long: ignored
         let far = 1_000_000 + (MAX_PROJECTED_PERIODS + 1) * 100_000;
-        assert_eq!(w.next_due_ns(1, far), None);
+        assert_eq!(w.core.next_due_ns(1, far), None);
     }
 
     #[test]

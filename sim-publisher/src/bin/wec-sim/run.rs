@@ -41,7 +41,7 @@ pub struct Args {
     #[command(flatten)]
     pub config: ConfigArgs,
     /// iceoryx2 prefix of the deployment: processes see each other only with the same prefix.
-    #[arg(long, default_value = "wec_", value_name = "PREFIX")]
+    #[arg(long, default_value = wec_transport::DEFAULT_PREFIX, value_name = "PREFIX")]
     pub prefix: String,
 }
 

@@ -1,0 +1,114 @@
+//! # wec-bridge: real sensors onto `wec/{id}/sensors`
+//!
+//! The bridge is where measurements from outside enter the system. It publishes one
+//! [`SensorSample`](wec_messages::SensorSample) per measurement on
+//! [`sensors_service`](wec_messages::sensors_service)`(wec_id)`, exactly as the simulated plant
+//! does, so the estimator cannot tell them apart:
+//!
+//! * [`udp`]: `wec-bridge udp` receives one datagram per sample from a data-acquisition box;
+//!   the wire format is in [`datagram`] ([`encode_datagram`], [`decode_datagram`]);
+//! * [`replay`]: `wec-bridge csv` replays a sensors CSV (the recorder's or `wec-sim record`'s
+//!   format, read with [`wec_record::SensorsCsvReader`]) at the file's pace or as fast as
+//!   the subscribers can take it.
+//!
+//! ## Validity flags
+//!
+//! Neither source carries flags. The bridge sets `SENSOR_Z_VALID` if `z_m` is finite and
+//! `SENSOR_F_EM_VALID` if `f_em_n` is finite ([`validity_flags`]) and publishes the sample
+//! *with its values as received*, NaN or infinite included. It does not drop them: the
+//! estimator's input guard is the one place that decides what a sample with an invalid value
+//! means (predict only, `ESTIMATE_SAMPLE_REJECTED`), counts it in its status, and keeps the
+//! sequence numbers free of gaps the bridge would otherwise create. What the bridge drops
+//! are inputs it cannot interpret at all: malformed CSV rows and malformed datagrams, each
+//! counted by reason.
+//!
+//! ## Datagram (see [`datagram`])
+//!
+//! 40 bytes, little-endian: magic `u32` (`"WEC1"` = `0x31434557`), `wec_id` `u32`, `seq`
+//! `u64`, `sample_time_ns` `u64`, `z_m` `f64`, `f_em_n` `f64`.
+//!
+//! ```
+//! use wec_bridge::{Datagram, decode_datagram, encode_datagram};
+//!
+//! let d = Datagram { wec_id: 0, seq: 42, sample_time_ns: 42_000_000, z_m: 0.12, f_em_n: -3.4e3 };
+//! let bytes: [u8; 40] = encode_datagram(&d);
+//! assert_eq!(&bytes[..4], b"WEC1");
+//! assert_eq!(decode_datagram(&bytes), Ok(d));
+//! assert!(decode_datagram(&bytes[..39]).is_err());
+//! ```
+
+#![warn(missing_docs)]
+
+use std::net::SocketAddr;
+
+use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID};
+
+pub mod datagram;
+pub mod replay;
+pub mod udp;
+
+pub use datagram::{
+    DATAGRAM_LEN, Datagram, DatagramError, MAGIC, decode_datagram, encode_datagram,
+};
+pub use replay::{
+    Pace, ReplayConfig, ReplaySummary, SubscriberWait, replay, sleep_until_or_shutdown,
+    wait_for_subscribers,
+};
+pub use udp::{UdpConfig, UdpCounters, run_udp};
+
+/// The `SensorSample::flags` of a measurement: `SENSOR_Z_VALID` if `z_m` is finite,
+/// `SENSOR_F_EM_VALID` if `f_em_n` is finite.
+#[inline]
+pub fn validity_flags(z_m: f64, f_em_n: f64) -> u32 {
+    let mut flags = 0;
+    if z_m.is_finite() {
+        flags |= SENSOR_Z_VALID;
+    }
+    if f_em_n.is_finite() {
+        flags |= SENSOR_F_EM_VALID;
+    }
+    flags
+}
+
+/// Why the bridge failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    /// The CSV file could not be read (rows that do not parse are skipped, not errors).
+    #[error(transparent)]
+    Csv(#[from] wec_record::CsvError),
+    /// Publishing failed.
+    #[error(transparent)]
+    Transport(#[from] wec_transport::TransportError),
+    /// The sensors service could not be opened to count its subscribers.
+    #[error("opening `{service}` to count its subscribers: {reason}")]
+    SubscriberCount {
+        /// The service name.
+        service: String,
+        /// The iceoryx2 cause.
+        reason: String,
+    },
+    /// The UDP socket could not be bound or configured.
+    #[error("UDP socket {addr}: {source}")]
+    Bind {
+        /// The address.
+        addr: SocketAddr,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_follow_finiteness() {
+        assert_eq!(
+            validity_flags(0.0, -1e9),
+            SENSOR_Z_VALID | SENSOR_F_EM_VALID
+        );
+        assert_eq!(validity_flags(f64::NAN, 1.0), SENSOR_F_EM_VALID);
+        assert_eq!(validity_flags(1.0, f64::NEG_INFINITY), SENSOR_Z_VALID);
+        assert_eq!(validity_flags(f64::INFINITY, f64::NAN), 0);
+    }
+}

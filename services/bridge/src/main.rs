@@ -1,0 +1,277 @@
+//! `wec-bridge`: publishes sensor samples from a data-acquisition box (UDP) or a CSV file.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, anyhow};
+use clap::{Parser, Subcommand};
+use wec_bridge::{
+    DATAGRAM_LEN, Pace, ReplayConfig, SubscriberWait, UdpConfig, replay, run_udp,
+    sleep_until_or_shutdown, wait_for_subscribers,
+};
+use wec_messages::{SensorSample, sensors_service};
+use wec_record::{SensorsCsvReader, cli};
+use wec_transport::{CommonArgs, Shutdown, TopicPublisher, duration_ns, monotonic_ns, open_node};
+
+/// The hardware bridge: publishes SensorSample on wec/{id}/sensors, from a data-acquisition box
+/// over UDP or from a sensors CSV file.
+///
+/// Exit codes: 0 done (end of file, or SIGINT/SIGTERM), 1 runtime failure, 2 bad arguments or
+/// unreadable input file. Logs go to stderr (RUST_LOG sets the level); summaries to stdout.
+#[derive(Debug, Parser)]
+#[command(name = "wec-bridge", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Replay a sensors CSV (`t_s,z_m,f_em_n[,seq]`), then exit 0.
+    ///
+    /// seq comes from the file's seq column, or is the row index if the file has none;
+    /// sample_time_ns = round(t_s * 1e9). Rows that do not parse are skipped with a warning
+    /// naming their line, counted, and never published. Validity flags are set from the
+    /// finiteness of z_m and f_em_n.
+    Csv(CsvArgs),
+    /// Receive one 40-byte datagram per sample and publish it, until SIGINT/SIGTERM.
+    ///
+    /// Datagram, little-endian: magic u32 "WEC1" (0x31434557), wec_id u32, seq u64,
+    /// sample_time_ns u64, z_m f64, f_em_n f64. Truncated, oversized, bad-magic and
+    /// other-WEC datagrams are counted and dropped; non-finite values are published with
+    /// their validity flag cleared. Counters are logged every 10 s and at exit.
+    Udp(UdpArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct CsvArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+
+    /// The sensors CSV to replay.
+    #[arg(long, value_name = "FILE")]
+    file: PathBuf,
+
+    /// `file`: publish at the file's time stamps (absolute deadlines, no drift); `max`: as
+    /// fast as allowed by --max-rate.
+    #[arg(long, value_enum, default_value_t = Pace::File)]
+    pace: Pace,
+
+    /// Average rate of --pace max, samples/s (bursts of 64): keep it below what the slowest
+    /// subscriber can take, or its 4096-sample queue overflows and drops the oldest samples.
+    #[arg(long, value_name = "HZ", default_value = "20000", value_parser = cli::positive_number)]
+    max_rate: f64,
+
+    /// WEC id of the published samples.
+    #[arg(long, default_value_t = 0, value_name = "ID")]
+    wec: u32,
+
+    /// Before the first sample, wait until the sensors service has at least N subscribers
+    /// (0: do not wait), so the replay does not start into the void.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    wait_subscribers: usize,
+
+    /// Longest wait for --wait-subscribers, seconds; exit 1 if they do not appear.
+    #[arg(long, value_name = "S", default_value = "10", value_parser = cli::positive_seconds)]
+    wait_timeout: Duration,
+
+    /// Sleep this long before the first sample (after the subscriber wait), seconds: gives
+    /// subscribers that are not counted (or --wait-subscribers 0) time to start.
+    #[arg(long, value_name = "S", default_value = "0", value_parser = cli::non_negative_seconds)]
+    start_delay: Duration,
+
+    /// Keep the publisher alive this long after the last row, seconds, before exiting. A
+    /// subscriber maps the bridge's shared memory at its first receive after the bridge
+    /// appeared; samples it has not mapped yet are lost if the bridge is already gone.
+    #[arg(long, value_name = "S", default_value = "0.5", value_parser = cli::non_negative_seconds)]
+    linger: Duration,
+}
+
+#[derive(Debug, clap::Args)]
+struct UdpArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+
+    /// Address and port to receive datagrams on, e.g. 0.0.0.0:5005.
+    #[arg(long, value_name = "ADDR")]
+    listen: SocketAddr,
+
+    /// WEC id: datagrams carrying another id are dropped and counted.
+    #[arg(long, default_value_t = 0, value_name = "ID")]
+    wec: u32,
+
+    /// Sample period of the acquisition box, seconds (for the rate report, and to log a
+    /// silence of 10 periods).
+    #[arg(long, value_name = "S", value_parser = cli::positive_seconds)]
+    period: Duration,
+}
+
+enum Failure {
+    /// Bad arguments or input file: exit code 2.
+    Usage(anyhow::Error),
+    /// Anything that went wrong while running: exit code 1.
+    Runtime(anyhow::Error),
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure::Runtime(e.into())
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Csv(args) => {
+            args.common.init_logging();
+            run_csv(args)
+        }
+        Command::Udp(args) => {
+            args.common.init_logging();
+            run_udp_bridge(args)
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Usage(e)) => {
+            tracing::error!("{}", cli::describe(e.chain()));
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(e)) => {
+            tracing::error!("{}", cli::describe(e.chain()));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
+    let shutdown = Shutdown::install()?;
+    let mut rows = SensorsCsvReader::open(&args.file).map_err(|e| Failure::Usage(e.into()))?;
+    let service = sensors_service(args.wec);
+    let node = open_node(&args.common.prefix, &format!("wec-bridge-csv-{}", args.wec))?;
+    let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?;
+
+    if args.wait_subscribers > 0 {
+        tracing::info!(
+            service,
+            n = args.wait_subscribers,
+            "waiting for subscribers (at most {:?})",
+            args.wait_timeout
+        );
+        match wait_for_subscribers(
+            &node,
+            &service,
+            args.wait_subscribers,
+            args.wait_timeout,
+            &shutdown,
+        )? {
+            SubscriberWait::Ready(n) => tracing::info!(service, subscribers = n, "subscribed"),
+            SubscriberWait::Shutdown => return Ok(()),
+            SubscriberWait::TimedOut(n) => {
+                return Err(Failure::Runtime(anyhow!(
+                    "`{service}` has {n} subscriber(s) after {:?}, {} requested: nothing \
+                     published (start the subscribers first, or lower --wait-subscribers)",
+                    args.wait_timeout,
+                    args.wait_subscribers
+                )));
+            }
+        }
+    }
+    if !sleep_until_or_shutdown(
+        monotonic_ns().saturating_add(duration_ns(args.start_delay)),
+        &shutdown,
+    ) {
+        return Ok(());
+    }
+
+    let config = ReplayConfig {
+        wec_id: args.wec,
+        pace: args.pace,
+        max_rate_hz: args.max_rate,
+    };
+    tracing::info!(
+        file = %args.file.display(),
+        service,
+        pace = ?args.pace,
+        seq_column = rows.has_seq(),
+        "replaying"
+    );
+    let summary = replay(&mut rows, &publisher, &config, &shutdown)
+        .with_context(|| format!("replaying {}", args.file.display()))?;
+    let malformed_lines = if summary.malformed == 0 {
+        String::new()
+    } else {
+        let lines: Vec<String> = summary
+            .malformed_lines
+            .iter()
+            .map(|l| l.to_string())
+            .collect();
+        let more = if summary.malformed > lines.len() as u64 {
+            ", ..."
+        } else {
+            ""
+        };
+        format!(" (lines {}{more})", lines.join(", "))
+    };
+    let rate = summary.published as f64 / summary.elapsed.as_secs_f64().max(1e-9);
+    let end = if summary.interrupted {
+        "stopped by signal"
+    } else {
+        "end of file"
+    };
+    tracing::info!(
+        published = summary.published,
+        malformed = summary.malformed,
+        time_backwards = summary.time_backwards,
+        z_invalid = summary.z_invalid,
+        f_em_invalid = summary.f_em_invalid,
+        elapsed_s = summary.elapsed.as_secs_f64(),
+        "replay finished: {end}"
+    );
+    println!(
+        "wec-bridge csv: {} of {} rows published on `{service}` in {:.3} s ({rate:.0}/s), \
+         {} malformed skipped{malformed_lines}, {} time stamps backwards, \
+         {} with invalid z, {} with invalid f_em; {end}",
+        summary.published,
+        summary.rows,
+        summary.elapsed.as_secs_f64(),
+        summary.malformed,
+        summary.time_backwards,
+        summary.z_invalid,
+        summary.f_em_invalid,
+    );
+    if summary.published == 0 && !summary.interrupted {
+        tracing::warn!("{}: no valid row to publish", args.file.display());
+    }
+    if summary.published > 0 && !summary.interrupted {
+        sleep_until_or_shutdown(
+            monotonic_ns().saturating_add(duration_ns(args.linger)),
+            &shutdown,
+        );
+    }
+    Ok(())
+}
+
+fn run_udp_bridge(args: &UdpArgs) -> Result<(), Failure> {
+    let shutdown = Shutdown::install()?;
+    let service = sensors_service(args.wec);
+    let node = open_node(&args.common.prefix, &format!("wec-bridge-udp-{}", args.wec))?;
+    let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?;
+    let socket = wec_bridge::udp::bind(args.listen)?;
+    tracing::info!(
+        listen = %args.listen,
+        service,
+        period_s = args.period.as_secs_f64(),
+        "receiving {DATAGRAM_LEN}-byte datagrams"
+    );
+    let config = UdpConfig {
+        wec_id: args.wec,
+        period: args.period,
+    };
+    let counters = run_udp(&socket, &publisher, &config, &shutdown)?;
+    tracing::info!("udp bridge stopped: {counters}");
+    println!("wec-bridge udp: {counters}");
+    Ok(())
+}

@@ -1,0 +1,365 @@
+//! The controller's event loop: wait for estimates, compute the reference velocity, measure
+//! the latency, report once a second.
+
+use std::io::{self, Write};
+use std::time::Duration;
+
+use serde::Serialize;
+use wec_messages::{Estimate, FilterKind, estimate_service};
+use wec_record::{SeqTracker, write_estimate_fields};
+use wec_transport::{
+    IpcNode, Shutdown, TopicSubscriber, TransportError, WaitConfig, WaitOutcome, Waiter,
+    duration_ns, monotonic_ns,
+};
+
+use crate::control::ImpedanceMatching;
+use crate::latency::{LatencyStats, LatencySummary};
+
+/// Header of the `--record` CSV: the estimate columns, then the controller's own.
+pub const RECORD_HEADER: &str =
+    "t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq,v_ref_mps,latency_ns";
+
+/// What the controller subscribes to and how.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig {
+    /// The WEC.
+    pub wec_id: u32,
+    /// Whose estimates: the EKF's or the KF's.
+    pub filter: FilterKind,
+    /// The control law.
+    pub law: ImpedanceMatching,
+    /// How to wait for estimates.
+    pub wait: WaitConfig,
+    /// Stop after this long (`None`: until shutdown).
+    pub duration: Option<Duration>,
+}
+
+/// Why the controller stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    /// Subscribing, waiting or receiving failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// Writing the `--record` file failed.
+    #[error("writing the record file: {0}")]
+    Record(io::Error),
+}
+
+/// The last estimate received and the reference computed from it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LastEstimate {
+    /// Its sequence number.
+    pub seq: u64,
+    /// Estimated excitation force, N.
+    pub f_ex_n: f64,
+    /// Estimated heave velocity, m/s.
+    pub v_mps: f64,
+    /// Reference velocity, m/s.
+    pub v_ref_mps: f64,
+}
+
+/// The final summary, also written as JSON by `--json-summary`.
+///
+/// JSON keys: `service`, `wec_id`, `filter` (`"ekf"`/`"kf"`), `wait`, `peak_period_s`,
+/// `radiation_damping_n_s_per_m`, `duration_s`, `estimates`, `rate_hz`, `lost` (missing
+/// sequence numbers), `gaps`, `backwards`, `latency_ns` (`null` if no estimate arrived, else
+/// `count`, `min`, `mean`, `p50`, `p90`, `p99`, `p99_9`, `max`, all in ns) and `last`
+/// (`null` or `seq`, `f_ex_n`, `v_mps`, `v_ref_mps`; a non-finite value is `null`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// The estimate service.
+    pub service: String,
+    /// The WEC.
+    pub wec_id: u32,
+    /// The filter.
+    pub filter: &'static str,
+    /// The wait mode.
+    pub wait: &'static str,
+    /// Tp of the control law, s.
+    pub peak_period_s: f64,
+    /// B(omega_p) of the control law, N s/m.
+    pub radiation_damping_n_s_per_m: f64,
+    /// Run time, s.
+    pub duration_s: f64,
+    /// Estimates received.
+    pub estimates: u64,
+    /// Estimates per second over the run.
+    pub rate_hz: f64,
+    /// Sequence numbers missing between received estimates (lost samples or estimates).
+    pub lost: u64,
+    /// Runs of missing sequence numbers.
+    pub gaps: u64,
+    /// Backward jumps of the sequence number (estimator or plant restarts).
+    pub backwards: u64,
+    /// End-to-end latency, sensor send to controller receipt.
+    pub latency_ns: Option<LatencySummary>,
+    /// The last estimate.
+    pub last: Option<LastEstimate>,
+}
+
+impl Summary {
+    /// Prints the human-readable summary (two lines).
+    pub fn print(&self, out: &mut impl Write) -> io::Result<()> {
+        writeln!(
+            out,
+            "summary: {} estimates from `{}` in {:.3} s ({:.1}/s), lost {} ({} gaps, {} backwards)",
+            self.estimates,
+            self.service,
+            self.duration_s,
+            self.rate_hz,
+            self.lost,
+            self.gaps,
+            self.backwards
+        )?;
+        match &self.latency_ns {
+            None => writeln!(out, "latency: no estimates received"),
+            Some(l) => writeln!(
+                out,
+                "latency (sensor send -> controller receipt), us: p50 {:.1}  p90 {:.1}  \
+                 p99 {:.1}  p99.9 {:.1}  max {:.1}  (min {:.1}, mean {:.1}, n = {})",
+                us(l.p50),
+                us(l.p90),
+                us(l.p99),
+                us(l.p99_9),
+                us(l.max),
+                us(l.min),
+                l.mean * 1e-3,
+                l.count
+            ),
+        }
+    }
+}
+
+fn us(ns: u64) -> f64 {
+    ns as f64 * 1e-3
+}
+
+/// Runs the controller until `config.duration` has passed or `shutdown` is requested.
+///
+/// Writes one CSV row per estimate to `record` (header [`RECORD_HEADER`]) and one report
+/// line per second to `report`:
+///
+/// ```text
+/// t_s=3 est_per_s=1000 f_ex_n=151234.5 v_mps=0.4123 v_ref_mps=36.2011 lat_p50_us=41.2 lat_p99_us=97.0 lat_max_us=180.3 lost=0
+/// ```
+///
+/// Report write errors are ignored (nobody reading stdout must not stop a controller).
+pub fn run(
+    node: &IpcNode,
+    config: &ControllerConfig,
+    shutdown: &Shutdown,
+    mut record: Option<&mut dyn Write>,
+    report: &mut dyn Write,
+) -> Result<Summary, ControllerError> {
+    // 1. Subscribe to the estimates of one WEC. The service is created if the estimator is
+    //    not running yet, so the controller may start first.
+    let service = estimate_service(config.wec_id, config.filter);
+    let estimates = [TopicSubscriber::<Estimate>::open(node, &service)?];
+    let mut waiter = Waiter::new(config.wait)?;
+    if let Some(w) = record.as_deref_mut() {
+        writeln!(w, "{RECORD_HEADER}").map_err(ControllerError::Record)?;
+    }
+
+    let start_ns = monotonic_ns();
+    let stop_ns = config
+        .duration
+        .map(|d| start_ns.saturating_add(duration_ns(d)));
+    let mut next_report_ns = start_ns + 1_000_000_000;
+    let mut latency = LatencyStats::new(); // fixed buckets: no allocation per estimate
+    let mut seq = SeqTracker::new();
+    let mut last: Option<LastEstimate> = None;
+    let mut count = 0u64;
+    let mut count_at_last_report = 0u64;
+
+    loop {
+        // 2. Sleep until the estimator publishes (or poll, per --wait); at least every 100 ms
+        //    the wait returns so the loop sees shutdown and the report timer.
+        let outcome = waiter.wait(&estimates, shutdown)?;
+
+        // 3. Drain every queued estimate, not just one per wake-up.
+        while let Some(e) = estimates[0].try_recv()? {
+            // End-to-end latency: the sensor publisher stamped `send_time_ns` with the same
+            // CLOCK_MONOTONIC, and the estimator passed it on as `sensor_send_time_ns`.
+            let latency_ns = monotonic_ns().saturating_sub(e.sensor_send_time_ns);
+            latency.record(latency_ns);
+            seq.observe(e.seq);
+            count += 1;
+
+            // 4. The control law. A real controller would now check `e.flags` (converging,
+            //    rejected, stale) and command its power take-off to track v_ref.
+            let v_ref_mps = config.law.reference_velocity_mps(e.f_ex_n);
+            last = Some(LastEstimate {
+                seq: e.seq,
+                f_ex_n: e.f_ex_n,
+                v_mps: e.v_mps,
+                v_ref_mps,
+            });
+
+            if let Some(w) = record.as_deref_mut() {
+                write_estimate_fields(w, &e)
+                    .and_then(|()| writeln!(w, ",{v_ref_mps},{latency_ns}"))
+                    .map_err(ControllerError::Record)?;
+            }
+        }
+
+        // 5. Once a second: one line, then a fresh latency window.
+        let now = monotonic_ns();
+        if now >= next_report_ns {
+            let _ = write_report_line(
+                report,
+                (now - start_ns) / 1_000_000_000,
+                count - count_at_last_report,
+                &last,
+                &latency,
+                seq.lost,
+            );
+            latency.reset_window();
+            count_at_last_report = count;
+            while next_report_ns <= now {
+                next_report_ns += 1_000_000_000;
+            }
+        }
+
+        if outcome == WaitOutcome::Shutdown || stop_ns.is_some_and(|stop| now >= stop) {
+            break;
+        }
+    }
+
+    if let Some(w) = record {
+        w.flush().map_err(ControllerError::Record)?;
+    }
+    let duration_s = (monotonic_ns() - start_ns) as f64 * 1e-9;
+    Ok(Summary {
+        service,
+        wec_id: config.wec_id,
+        filter: config.filter.as_str(),
+        wait: config.wait.mode.as_str(),
+        peak_period_s: config.law.peak_period_s,
+        radiation_damping_n_s_per_m: config.law.radiation_damping_n_s_per_m,
+        duration_s,
+        estimates: count,
+        rate_hz: count as f64 / duration_s.max(1e-9),
+        lost: seq.lost,
+        gaps: seq.gaps,
+        backwards: seq.backwards,
+        latency_ns: latency.summary(),
+        last,
+    })
+}
+
+fn write_report_line(
+    out: &mut dyn Write,
+    t_s: u64,
+    estimates: u64,
+    last: &Option<LastEstimate>,
+    latency: &LatencyStats,
+    lost: u64,
+) -> io::Result<()> {
+    write!(out, "t_s={t_s} est_per_s={estimates}")?;
+    match last {
+        Some(l) => write!(
+            out,
+            " f_ex_n={:.1} v_mps={:.4} v_ref_mps={:.4}",
+            l.f_ex_n, l.v_mps, l.v_ref_mps
+        )?,
+        None => write!(out, " f_ex_n=- v_mps=- v_ref_mps=-")?,
+    }
+    match latency.window() {
+        Some(w) => write!(
+            out,
+            " lat_p50_us={:.1} lat_p99_us={:.1} lat_max_us={:.1}",
+            us(w.p50_ns),
+            us(w.p99_ns),
+            us(w.max_ns)
+        )?,
+        None => write!(out, " lat_p50_us=- lat_p99_us=- lat_max_us=-")?,
+    }
+    writeln!(out, " lost={lost}")?;
+    out.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wec_config::HydroTable;
+    use wec_messages::ESTIMATE_CONVERGING;
+    use wec_transport::{TopicPublisher, open_node, remove_prefix_files};
+
+    #[test]
+    fn record_header_extends_the_estimates_header() {
+        assert_eq!(
+            RECORD_HEADER,
+            format!("{},v_ref_mps,latency_ns", wec_record::ESTIMATES_HEADER)
+        );
+    }
+
+    /// In-process: estimates queued before the run, a gap among them; the run must see them
+    /// all, compute v_ref, measure the latency and write the record.
+    #[test]
+    fn processes_queued_estimates() {
+        let prefix = format!("wecctl{}_", std::process::id());
+        {
+            let node = open_node(&prefix, "controller_test").unwrap();
+            let law = ImpedanceMatching::new(13.0, &HydroTable::default()).unwrap();
+            let config = ControllerConfig {
+                wec_id: 2,
+                filter: FilterKind::Kf,
+                law,
+                wait: WaitConfig::event(),
+                duration: Some(Duration::from_millis(1200)),
+            };
+            let service = estimate_service(2, FilterKind::Kf);
+            // run() opens its own subscriber (history 0: it sees only later samples), so the
+            // estimates come from a thread that starts publishing once run() is subscribed.
+            let publisher_prefix = prefix.clone();
+            let publisher = std::thread::spawn(move || {
+                let node = open_node(&publisher_prefix, "controller_test_pub").unwrap();
+                let publisher = TopicPublisher::<Estimate>::open(&node, &service).unwrap();
+                std::thread::sleep(Duration::from_millis(300));
+                for seq in (0..50).chain(53..100) {
+                    publisher
+                        .send_with(|e| {
+                            e.seq = seq;
+                            e.sample_time_ns = seq * 1_000_000;
+                            e.f_ex_n = 2.0 * law.radiation_damping_n_s_per_m;
+                            e.flags = ESTIMATE_CONVERGING;
+                            e.sensor_send_time_ns = monotonic_ns() - 50_000;
+                        })
+                        .unwrap();
+                }
+            });
+            let mut record = Vec::new();
+            let mut report = Vec::new();
+            let summary = run(
+                &node,
+                &config,
+                &Shutdown::new(),
+                Some(&mut record),
+                &mut report,
+            )
+            .unwrap();
+            publisher.join().unwrap();
+            assert_eq!(summary.estimates, 97);
+            assert_eq!((summary.lost, summary.gaps), (3, 1));
+            assert_eq!(summary.last.unwrap().v_ref_mps, 1.0);
+            let l = summary.latency_ns.unwrap();
+            assert!(l.min >= 50_000 && l.count == 97, "{l:?}");
+            let text = String::from_utf8(record).unwrap();
+            let lines: Vec<&str> = text.lines().collect();
+            assert_eq!(lines.len(), 98);
+            assert_eq!(lines[0], RECORD_HEADER);
+            assert!(lines[1].starts_with("0,"), "{}", lines[1]);
+            assert!(
+                lines[1].contains(",1,0,1,"),
+                "flags 1, seq 0, v_ref 1: {}",
+                lines[1]
+            );
+            let report = String::from_utf8(report).unwrap();
+            assert!(report.starts_with("t_s=1 est_per_s=97 "), "{report}");
+            let json = serde_json::to_value(&summary).unwrap();
+            assert_eq!(json["latency_ns"]["count"], 97);
+            assert_eq!(json["filter"], "kf");
+        }
+        remove_prefix_files(&prefix).unwrap();
+    }
+}
