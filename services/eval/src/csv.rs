@@ -563,6 +563,7 @@ mod tests {
         let p = std::env::temp_dir().join(format!("wec-eval-est-{}.csv", std::process::id()));
         let e = Estimate {
             seq: 42,
+            sample_time_ns: 42_000_000,
             f_ex_n: 0.1 + 0.2,
             v_mps: -1.0 / 3.0,
             z_m: 1e-300,
@@ -582,7 +583,7 @@ mod tests {
                 r.t_s, r.f_ex_n, r.v_mps, r.z_m, r.var_f_ex, r.var_v, r.nis, r.flags, r.seq
             ),
             (
-                0.042,
+                42_000_000.0 * 1e-9,
                 e.f_ex_n,
                 e.v_mps,
                 e.z_m,

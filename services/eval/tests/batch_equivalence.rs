@@ -57,7 +57,10 @@ fn batch_on_a_record_equals_the_in_process_run() {
         assert_eq!(rows.len(), in_process[k].len());
         for (i, (r, e)) in rows.iter().zip(&in_process[k]).enumerate() {
             let bits = |x: f64| x.to_bits();
-            assert_eq!(bits(r.t_s), bits(t_s[i]), "{filter:?} row {i}");
+            // Rows carry the sample time as the live pipeline records it (ns, then s).
+            let t_row = wec_record::csv::t_s(e.sample_time_ns);
+            assert_eq!(bits(r.t_s), bits(t_row), "{filter:?} row {i}");
+            assert!((t_row - t_s[i]).abs() < 1e-12, "{filter:?} row {i}");
             assert_eq!(
                 [r.f_ex_n, r.v_mps, r.z_m, r.var_f_ex, r.var_v, r.nis].map(bits),
                 [
