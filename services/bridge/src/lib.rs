@@ -7,7 +7,7 @@
 //!
 //! * [`udp`]: `wec-bridge udp` receives one datagram per sample from a data-acquisition box;
 //!   the wire format is in [`datagram`] ([`encode_datagram`], [`decode_datagram`]);
-//! * [`replay`]: `wec-bridge csv` replays a sensors CSV (the recorder's or `wec-sim record`'s
+//! * [`replay`](mod@replay): `wec-bridge csv` replays a sensors CSV (the recorder's or `wec-sim record`'s
 //!   format, read with [`wec_record::SensorsCsvReader`]) at the file's pace or as fast as
 //!   the subscribers can take it.
 //!

@@ -262,6 +262,15 @@ mod tests {
     use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, sensors_service};
     use wec_transport::{TopicSubscriber, open_node, remove_prefix_files};
 
+    /// Removes the test's iceoryx2 files when dropped, also when the test panics.
+    struct RemovePrefixFiles(String);
+
+    impl Drop for RemovePrefixFiles {
+        fn drop(&mut self) {
+            let _ = remove_prefix_files(&self.0);
+        }
+    }
+
     #[test]
     fn sleep_returns_false_on_shutdown_and_true_past_deadline() {
         let shutdown = Shutdown::new();
@@ -278,61 +287,57 @@ mod tests {
     #[test]
     fn replays_valid_rows_only_and_keeps_the_file_timing() {
         let prefix = format!("wecbrg{}_", std::process::id());
-        {
-            let node = open_node(&prefix, "replay_test").unwrap();
-            let service = sensors_service(4);
-            let shutdown = Shutdown::new();
-            assert_eq!(
-                wait_for_subscribers(&node, &service, 1, Duration::from_millis(30), &shutdown)
-                    .unwrap(),
-                SubscriberWait::TimedOut(0)
-            );
-            let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
-            assert_eq!(
-                wait_for_subscribers(&node, &service, 1, Duration::from_secs(1), &shutdown)
-                    .unwrap(),
-                SubscriberWait::Ready(1)
-            );
-            let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
-            // the subscriber connects to the new publisher (maps its data segment)
-            assert!(!subscriber.has_samples().unwrap());
-            let text = "t_s,z_m,f_em_n,seq\n0.5,1,2,10\n0.51,oops,2,11\n0.52,NaN,3,12\n0.53,4,inf,13\n0.54,5,6\n0.55,7,8,15\n";
-            let mut rows = SensorsCsvReader::from_reader(text.as_bytes(), "t.csv").unwrap();
-            let config = ReplayConfig {
-                wec_id: 4,
-                pace: Pace::File,
-                max_rate_hz: 1e4,
-            };
-            let summary = replay(&mut rows, &publisher, &config, &shutdown).unwrap();
-            assert_eq!(
-                (summary.rows, summary.published, summary.malformed),
-                (6, 4, 2)
-            );
-            assert_eq!(summary.malformed_lines, [3, 6]);
-            assert_eq!((summary.z_invalid, summary.f_em_invalid), (1, 1));
-            assert!(!summary.interrupted);
-            // samples delivered before the publisher goes away stay readable
-            drop(publisher);
-            // 0.5 s to 0.55 s in the file: 50 ms of replay
-            assert!(
-                summary.elapsed >= Duration::from_millis(50),
-                "{:?}",
-                summary.elapsed
-            );
-            let mut got = Vec::new();
-            while let Some(s) = subscriber.try_recv().unwrap() {
-                got.push(s);
-            }
-            let seqs: Vec<u64> = got.iter().map(|s| s.seq).collect();
-            assert_eq!(seqs, [10, 12, 13, 15]);
-            assert_eq!(got[0].sample_time_ns, 500_000_000);
-            assert_eq!(got[0].flags, SENSOR_Z_VALID | SENSOR_F_EM_VALID);
-            assert_eq!(got[1].flags, SENSOR_F_EM_VALID);
-            assert_eq!(got[2].flags, SENSOR_Z_VALID);
-            assert!(got.iter().all(|s| s.wec_id == 4 && s.send_time_ns > 0));
-            let spacing = got[3].send_time_ns - got[0].send_time_ns;
-            assert!(spacing >= 50_000_000, "{spacing} ns");
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "replay_test").unwrap();
+        let service = sensors_service(4);
+        let shutdown = Shutdown::new();
+        assert_eq!(
+            wait_for_subscribers(&node, &service, 1, Duration::from_millis(30), &shutdown).unwrap(),
+            SubscriberWait::TimedOut(0)
+        );
+        let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
+        assert_eq!(
+            wait_for_subscribers(&node, &service, 1, Duration::from_secs(1), &shutdown).unwrap(),
+            SubscriberWait::Ready(1)
+        );
+        let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
+        // the subscriber connects to the new publisher (maps its data segment)
+        assert!(!subscriber.has_samples().unwrap());
+        let text = "t_s,z_m,f_em_n,seq\n0.5,1,2,10\n0.51,oops,2,11\n0.52,NaN,3,12\n0.53,4,inf,13\n0.54,5,6\n0.55,7,8,15\n";
+        let mut rows = SensorsCsvReader::from_reader(text.as_bytes(), "t.csv").unwrap();
+        let config = ReplayConfig {
+            wec_id: 4,
+            pace: Pace::File,
+            max_rate_hz: 1e4,
+        };
+        let summary = replay(&mut rows, &publisher, &config, &shutdown).unwrap();
+        assert_eq!(
+            (summary.rows, summary.published, summary.malformed),
+            (6, 4, 2)
+        );
+        assert_eq!(summary.malformed_lines, [3, 6]);
+        assert_eq!((summary.z_invalid, summary.f_em_invalid), (1, 1));
+        assert!(!summary.interrupted);
+        // samples delivered before the publisher goes away stay readable
+        drop(publisher);
+        // 0.5 s to 0.55 s in the file: 50 ms of replay
+        assert!(
+            summary.elapsed >= Duration::from_millis(50),
+            "{:?}",
+            summary.elapsed
+        );
+        let mut got = Vec::new();
+        while let Some(s) = subscriber.try_recv().unwrap() {
+            got.push(s);
         }
-        remove_prefix_files(&prefix).unwrap();
+        let seqs: Vec<u64> = got.iter().map(|s| s.seq).collect();
+        assert_eq!(seqs, [10, 12, 13, 15]);
+        assert_eq!(got[0].sample_time_ns, 500_000_000);
+        assert_eq!(got[0].flags, SENSOR_Z_VALID | SENSOR_F_EM_VALID);
+        assert_eq!(got[1].flags, SENSOR_F_EM_VALID);
+        assert_eq!(got[2].flags, SENSOR_Z_VALID);
+        assert!(got.iter().all(|s| s.wec_id == 4 && s.send_time_ns > 0));
+        let spacing = got[3].send_time_ns - got[0].send_time_ns;
+        assert!(spacing >= 50_000_000, "{spacing} ns");
     }
 }

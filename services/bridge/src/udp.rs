@@ -221,84 +221,91 @@ mod tests {
     use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, sensors_service};
     use wec_transport::{TopicSubscriber, open_node, remove_prefix_files};
 
+    /// Removes the test's iceoryx2 files when dropped, also when the test panics.
+    struct RemovePrefixFiles(String);
+
+    impl Drop for RemovePrefixFiles {
+        fn drop(&mut self) {
+            let _ = remove_prefix_files(&self.0);
+        }
+    }
+
     /// In-process: datagrams over loopback, good and bad, then shutdown from another thread.
     #[test]
     fn publishes_valid_datagrams_and_counts_the_rest() {
         let prefix = format!("wecudp{}_", std::process::id());
-        {
-            let node = open_node(&prefix, "udp_test").unwrap();
-            let service = sensors_service(7);
-            let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
-            let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
-            let socket = bind("127.0.0.1:0".parse().unwrap()).unwrap();
-            let addr = socket.local_addr().unwrap();
-            let shutdown = Shutdown::new();
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "udp_test").unwrap();
+        let service = sensors_service(7);
+        let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
+        let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
+        let socket = bind("127.0.0.1:0".parse().unwrap()).unwrap();
+        let addr = socket.local_addr().unwrap();
+        let shutdown = Shutdown::new();
 
-            let sender_shutdown = shutdown.clone();
-            let sender = std::thread::spawn(move || {
-                let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
-                let good = |seq: u64, z_m: f64| {
-                    encode_datagram(&Datagram {
-                        wec_id: 7,
-                        seq,
-                        sample_time_ns: seq * 1000,
-                        z_m,
-                        f_em_n: 1.5,
-                    })
-                };
-                tx.send_to(&good(0, 0.1), addr).unwrap();
-                tx.send_to(&good(1, 0.1)[..39], addr).unwrap();
-                let mut long = [0u8; 100];
-                long[..40].copy_from_slice(&good(1, 0.1));
-                tx.send_to(&long, addr).unwrap();
-                tx.send_to(&long[..41], addr).unwrap();
-                let mut bad = good(1, 0.1);
-                bad[0] = 0;
-                tx.send_to(&bad, addr).unwrap();
-                let mut other = good(1, 0.1);
-                other[4] = 8;
-                tx.send_to(&other, addr).unwrap();
-                tx.send_to(&good(1, f64::NAN), addr).unwrap();
-                tx.send_to(&good(3, f64::INFINITY), addr).unwrap();
-                std::thread::sleep(Duration::from_millis(300));
-                sender_shutdown.request();
-            });
-            let config = UdpConfig {
-                wec_id: 7,
-                period: Duration::from_millis(1),
+        let sender_shutdown = shutdown.clone();
+        let sender = std::thread::spawn(move || {
+            let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+            let good = |seq: u64, z_m: f64| {
+                encode_datagram(&Datagram {
+                    wec_id: 7,
+                    seq,
+                    sample_time_ns: seq * 1000,
+                    z_m,
+                    f_em_n: 1.5,
+                })
             };
-            let counters = run_udp(&socket, &publisher, &config, &shutdown).unwrap();
-            sender.join().unwrap();
+            tx.send_to(&good(0, 0.1), addr).unwrap();
+            tx.send_to(&good(1, 0.1)[..39], addr).unwrap();
+            let mut long = [0u8; 100];
+            long[..40].copy_from_slice(&good(1, 0.1));
+            tx.send_to(&long, addr).unwrap();
+            tx.send_to(&long[..41], addr).unwrap();
+            let mut bad = good(1, 0.1);
+            bad[0] = 0;
+            tx.send_to(&bad, addr).unwrap();
+            let mut other = good(1, 0.1);
+            other[4] = 8;
+            tx.send_to(&other, addr).unwrap();
+            tx.send_to(&good(1, f64::NAN), addr).unwrap();
+            tx.send_to(&good(3, f64::INFINITY), addr).unwrap();
+            std::thread::sleep(Duration::from_millis(300));
+            sender_shutdown.request();
+        });
+        let config = UdpConfig {
+            wec_id: 7,
+            period: Duration::from_millis(1),
+        };
+        let counters = run_udp(&socket, &publisher, &config, &shutdown).unwrap();
+        sender.join().unwrap();
 
-            assert_eq!(counters.datagrams, 8);
-            assert_eq!(counters.published, 3);
-            assert_eq!(
-                (
-                    counters.truncated,
-                    counters.oversized,
-                    counters.bad_magic,
-                    counters.wrong_wec
-                ),
-                (1, 2, 1, 1)
-            );
-            assert_eq!((counters.z_invalid, counters.f_em_invalid), (2, 0));
-            assert_eq!((counters.seq.gaps, counters.seq.lost), (1, 1));
-            assert_eq!(
-                counters.silences, 1,
-                "300 ms without input after the last sample"
-            );
+        assert_eq!(counters.datagrams, 8);
+        assert_eq!(counters.published, 3);
+        assert_eq!(
+            (
+                counters.truncated,
+                counters.oversized,
+                counters.bad_magic,
+                counters.wrong_wec
+            ),
+            (1, 2, 1, 1)
+        );
+        assert_eq!((counters.z_invalid, counters.f_em_invalid), (2, 0));
+        assert_eq!((counters.seq.gaps, counters.seq.lost), (1, 1));
+        assert_eq!(
+            counters.silences, 1,
+            "300 ms without input after the last sample"
+        );
 
-            let mut got = Vec::new();
-            while let Some(s) = subscriber.try_recv().unwrap() {
-                got.push(s);
-            }
-            assert_eq!(got.iter().map(|s| s.seq).collect::<Vec<_>>(), [0, 1, 3]);
-            assert_eq!(got[0].flags, SENSOR_Z_VALID | SENSOR_F_EM_VALID);
-            assert_eq!(got[1].flags, SENSOR_F_EM_VALID);
-            assert!(got[1].z_m.is_nan());
-            assert_eq!(got[2].flags, SENSOR_F_EM_VALID);
-            assert_eq!((got[2].wec_id, got[2].sample_time_ns), (7, 3000));
+        let mut got = Vec::new();
+        while let Some(s) = subscriber.try_recv().unwrap() {
+            got.push(s);
         }
-        remove_prefix_files(&prefix).unwrap();
+        assert_eq!(got.iter().map(|s| s.seq).collect::<Vec<_>>(), [0, 1, 3]);
+        assert_eq!(got[0].flags, SENSOR_Z_VALID | SENSOR_F_EM_VALID);
+        assert_eq!(got[1].flags, SENSOR_F_EM_VALID);
+        assert!(got[1].z_m.is_nan());
+        assert_eq!(got[2].flags, SENSOR_F_EM_VALID);
+        assert_eq!((got[2].wec_id, got[2].sample_time_ns), (7, 3000));
     }
 }

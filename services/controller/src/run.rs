@@ -285,6 +285,15 @@ mod tests {
     use wec_messages::ESTIMATE_CONVERGING;
     use wec_transport::{TopicPublisher, open_node, remove_prefix_files};
 
+    /// Removes the test's iceoryx2 files when dropped, also when the test panics.
+    struct RemovePrefixFiles(String);
+
+    impl Drop for RemovePrefixFiles {
+        fn drop(&mut self) {
+            let _ = remove_prefix_files(&self.0);
+        }
+    }
+
     #[test]
     fn record_header_extends_the_estimates_header() {
         assert_eq!(
@@ -298,68 +307,66 @@ mod tests {
     #[test]
     fn processes_queued_estimates() {
         let prefix = format!("wecctl{}_", std::process::id());
-        {
-            let node = open_node(&prefix, "controller_test").unwrap();
-            let law = ImpedanceMatching::new(13.0, &HydroTable::default()).unwrap();
-            let config = ControllerConfig {
-                wec_id: 2,
-                filter: FilterKind::Kf,
-                law,
-                wait: WaitConfig::event(),
-                duration: Some(Duration::from_millis(1200)),
-            };
-            let service = estimate_service(2, FilterKind::Kf);
-            // run() opens its own subscriber (history 0: it sees only later samples), so the
-            // estimates come from a thread that starts publishing once run() is subscribed.
-            let publisher_prefix = prefix.clone();
-            let publisher = std::thread::spawn(move || {
-                let node = open_node(&publisher_prefix, "controller_test_pub").unwrap();
-                let publisher = TopicPublisher::<Estimate>::open(&node, &service).unwrap();
-                std::thread::sleep(Duration::from_millis(300));
-                for seq in (0..50).chain(53..100) {
-                    publisher
-                        .send_with(|e| {
-                            e.seq = seq;
-                            e.sample_time_ns = seq * 1_000_000;
-                            e.f_ex_n = 2.0 * law.radiation_damping_n_s_per_m;
-                            e.flags = ESTIMATE_CONVERGING;
-                            e.sensor_send_time_ns = monotonic_ns() - 50_000;
-                        })
-                        .unwrap();
-                }
-            });
-            let mut record = Vec::new();
-            let mut report = Vec::new();
-            let summary = run(
-                &node,
-                &config,
-                &Shutdown::new(),
-                Some(&mut record),
-                &mut report,
-            )
-            .unwrap();
-            publisher.join().unwrap();
-            assert_eq!(summary.estimates, 97);
-            assert_eq!((summary.lost, summary.gaps), (3, 1));
-            assert_eq!(summary.last.unwrap().v_ref_mps, 1.0);
-            let l = summary.latency_ns.unwrap();
-            assert!(l.min >= 50_000 && l.count == 97, "{l:?}");
-            let text = String::from_utf8(record).unwrap();
-            let lines: Vec<&str> = text.lines().collect();
-            assert_eq!(lines.len(), 98);
-            assert_eq!(lines[0], RECORD_HEADER);
-            assert!(lines[1].starts_with("0,"), "{}", lines[1]);
-            assert!(
-                lines[1].contains(",1,0,1,"),
-                "flags 1, seq 0, v_ref 1: {}",
-                lines[1]
-            );
-            let report = String::from_utf8(report).unwrap();
-            assert!(report.starts_with("t_s=1 est_per_s=97 "), "{report}");
-            let json = serde_json::to_value(&summary).unwrap();
-            assert_eq!(json["latency_ns"]["count"], 97);
-            assert_eq!(json["filter"], "kf");
-        }
-        remove_prefix_files(&prefix).unwrap();
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "controller_test").unwrap();
+        let law = ImpedanceMatching::new(13.0, &HydroTable::default()).unwrap();
+        let config = ControllerConfig {
+            wec_id: 2,
+            filter: FilterKind::Kf,
+            law,
+            wait: WaitConfig::event(),
+            duration: Some(Duration::from_millis(1200)),
+        };
+        let service = estimate_service(2, FilterKind::Kf);
+        // run() opens its own subscriber (history 0: it sees only later samples), so the
+        // estimates come from a thread that starts publishing once run() is subscribed.
+        let publisher_prefix = prefix.clone();
+        let publisher = std::thread::spawn(move || {
+            let node = open_node(&publisher_prefix, "controller_test_pub").unwrap();
+            let publisher = TopicPublisher::<Estimate>::open(&node, &service).unwrap();
+            std::thread::sleep(Duration::from_millis(300));
+            for seq in (0..50).chain(53..100) {
+                publisher
+                    .send_with(|e| {
+                        e.seq = seq;
+                        e.sample_time_ns = seq * 1_000_000;
+                        e.f_ex_n = 2.0 * law.radiation_damping_n_s_per_m;
+                        e.flags = ESTIMATE_CONVERGING;
+                        e.sensor_send_time_ns = monotonic_ns() - 50_000;
+                    })
+                    .unwrap();
+            }
+        });
+        let mut record = Vec::new();
+        let mut report = Vec::new();
+        let summary = run(
+            &node,
+            &config,
+            &Shutdown::new(),
+            Some(&mut record),
+            &mut report,
+        )
+        .unwrap();
+        publisher.join().unwrap();
+        assert_eq!(summary.estimates, 97);
+        assert_eq!((summary.lost, summary.gaps), (3, 1));
+        assert_eq!(summary.last.unwrap().v_ref_mps, 1.0);
+        let l = summary.latency_ns.unwrap();
+        assert!(l.min >= 50_000 && l.count == 97, "{l:?}");
+        let text = String::from_utf8(record).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 98);
+        assert_eq!(lines[0], RECORD_HEADER);
+        assert!(lines[1].starts_with("0,"), "{}", lines[1]);
+        assert!(
+            lines[1].contains(",1,0,1,"),
+            "flags 1, seq 0, v_ref 1: {}",
+            lines[1]
+        );
+        let report = String::from_utf8(report).unwrap();
+        assert!(report.starts_with("t_s=1 est_per_s=97 "), "{report}");
+        let json = serde_json::to_value(&summary).unwrap();
+        assert_eq!(json["latency_ns"]["count"], 97);
+        assert_eq!(json["filter"], "kf");
     }
 }

@@ -10,9 +10,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::Parser;
-use wec_config::Scenario;
+use wec_config::{FilterChoice, Scenario};
 use wec_demo::procs::{Proc, sibling};
 use wec_demo::score::{Latency, Track, quantile_us};
+use wec_eval::table::{cell, paper};
 use wec_messages::{
     Estimate, EstimatorStatus, FilterKind, PlantTruth, estimate_service, status_service,
     truth_service,
@@ -87,6 +88,8 @@ fn demo(args: &Args) -> anyhow::Result<bool> {
     }
     let wec = wec_config::WecConfig::default();
     let ts = wec.sensors.period_s;
+    // The estimator models the scenario's device: in S2 it has no friction (as wec-eval does).
+    let modelled = wec_estimator::modelled_wec(&wec, &scenario);
     let transient = args.transient.unwrap_or((args.duration / 3.0).min(30.0));
     let prefix = args
         .prefix
@@ -120,21 +123,23 @@ fn demo(args: &Args) -> anyhow::Result<bool> {
     );
     let s = |x: &str| x.to_string();
     let wait = args.wait.as_str().to_string();
-    let mut estimator = Proc::start(
-        "estimator",
-        &bins[1],
-        &[
-            s("--prefix"),
-            prefix.clone(),
-            s("--wecs"),
-            s("0"),
-            s("--filter"),
-            s("both"),
-            s("--wait"),
-            wait.clone(),
-        ],
-        &args.out,
-    )?;
+    let mut estimator_args = vec![
+        s("--prefix"),
+        prefix.clone(),
+        s("--wecs"),
+        s("0"),
+        s("--filter"),
+        s("both"),
+        s("--wait"),
+        wait.clone(),
+    ];
+    if modelled != wec {
+        let path = args.out.join("wec-modelled.toml");
+        std::fs::write(&path, toml::to_string(&modelled)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        estimator_args.extend([s("--wec-config"), path.display().to_string()]);
+    }
+    let mut estimator = Proc::start("estimator", &bins[1], &estimator_args, &args.out)?;
     // The daemon is serving once its first heartbeat arrives.
     let mut waiter = Waiter::new(WaitConfig::event())?;
     let up = wait_for(
@@ -251,16 +256,26 @@ fn demo(args: &Args) -> anyhow::Result<bool> {
     let from_seq = (transient / ts).round() as u64;
     println!();
     println!(
-        "Score over t >= {transient} s (SPEC section 6; paper's EKF in parentheses for S1..S4):"
+        "Score over t >= {transient:.1} s (SPEC section 6): ours (the paper's, where it has one; it \
+         scored 600 s, a short demo scores less):"
     );
     println!(
-        "{:<8} {:>14} {:>12} {:>10} {:>9}",
+        "{:<6} {:>16} {:>16} {:>16} {:>9}",
         "filter", "NMSE f_ex [%]", "NMSE v [%]", "IED [%]", "samples"
     );
-    for (name, track) in [("EKF", &ekf), ("KF", &kf)] {
+    for (name, choice, track) in [
+        ("EKF", FilterChoice::Ekf, &ekf),
+        ("KF", FilterChoice::Kf, &kf),
+    ] {
+        let p = paper(&scenario.name, choice);
         match track.score(from_seq, ts) {
-            Some((f, v, i, n)) => println!("{name:<8} {f:>14.2} {v:>12.2} {i:>10.2} {n:>9}"),
-            None => println!("{name:<8} {:>14}", "(too few samples to score)"),
+            Some((f, v, i, n)) => println!(
+                "{name:<6} {:>16} {:>16} {:>16} {n:>9}",
+                cell(f, p.and_then(|p| p.nmse_fex)),
+                cell(v, p.and_then(|p| p.nmse_v)),
+                cell(i, p.and_then(|p| p.ied)),
+            ),
+            None => println!("{name:<6} {:>16}", "(too few samples to score)"),
         }
     }
     println!();
@@ -282,11 +297,8 @@ fn demo(args: &Args) -> anyhow::Result<bool> {
             h.max() as f64 * 1e-3
         }
     );
-    if let Ok(text) = std::fs::read_to_string(&summary) {
-        println!(
-            "  controller: {}",
-            text.split_whitespace().collect::<Vec<_>>().join(" ")
-        );
+    if let Some(line) = controller_latency(&summary) {
+        println!("  wec-controller:    {line}");
     }
     let mut clean = true;
     println!();
@@ -306,6 +318,23 @@ fn demo(args: &Args) -> anyhow::Result<bool> {
     drop(node);
     let _ = wec_transport::cleanup_dead_nodes(&prefix);
     Ok(clean)
+}
+
+/// The controller's own latency percentiles, from its `--json-summary`.
+fn controller_latency(path: &std::path::Path) -> Option<String> {
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    let l = &v["latency_ns"];
+    let us = |k: &str| l[k].as_f64().map_or(f64::NAN, |x| x * 1e-3);
+    Some(format!(
+        "p50 {:.1} us, p90 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us ({} estimates, {} lost)",
+        us("p50"),
+        us("p90"),
+        us("p99"),
+        us("p99_9"),
+        us("max"),
+        v["estimates"],
+        v["lost"]
+    ))
 }
 
 /// Waits until `sub` has a sample (consumed), up to `timeout`.

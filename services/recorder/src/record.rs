@@ -142,46 +142,53 @@ mod tests {
     use wec_messages::{SENSOR_Z_VALID, SensorSample, sensors_service};
     use wec_transport::{TopicPublisher, WaitConfig, open_node, remove_prefix_files};
 
+    /// Removes the test's iceoryx2 files when dropped, also when the test panics.
+    struct RemovePrefixFiles(String);
+
+    impl Drop for RemovePrefixFiles {
+        fn drop(&mut self) {
+            let _ = remove_prefix_files(&self.0);
+        }
+    }
+
     /// In-process: one publisher, one subscriber on a private prefix; the samples are queued
     /// before recording starts, and the recording must contain all of them and report the gap.
     #[test]
     fn records_every_queued_sample_and_reports_gaps() {
         let prefix = format!("wecrec{}_", std::process::id());
-        {
-            let node = open_node(&prefix, "record_test").unwrap();
-            let service = sensors_service(3);
-            let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
-            let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
-            let seqs: Vec<u64> = (0..100).chain(105..1000).collect();
-            for &seq in &seqs {
-                publisher
-                    .send_with(|s| {
-                        s.seq = seq;
-                        s.sample_time_ns = seq * 1_000_000;
-                        s.z_m = seq as f64 * 0.1;
-                        s.flags = SENSOR_Z_VALID;
-                    })
-                    .unwrap();
-            }
-            let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
-            let mut out = Vec::new();
-            let summary = record(
-                &subscriber,
-                &mut waiter,
-                &mut out,
-                Path::new("mem.csv"),
-                Some(Duration::from_millis(150)),
-                &Shutdown::new(),
-            )
-            .unwrap();
-            assert_eq!(summary.rows, seqs.len() as u64);
-            assert_eq!((summary.seq.gaps, summary.seq.lost), (1, 5));
-            let text = String::from_utf8(out).unwrap();
-            let rows = crate::csv::parse_sensors_csv(&text, "mem.csv").unwrap();
-            assert_eq!(rows.iter().map(|r| r.seq).collect::<Vec<_>>(), seqs);
-            assert_eq!(rows[10].sample_time_ns, 10_000_000);
-            assert_eq!(rows[10].z_m, 10.0 * 0.1);
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "record_test").unwrap();
+        let service = sensors_service(3);
+        let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
+        let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
+        let seqs: Vec<u64> = (0..100).chain(105..1000).collect();
+        for &seq in &seqs {
+            publisher
+                .send_with(|s| {
+                    s.seq = seq;
+                    s.sample_time_ns = seq * 1_000_000;
+                    s.z_m = seq as f64 * 0.1;
+                    s.flags = SENSOR_Z_VALID;
+                })
+                .unwrap();
         }
-        remove_prefix_files(&prefix).unwrap();
+        let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+        let mut out = Vec::new();
+        let summary = record(
+            &subscriber,
+            &mut waiter,
+            &mut out,
+            Path::new("mem.csv"),
+            Some(Duration::from_millis(150)),
+            &Shutdown::new(),
+        )
+        .unwrap();
+        assert_eq!(summary.rows, seqs.len() as u64);
+        assert_eq!((summary.seq.gaps, summary.seq.lost), (1, 5));
+        let text = String::from_utf8(out).unwrap();
+        let rows = crate::csv::parse_sensors_csv(&text, "mem.csv").unwrap();
+        assert_eq!(rows.iter().map(|r| r.seq).collect::<Vec<_>>(), seqs);
+        assert_eq!(rows[10].sample_time_ns, 10_000_000);
+        assert_eq!(rows[10].z_m, 10.0 * 0.1);
     }
 }

@@ -751,6 +751,58 @@ mod tests {
     }
 
     #[test]
+    fn attached_event_wait_wakes_for_any_of_many_subscribers() {
+        use crate::{TopicPublisher, TopicSubscriber, open_node, remove_prefix_files};
+        use wec_messages::{SensorSample, sensors_service};
+        const N: u32 = 70; // more than one 64-bit word of the fired set
+        let prefix = format!("wu{}attach_", std::process::id());
+        let node = open_node(&prefix, "attach_test").unwrap();
+        let subs: Vec<_> = (0..N)
+            .map(|id| TopicSubscriber::<SensorSample>::open(&node, &sensors_service(id)).unwrap())
+            .collect();
+        let shutdown = Shutdown::new();
+        let mut waiter =
+            Waiter::new(WaitConfig::event().with_timeout(Duration::from_millis(2_000))).unwrap();
+        let mut attached = waiter.attach(&subs).unwrap();
+        for id in [N - 1, 3] {
+            let p = prefix.clone();
+            let sender = std::thread::spawn(move || {
+                let node = open_node(&p, "attach_test_pub").unwrap();
+                let publisher =
+                    TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)).unwrap();
+                std::thread::sleep(Duration::from_millis(50));
+                publisher.send(&SensorSample::default()).unwrap();
+                // keep the publisher alive until the sample was taken
+                std::thread::sleep(Duration::from_millis(300));
+            });
+            let t0 = std::time::Instant::now();
+            assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Ready);
+            assert!(
+                t0.elapsed() < Duration::from_millis(1_500),
+                "woken by the event"
+            );
+            let got: Vec<usize> = subs
+                .iter()
+                .enumerate()
+                .filter_map(|(i, s)| s.try_recv().unwrap().map(|_| i))
+                .collect();
+            assert_eq!(got, vec![id as usize]);
+            sender.join().unwrap();
+        }
+        assert!(
+            attached.stats().event_wakeups >= 2,
+            "{:?}",
+            attached.stats()
+        );
+        shutdown.request();
+        assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Shutdown);
+        drop(attached);
+        drop(subs);
+        drop(node);
+        let _ = remove_prefix_files(&prefix);
+    }
+
+    #[test]
     fn empty_subscriber_set_times_out_or_shuts_down() {
         let subs: [&dyn Waitable; 0] = [];
         let mut w =
