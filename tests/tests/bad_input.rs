@@ -243,7 +243,7 @@ fn malformed_csv_rows_are_reported_and_never_published() {
             "--pace",
             "file",
             "--wait-subscribers",
-            "2",
+            "1",
         ],
     );
     d.expect_success("bridge", LONG);
@@ -274,7 +274,7 @@ fn malformed_csv_rows_are_reported_and_never_published() {
     );
     let log = d.log("bridge");
     assert!(
-        log.contains("line 102") && log.contains("line 103"),
+        log.contains("bad.csv:102:") && log.contains("bad.csv:103:"),
         "malformed rows are named by line:\n{log}"
     );
 }

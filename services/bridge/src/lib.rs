@@ -41,7 +41,8 @@
 
 use std::net::SocketAddr;
 
-use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID};
+use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample};
+use wec_transport::{TopicPublisher, monotonic_ns};
 
 pub mod datagram;
 pub mod replay;
@@ -70,6 +71,30 @@ pub fn validity_flags(z_m: f64, f_em_n: f64) -> u32 {
     flags
 }
 
+/// Publishes one measurement of WEC `wec_id`, as both sources do: the values as received, the
+/// [`validity_flags`] of their finiteness, and `send_time_ns` = `CLOCK_MONOTONIC` right before
+/// the send (where the end-to-end latency starts).
+#[inline]
+pub(crate) fn publish_measurement(
+    publisher: &TopicPublisher<SensorSample>,
+    wec_id: u32,
+    seq: u64,
+    sample_time_ns: u64,
+    z_m: f64,
+    f_em_n: f64,
+) -> Result<(), wec_transport::TransportError> {
+    let flags = validity_flags(z_m, f_em_n);
+    publisher.send_with(|s| {
+        s.seq = seq;
+        s.sample_time_ns = sample_time_ns;
+        s.z_m = z_m;
+        s.f_em_n = f_em_n;
+        s.wec_id = wec_id;
+        s.flags = flags;
+        s.send_time_ns = monotonic_ns();
+    })
+}
+
 /// Why the bridge failed.
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
@@ -95,6 +120,19 @@ pub enum BridgeError {
         /// The OS error.
         source: std::io::Error,
     },
+}
+
+/// What the in-process tests of [`replay`](mod@replay) and [`udp`] share.
+#[cfg(test)]
+mod test_support {
+    /// Removes the test's iceoryx2 files when dropped, also when the test panics.
+    pub(crate) struct RemovePrefixFiles(pub(crate) String);
+
+    impl Drop for RemovePrefixFiles {
+        fn drop(&mut self) {
+            let _ = wec_transport::remove_prefix_files(&self.0);
+        }
+    }
 }
 
 #[cfg(test)]

@@ -12,7 +12,8 @@ use wec_bridge::{
     sleep_until_or_shutdown, wait_for_subscribers,
 };
 use wec_messages::{SensorSample, sensors_service};
-use wec_record::{SensorsCsvReader, cli};
+use wec_record::SensorsCsvReader;
+use wec_record::cli::{self, Failure};
 use wec_transport::{CommonArgs, Shutdown, TopicPublisher, duration_ns, monotonic_ns, open_node};
 
 /// The hardware bridge: publishes SensorSample on wec/{id}/sensors, from a data-acquisition box
@@ -108,19 +109,6 @@ struct UdpArgs {
     period: Duration,
 }
 
-enum Failure {
-    /// Bad arguments or input file: exit code 2.
-    Usage(anyhow::Error),
-    /// Anything that went wrong while running: exit code 1.
-    Runtime(anyhow::Error),
-}
-
-impl<E: Into<anyhow::Error>> From<E> for Failure {
-    fn from(e: E) -> Self {
-        Failure::Runtime(e.into())
-    }
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -133,17 +121,7 @@ fn main() -> ExitCode {
             run_udp_bridge(args)
         }
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Usage(e)) => {
-            tracing::error!("{}", cli::describe(e.chain()));
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(e)) => {
-            tracing::error!("{}", cli::describe(e.chain()));
-            ExitCode::FAILURE
-        }
-    }
+    cli::exit_code(result)
 }
 
 fn run_csv(args: &CsvArgs) -> Result<(), Failure> {

@@ -10,7 +10,7 @@ use wec_transport::{
     IpcNode, Shutdown, Topic, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
 };
 
-use crate::{BridgeError, validity_flags};
+use crate::{BridgeError, publish_measurement};
 
 /// How fast a replay publishes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -148,7 +148,7 @@ pub fn wait_for_subscribers(
 ///
 /// Each sample gets `seq` and `sample_time_ns` from its row, `wec_id` from the config,
 /// `send_time_ns` = `CLOCK_MONOTONIC` right before the send, and the validity flags from the
-/// finiteness of its values ([`validity_flags`]). Malformed rows are never published: each is
+/// finiteness of its values ([`validity_flags`](crate::validity_flags)). Malformed rows are never published: each is
 /// counted and the first [`MALFORMED_LOGGED`] are logged with their line. An I/O error ends
 /// the replay with an error. The per-row path does not allocate (except for the first
 /// malformed rows' messages).
@@ -224,18 +224,16 @@ fn publish(
     row: &SensorRow,
     summary: &mut ReplaySummary,
 ) -> Result<(), BridgeError> {
-    let flags = validity_flags(row.z_m, row.f_em_n);
     summary.z_invalid += u64::from(!row.z_m.is_finite());
     summary.f_em_invalid += u64::from(!row.f_em_n.is_finite());
-    publisher.send_with(|s| {
-        s.seq = row.seq;
-        s.sample_time_ns = row.sample_time_ns;
-        s.z_m = row.z_m;
-        s.f_em_n = row.f_em_n;
-        s.wec_id = wec_id;
-        s.flags = flags;
-        s.send_time_ns = monotonic_ns();
-    })?;
+    publish_measurement(
+        publisher,
+        wec_id,
+        row.seq,
+        row.sample_time_ns,
+        row.z_m,
+        row.f_em_n,
+    )?;
     summary.published += 1;
     Ok(())
 }
@@ -260,16 +258,9 @@ fn skip_malformed(summary: &mut ReplaySummary, e: &CsvError) {
 mod tests {
     use super::*;
     use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, sensors_service};
-    use wec_transport::{TopicSubscriber, open_node, remove_prefix_files};
+    use wec_transport::{TopicSubscriber, open_node};
 
-    /// Removes the test's iceoryx2 files when dropped, also when the test panics.
-    struct RemovePrefixFiles(String);
-
-    impl Drop for RemovePrefixFiles {
-        fn drop(&mut self) {
-            let _ = remove_prefix_files(&self.0);
-        }
-    }
+    use crate::test_support::RemovePrefixFiles;
 
     #[test]
     fn sleep_returns_false_on_shutdown_and_true_past_deadline() {

@@ -13,7 +13,7 @@ use wec_transport::{
 };
 
 use crate::datagram::{DatagramError, decode_datagram};
-use crate::{BridgeError, validity_flags};
+use crate::{BridgeError, publish_measurement};
 
 /// Receive timeout of the socket: the longest the bridge takes to notice shutdown.
 pub const READ_TIMEOUT: Duration = Duration::from_millis(100);
@@ -146,18 +146,16 @@ pub fn run_udp(
                     Err(DatagramError::BadMagic { .. }) => counters.bad_magic += 1,
                     Ok(d) if d.wec_id != config.wec_id => counters.wrong_wec += 1,
                     Ok(d) => {
-                        let flags = validity_flags(d.z_m, d.f_em_n);
                         counters.z_invalid += u64::from(!d.z_m.is_finite());
                         counters.f_em_invalid += u64::from(!d.f_em_n.is_finite());
-                        publisher.send_with(|s| {
-                            s.seq = d.seq;
-                            s.sample_time_ns = d.sample_time_ns;
-                            s.z_m = d.z_m;
-                            s.f_em_n = d.f_em_n;
-                            s.wec_id = d.wec_id;
-                            s.flags = flags;
-                            s.send_time_ns = monotonic_ns();
-                        })?;
+                        publish_measurement(
+                            publisher,
+                            d.wec_id,
+                            d.seq,
+                            d.sample_time_ns,
+                            d.z_m,
+                            d.f_em_n,
+                        )?;
                         counters.published += 1;
                         counters.seq.observe(d.seq);
                         let now = monotonic_ns();
@@ -218,17 +216,9 @@ pub fn run_udp(
 mod tests {
     use super::*;
     use crate::datagram::{Datagram, encode_datagram};
+    use crate::test_support::RemovePrefixFiles;
     use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, sensors_service};
-    use wec_transport::{TopicSubscriber, open_node, remove_prefix_files};
-
-    /// Removes the test's iceoryx2 files when dropped, also when the test panics.
-    struct RemovePrefixFiles(String);
-
-    impl Drop for RemovePrefixFiles {
-        fn drop(&mut self) {
-            let _ = remove_prefix_files(&self.0);
-        }
-    }
+    use wec_transport::{TopicSubscriber, open_node};
 
     /// In-process: datagrams over loopback, good and bad, then shutdown from another thread.
     #[test]

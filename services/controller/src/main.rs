@@ -11,7 +11,7 @@ use clap::Parser;
 use wec_config::HydroTable;
 use wec_controller::{ControllerConfig, ImpedanceMatching, run};
 use wec_messages::FilterKind;
-use wec_record::cli;
+use wec_record::cli::{self, Failure};
 use wec_transport::{CommonArgs, Shutdown, WaitConfig, WaitMode, open_node};
 
 /// Example controller: subscribes to one WEC's estimates, computes the impedance-matching
@@ -68,30 +68,9 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.common.init_logging();
-    match try_main(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Usage(e)) => {
-            tracing::error!("{}", cli::describe(e.chain()));
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(e)) => {
-            tracing::error!("{}", cli::describe(e.chain()));
-            ExitCode::FAILURE
-        }
-    }
-}
-
-enum Failure {
-    /// Bad arguments or output file: exit code 2.
-    Usage(anyhow::Error),
-    /// Anything that went wrong while running: exit code 1.
-    Runtime(anyhow::Error),
-}
-
-impl<E: Into<anyhow::Error>> From<E> for Failure {
-    fn from(e: E) -> Self {
-        Failure::Runtime(e.into())
-    }
+    // The error, if any, is logged on one line; exit code 2 for a `Failure::Usage` (bad
+    // arguments or output file), 1 for any other error.
+    cli::exit_code(try_main(&args))
 }
 
 fn create(path: &PathBuf) -> Result<BufWriter<File>, Failure> {

@@ -1,5 +1,7 @@
 //! The CSV files of the batch tool: the sensors it reads, the truth it scores against, the
-//! estimates it writes. A small reader of its own (the recorder's may replace it later).
+//! estimates it writes. The sensors are read by the recorder's reader
+//! ([`wec_record::SensorsCsvReader`], the one definition of that format, which the bridge
+//! replays); the truth and estimates readers are the batch tool's own.
 //!
 //! | file      | header                                                   |
 //! |-----------|----------------------------------------------------------|
@@ -18,11 +20,10 @@ use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use wec_messages::Estimate;
+use wec_record::csv::{
+    MAX_LINE_BYTES, SENSORS_HEADER, SENSORS_HEADER_WITHOUT_SEQ, SensorsCsvReader, ValueRule,
+};
 
-/// Header of a sensors CSV without a `seq` column (as `wec-sim record` writes it).
-pub const SENSORS_HEADER: &str = "t_s,z_m,f_em_n";
-/// Header of a sensors CSV with a `seq` column.
-pub const SENSORS_HEADER_WITH_SEQ: &str = "t_s,z_m,f_em_n,seq";
 /// Header of the estimates CSV.
 pub const ESTIMATES_HEADER: &str = wec_record::csv::ESTIMATES_HEADER;
 /// The columns a truth CSV must have (by name, in any order, among others).
@@ -81,6 +82,70 @@ impl CsvError {
     /// Whether the error lies in the input (exit code 2) rather than in writing (exit code 1).
     pub fn is_input_error(&self) -> bool {
         !matches!(self, CsvError::Write { .. })
+    }
+}
+
+/// An error of the sensors reader, worded as the batch tool's other errors:
+/// ``sensors.csv: line 3, column 2 (`z_m`): `abc`: not a number``.
+impl From<wec_record::CsvError> for CsvError {
+    fn from(e: wec_record::CsvError) -> Self {
+        use wec_record::CsvError as Sensors;
+        let column = e.column_number().unwrap_or_default();
+        match e {
+            Sensors::Io { path, source } => CsvError::Read { path, source },
+            Sensors::Empty { path } => CsvError::File {
+                path,
+                rule: format!(
+                    "empty file: must start with the header `{SENSORS_HEADER_WITHOUT_SEQ}`"
+                ),
+            },
+            Sensors::Header { path, line, found } => CsvError::Header {
+                path,
+                line,
+                found,
+                rule: format!("must be `{SENSORS_HEADER_WITHOUT_SEQ}` or `{SENSORS_HEADER}`"),
+            },
+            Sensors::ColumnCount {
+                path,
+                line,
+                found,
+                expected,
+                header,
+            } => CsvError::Columns {
+                path,
+                line,
+                found,
+                expected,
+                header: header.to_string(),
+            },
+            Sensors::Value {
+                path,
+                line,
+                column: name,
+                value,
+                rule,
+            } => CsvError::Value {
+                path,
+                line,
+                column,
+                name: name.to_string(),
+                value,
+                rule: match rule {
+                    ValueRule::Time => rule.as_str(),
+                    ValueRule::Number => "not a number",
+                    ValueRule::UnsignedInteger => "not a decimal unsigned integer",
+                }
+                .to_string(),
+            },
+            Sensors::Encoding { path, line } => CsvError::File {
+                path,
+                rule: format!("line {line}: not UTF-8 text"),
+            },
+            Sensors::LineTooLong { path, line } => CsvError::File {
+                path,
+                rule: format!("line {line}: longer than {MAX_LINE_BYTES} bytes"),
+            },
+        }
     }
 }
 
@@ -269,59 +334,27 @@ impl SensorRecord {
     }
 }
 
-/// Reads a sensors CSV (`t_s,z_m,f_em_n[,seq]`). Rows are checked one by one (the time column's
-/// spacing is checked by [`crate::batch::sensor_period_s`]).
+/// Reads a sensors CSV (`t_s,z_m,f_em_n[,seq]`) with [`SensorsCsvReader`], stopping at the first
+/// malformed row. Rows are checked one by one (the time column's spacing is checked by
+/// [`crate::batch::sensor_period_s`]).
 pub fn read_sensors(path: &Path) -> Result<SensorRecord, CsvError> {
-    let mut lines = Lines::open(path)?;
-    let Some((line, text)) = lines.next_line()? else {
-        return Err(CsvError::File {
-            path: path.to_path_buf(),
-            rule: format!("empty file: must start with the header `{SENSORS_HEADER}`"),
-        });
-    };
-    let names = header_names(text);
-    let has_seq_column = if names == SENSORS_HEADER.split(',').collect::<Vec<_>>() {
-        false
-    } else if names == SENSORS_HEADER_WITH_SEQ.split(',').collect::<Vec<_>>() {
-        true
-    } else {
-        return Err(CsvError::Header {
-            path: path.to_path_buf(),
-            line,
-            found: text.to_string(),
-            rule: format!("must be `{SENSORS_HEADER}` or `{SENSORS_HEADER_WITH_SEQ}`"),
-        });
-    };
-    let header: Vec<&str> = if has_seq_column {
-        SENSORS_HEADER_WITH_SEQ.split(',').collect()
-    } else {
-        SENSORS_HEADER.split(',').collect()
-    };
+    let reader = SensorsCsvReader::open(path)?;
     let mut rec = SensorRecord {
         path: path.to_path_buf(),
         t_s: Vec::new(),
         z_m: Vec::new(),
         f_em_n: Vec::new(),
         seq: Vec::new(),
-        has_seq_column,
+        has_seq_column: reader.has_seq(),
         lines: Vec::new(),
     };
-    while let Some((line, text)) = lines.next_line()? {
-        let mut f = Vec::with_capacity(4);
-        fields(path, line, text, &header, &mut f)?;
-        let t = parse_time(path, line, 0, header[0], f[0])?;
-        let z = parse_f64(path, line, 1, header[1], f[1])?;
-        let fem = parse_f64(path, line, 2, header[2], f[2])?;
-        let seq = if has_seq_column {
-            parse_uint::<u64>(path, line, 3, header[3], f[3])?
-        } else {
-            rec.t_s.len() as u64
-        };
-        rec.t_s.push(t);
-        rec.z_m.push(z);
-        rec.f_em_n.push(fem);
-        rec.seq.push(seq);
-        rec.lines.push(line);
+    for row in reader {
+        let row = row?;
+        rec.t_s.push(row.t_s);
+        rec.z_m.push(row.z_m);
+        rec.f_em_n.push(row.f_em_n);
+        rec.seq.push(row.seq);
+        rec.lines.push(row.line);
     }
     Ok(rec)
 }

@@ -13,15 +13,11 @@ use wec_messages::{Estimate, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample};
 /// The WEC id of every offline sample.
 pub const OFFLINE_WEC_ID: u32 = 0;
 
-/// A sample's time in nanoseconds: `round(t_s * 1e9)`; 0 for a negative or non-finite time
-/// (the readers reject those before they get here).
+/// A sample's time in nanoseconds: `round(t_s * 1e9)`, as the recorder's CSV format converts it
+/// ([`wec_record::sample_time_ns_from_t_s`]); 0 for a time that has none (negative, non-finite
+/// or beyond `u64` nanoseconds: the sensors reader rejects those before they get here).
 pub fn sample_time_ns(t_s: f64) -> u64 {
-    let ns = (t_s * 1e9).round();
-    if ns.is_finite() && ns >= 0.0 {
-        ns as u64
-    } else {
-        0
-    }
+    wec_record::sample_time_ns_from_t_s(t_s).unwrap_or(0)
 }
 
 /// The daemon's input for one measured sample: both values flagged valid, send time 0.

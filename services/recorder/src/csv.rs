@@ -16,8 +16,10 @@
 //! The writers format into any [`Write`]; they do not allocate (give them a `BufWriter` on the
 //! per-sample path). [`SensorsCsvReader`] streams a sensors file row by row with one reused line
 //! buffer, reporting each malformed row as a [`CsvError`] that names the file, the line, the
-//! column and the value, and goes on with the next row; [`read_sensors_csv`] is the strict
-//! variant that stops at the first error.
+//! column and the value, and goes on with the next row (the bridge's replay); [`read_sensors_csv`]
+//! is the strict variant that stops at the first error. `wec-eval batch` reads its sensors
+//! through the same reader, and words its errors in its own style from their fields
+//! ([`CsvError::column_number`], [`ValueRule`]).
 
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read, Write};
@@ -227,7 +229,7 @@ pub enum CsvError {
         /// The value (escaped, shortened).
         value: String,
         /// The rule it breaks.
-        rule: &'static str,
+        rule: ValueRule,
     },
     /// A line is not UTF-8.
     #[error("{}:{line}: not UTF-8 text", path.display())]
@@ -247,6 +249,38 @@ pub enum CsvError {
     },
 }
 
+/// The rule a value of a sensors CSV breaks ([`CsvError::Value`]); displayed as the reader
+/// words it. Tools that word their messages differently match on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ValueRule {
+    /// `t_s`: a finite number of seconds >= 0 whose nanoseconds fit a `u64`
+    /// ([`sample_time_ns_from_t_s`]).
+    Time,
+    /// `z_m`, `f_em_n`: a number (`NaN` and `inf` are accepted as invalid measurements).
+    Number,
+    /// `seq`: a decimal unsigned integer.
+    UnsignedInteger,
+}
+
+impl ValueRule {
+    /// The rule as the reader's messages word it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ValueRule::Time => "must be a finite number of seconds >= 0 (and < 1.8e10)",
+            ValueRule::Number => {
+                "must be a number (NaN and inf are accepted as invalid measurements)"
+            }
+            ValueRule::UnsignedInteger => "must be an unsigned integer",
+        }
+    }
+}
+
+impl std::fmt::Display for ValueRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 impl CsvError {
     /// The line the error is about (`None` for file-level errors).
     pub fn line(&self) -> Option<usize> {
@@ -257,6 +291,19 @@ impl CsvError {
             | CsvError::Value { line, .. }
             | CsvError::Encoding { line, .. }
             | CsvError::LineTooLong { line, .. } => Some(*line),
+        }
+    }
+
+    /// The number (from 1) of the column a [`CsvError::Value`] is about, in
+    /// [`SENSORS_HEADER`] (whose first columns are [`SENSORS_HEADER_WITHOUT_SEQ`]); `None` for
+    /// the other errors.
+    pub fn column_number(&self) -> Option<usize> {
+        match self {
+            CsvError::Value { column, .. } => SENSORS_HEADER
+                .split(',')
+                .position(|name| name == *column)
+                .map(|i| i + 1),
+            _ => None,
         }
     }
 
@@ -499,7 +546,7 @@ impl<R: BufRead> SensorsCsvReader<R> {
                 header: self.header(),
             });
         }
-        let invalid = |column: &'static str, value: &str, rule: &'static str| CsvError::Value {
+        let invalid = |column: &'static str, value: &str, rule: ValueRule| CsvError::Value {
             path: self.path.clone(),
             line: self.line,
             column,
@@ -507,28 +554,20 @@ impl<R: BufRead> SensorsCsvReader<R> {
             rule,
         };
         let number = |column: &'static str, value: &str| {
-            value.parse::<f64>().map_err(|_| {
-                invalid(
-                    column,
-                    value,
-                    "must be a number (NaN and inf are accepted as invalid measurements)",
-                )
-            })
+            value
+                .parse::<f64>()
+                .map_err(|_| invalid(column, value, ValueRule::Number))
         };
         let t_s = fields[0].parse::<f64>().ok();
-        let sample_time_ns = t_s.and_then(sample_time_ns_from_t_s).ok_or_else(|| {
-            invalid(
-                "t_s",
-                fields[0],
-                "must be a finite number of seconds >= 0 (and < 1.8e10)",
-            )
-        })?;
+        let sample_time_ns = t_s
+            .and_then(sample_time_ns_from_t_s)
+            .ok_or_else(|| invalid("t_s", fields[0], ValueRule::Time))?;
         let z_m = number("z_m", fields[1])?;
         let f_em_n = number("f_em_n", fields[2])?;
         let seq = if self.has_seq {
             fields[3]
                 .parse::<u64>()
-                .map_err(|_| invalid("seq", fields[3], "must be an unsigned integer"))?
+                .map_err(|_| invalid("seq", fields[3], ValueRule::UnsignedInteger))?
         } else {
             index
         };
@@ -693,6 +732,24 @@ mod tests {
         assert!(last.z_m.is_nan() && last.f_em_n == f64::INFINITY);
         assert!(reader.next().is_none());
         assert!(reader.next().is_none());
+    }
+
+    #[test]
+    fn value_errors_give_their_column_number_and_rule() {
+        let text = "t_s,z_m,f_em_n\n0,x,1\n";
+        let e = parse_sensors_csv(text, "n.csv").unwrap_err();
+        assert_eq!((e.line(), e.column_number()), (Some(2), Some(2)));
+        assert!(matches!(
+            e,
+            CsvError::Value {
+                rule: ValueRule::Number,
+                ..
+            }
+        ));
+        let e = parse_sensors_csv("t_s,z_m,f_em_n,seq\n0,1,2,x\n", "n.csv").unwrap_err();
+        assert_eq!(e.column_number(), Some(4));
+        let e = parse_sensors_csv("t_s,z_m,f_em_n\n0,1\n", "n.csv").unwrap_err();
+        assert_eq!(e.column_number(), None);
     }
 
     #[test]

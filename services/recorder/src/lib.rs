@@ -10,7 +10,8 @@
 //!
 //! * [`csv`]: the headers, the row writers ([`write_sensor_row`], [`write_truth_row`],
 //!   [`write_estimate_row`], [`write_estimate_fields`]), the [`CsvRecord`] trait and the
-//!   sensors-CSV reader ([`SensorsCsvReader`], [`read_sensors_csv`]) the bridge replays;
+//!   sensors-CSV reader ([`SensorsCsvReader`], [`read_sensors_csv`]) the bridge replays and
+//!   `wec-eval batch` reads;
 //! * [`seq`]: [`SeqTracker`], gap and restart counting on sequence numbers;
 //! * [`record`](mod@record): the recording loop ([`record()`]).
 //!
@@ -34,15 +35,18 @@ pub mod seq;
 
 pub use csv::{
     CsvError, CsvRecord, ESTIMATES_HEADER, SENSORS_HEADER, SENSORS_HEADER_WITHOUT_SEQ, SensorRow,
-    SensorsCsvReader, TRUTH_HEADER, parse_sensors_csv, read_sensors_csv, sample_time_ns_from_t_s,
-    t_s, write_estimate_fields, write_estimate_row, write_sensor_row, write_truth_row,
+    SensorsCsvReader, TRUTH_HEADER, ValueRule, parse_sensors_csv, read_sensors_csv,
+    sample_time_ns_from_t_s, t_s, write_estimate_fields, write_estimate_row, write_sensor_row,
+    write_truth_row,
 };
 pub use record::{RecordError, RecordSummary, create_output, record};
 pub use seq::{SeqEvent, SeqTracker};
 
-/// Command-line value parsers shared by the project's binaries (errors become clap usage
-/// errors, exit code 2).
+/// Command-line helpers shared by the project's binaries: value parsers (their errors become
+/// clap usage errors, exit code 2), the one-line error message ([`describe`](cli::describe))
+/// and the exit codes ([`Failure`](cli::Failure), [`exit_code`](cli::exit_code)).
 pub mod cli {
+    use std::process::ExitCode;
     use std::time::Duration;
 
     /// Parses a finite number of seconds > 0.
@@ -91,6 +95,39 @@ pub mod cli {
             line.push_str(&text);
         }
         line
+    }
+
+    /// Why a binary failed, which sets its exit code. `?` makes any error a
+    /// [`Failure::Runtime`]; errors of bad arguments or files are wrapped in [`Failure::Usage`]
+    /// where they occur.
+    #[derive(Debug)]
+    pub enum Failure {
+        /// Bad arguments, or an input or output file that cannot be used: exit code 2.
+        Usage(anyhow::Error),
+        /// Anything that went wrong while running: exit code 1.
+        Runtime(anyhow::Error),
+    }
+
+    impl<E: Into<anyhow::Error>> From<E> for Failure {
+        fn from(e: E) -> Self {
+            Failure::Runtime(e.into())
+        }
+    }
+
+    /// The exit code of a binary's run: 0 for `Ok`; for a [`Failure`], 2 ([`Failure::Usage`])
+    /// or 1 ([`Failure::Runtime`]), after logging the error on one line ([`describe`]).
+    pub fn exit_code(result: Result<(), Failure>) -> ExitCode {
+        match result {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(Failure::Usage(e)) => {
+                tracing::error!("{}", describe(e.chain()));
+                ExitCode::from(2)
+            }
+            Err(Failure::Runtime(e)) => {
+                tracing::error!("{}", describe(e.chain()));
+                ExitCode::FAILURE
+            }
+        }
     }
 
     #[cfg(test)]

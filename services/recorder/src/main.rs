@@ -10,7 +10,8 @@ use wec_messages::{
     Estimate, FilterKind, PlantTruth, SensorSample, estimate_service, sensors_service,
     truth_service,
 };
-use wec_record::{CsvRecord, RecordError, cli, create_output, record};
+use wec_record::cli::{self, Failure};
+use wec_record::{CsvRecord, RecordError, create_output, record};
 use wec_transport::{
     CommonArgs, IpcNode, Shutdown, Topic, TopicSubscriber, WaitConfig, WaitMode, Waiter, open_node,
 };
@@ -76,30 +77,7 @@ enum TopicArg {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.common.init_logging();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Usage(e)) => {
-            tracing::error!("{}", cli::describe(e.chain()));
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(e)) => {
-            tracing::error!("{}", cli::describe(e.chain()));
-            ExitCode::FAILURE
-        }
-    }
-}
-
-enum Failure {
-    /// Bad arguments or output file: exit code 2.
-    Usage(anyhow::Error),
-    /// Anything that went wrong while running: exit code 1.
-    Runtime(anyhow::Error),
-}
-
-impl<E: Into<anyhow::Error>> From<E> for Failure {
-    fn from(e: E) -> Self {
-        Failure::Runtime(e.into())
-    }
+    cli::exit_code(run(&args))
 }
 
 fn run(args: &Args) -> Result<(), Failure> {

@@ -569,7 +569,13 @@ impl WaitCore {
                 if shutdown.requested() {
                     return Ok(WaitOutcome::Shutdown);
                 }
-                if self.scan(subs, monotonic_ns())? {
+                // A sample found now arrived at some time before the sleep ended. Stamped with
+                // the wake-up time, the schedule would move later by the wake-up latency every
+                // period (under load more than the margin, so the window would never open before
+                // the arrival again and every sample would wait for the sleep); stamped with the
+                // window's opening, it moves earlier by the margin until the window opens before
+                // the arrival.
+                if self.scan(subs, window_open_ns)? {
                     self.stats.early_arrivals += 1;
                     return Ok(WaitOutcome::Ready);
                 }

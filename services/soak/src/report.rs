@@ -1,0 +1,305 @@
+//! The soak report: what `soak.json` holds and the table `wec-soak` prints.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use crate::hist::Percentiles;
+use crate::probe::WaitCounts;
+use crate::procstat::{ProcPoint, ProcSummary};
+
+/// What was run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunConfig {
+    /// Samples per second per WEC.
+    pub rate_hz: u32,
+    /// WECs through the one estimator daemon.
+    pub wecs: u32,
+    /// Planned seconds of publishing.
+    pub duration_s: f64,
+    /// The estimator's and the probe's wait mode.
+    pub wait: String,
+    /// `synthetic` or `plant`.
+    pub source: String,
+    /// iceoryx2 prefix of the run.
+    pub prefix: String,
+    /// CPU of the publisher, estimator, probe (if pinned).
+    pub cpus: [Option<usize>; 3],
+    /// SCHED_FIFO priority of all three (if asked for).
+    pub fifo: Option<i32>,
+}
+
+/// The machine during the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Machine {
+    /// CPU model.
+    pub cpu: String,
+    /// Hardware threads available.
+    pub cores: usize,
+    /// 1-minute load average when the run started.
+    pub load_start: f64,
+    /// 1-minute load average when the run ended.
+    pub load_end: f64,
+    /// Busy share of all cores over the run, %.
+    pub busy_pct: f64,
+    /// Busy share of all cores not used by the soak's processes, %: other work competing with
+    /// the pipeline (builds, other tests). Above a few percent the latencies are pessimistic.
+    pub others_pct: f64,
+}
+
+/// The three stages of an estimate's way.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stages {
+    /// Sensor sample sent to estimator receipt (publisher notify, estimator wake-up).
+    pub sensor_to_estimator: Percentiles,
+    /// Estimator receipt to estimate sent (validation, filter step, loan and write).
+    pub estimator_processing: Percentiles,
+    /// Estimate sent to probe receipt (estimator notify, probe wake-up).
+    pub estimate_to_probe: Percentiles,
+}
+
+/// The processes, as sampled once a second.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Processes {
+    /// The sensor publisher (synthetic or `wec-sim run`).
+    pub publisher: Option<ProcSummary>,
+    /// `wec-estimator`.
+    pub estimator: Option<ProcSummary>,
+    /// The probe.
+    pub probe: Option<ProcSummary>,
+}
+
+/// One WEC's account.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WecLine {
+    /// WEC id.
+    pub wec_id: u32,
+    /// Sensor samples sent.
+    pub sent: u64,
+    /// Samples the estimator reported received (its last heartbeat; `None` if none came).
+    pub estimator_received: Option<u64>,
+    /// Estimates the estimator reported published.
+    pub estimator_published: Option<u64>,
+    /// Distinct estimates the probe received.
+    pub matched: u64,
+    /// `sent - matched`.
+    pub lost: u64,
+    /// Second copies.
+    pub duplicates: u64,
+    /// Late (out-of-order) arrivals.
+    pub reordered: u64,
+}
+
+/// Where lost samples went missing, from the estimator's counters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct LossByStage {
+    /// Sent but never received by the estimator.
+    pub before_estimator: u64,
+    /// Received by the estimator but no estimate reached the probe.
+    pub after_estimator: u64,
+}
+
+/// One second of the latency-over-time series.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SeriesPoint {
+    /// Seconds since the publisher started (end of the second).
+    pub t_s: f64,
+    /// Estimates received in that second.
+    pub count: u64,
+    /// End-to-end p50, us.
+    pub p50_us: f64,
+    /// End-to-end p99, us.
+    pub p99_us: f64,
+    /// End-to-end max, us.
+    pub max_us: f64,
+}
+
+/// One bar of the end-to-end histogram (logarithmic bins).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Bucket {
+    /// Lower edge, us.
+    pub from_us: f64,
+    /// Upper edge, us.
+    pub to_us: f64,
+    /// Estimates in the bin.
+    pub count: u64,
+}
+
+/// Everything `soak.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// No sample lost, every process ran to the end.
+    pub passed: bool,
+    /// Why not.
+    pub failures: Vec<String>,
+    /// What degraded the run without failing it (refused pinning, a loaded machine).
+    pub warnings: Vec<String>,
+    /// What was run.
+    pub config: RunConfig,
+    /// The machine.
+    pub machine: Machine,
+    /// Wall-clock seconds from the publisher's start to its end.
+    pub wall_s: f64,
+    /// Sensor samples sent, all WECs.
+    pub sent: u64,
+    /// Estimates received by the probe with a distinct sequence number, all WECs: the
+    /// end-to-end latency's sample count.
+    pub samples: u64,
+    /// Sensor sequence numbers without an estimate at the probe.
+    pub lost: u64,
+    /// Estimates received twice.
+    pub duplicates: u64,
+    /// Estimates received after a later one.
+    pub reordered: u64,
+    /// Where the lost ones were lost (if the estimator's last heartbeat arrived).
+    pub loss_by_stage: Option<LossByStage>,
+    /// End to end (sensor send to probe receipt), us.
+    pub e2e_us: Percentiles,
+    /// Per stage, us.
+    pub stages_us: Stages,
+    /// CPU and memory per process.
+    pub processes: Processes,
+    /// Publisher ticks later than one period.
+    pub publisher_late_ticks: Option<u64>,
+    /// Largest publisher lateness, us.
+    pub publisher_max_late_us: Option<f64>,
+    /// How the probe's waits ended.
+    pub probe_wait: WaitCounts,
+    /// Per WEC.
+    pub per_wec: Vec<WecLine>,
+    /// End-to-end latency per second.
+    pub series: Vec<SeriesPoint>,
+    /// End-to-end histogram.
+    pub e2e_histogram: Vec<Bucket>,
+    /// Per process: CPU and RSS per second.
+    pub process_series: Vec<(String, Vec<ProcPoint>)>,
+}
+
+fn percentile_row(out: &mut String, name: &str, p: &Percentiles) {
+    let _ = writeln!(
+        out,
+        "  {name:<22} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>10}",
+        p.p50, p.p90, p.p99, p.p999, p.p9999, p.max, p.count
+    );
+}
+
+fn proc_row(out: &mut String, name: &str, p: &Option<ProcSummary>) {
+    match p {
+        Some(p) => {
+            let _ = writeln!(
+                out,
+                "  {name:<11} {:>7} {:>10.1} {:>10.1} {:>10.2} {:>11.1} {:>12}",
+                p.pid,
+                p.cpu_avg_pct,
+                p.cpu_max_pct,
+                p.cpu_s,
+                p.peak_rss_kb as f64 / 1024.0,
+                format!("{:+} kB", p.rss_growth_kb),
+            );
+        }
+        None => {
+            let _ = writeln!(out, "  {name:<11} (not sampled)");
+        }
+    }
+}
+
+impl Report {
+    /// The table `wec-soak` prints.
+    pub fn table(&self) -> String {
+        let c = &self.config;
+        let m = &self.machine;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "wec-soak: {} WEC(s) x {} Hz, {:.0} s ({:.1} s wall), wait {}, source {}, prefix {}",
+            c.wecs, c.rate_hz, c.duration_s, self.wall_s, c.wait, c.source, c.prefix
+        );
+        let _ = writeln!(
+            out,
+            "machine: {}, {} cores; load {:.2} -> {:.2}; busy {:.0} % of all cores, {:.0} % by \
+             other work",
+            m.cpu, m.cores, m.load_start, m.load_end, m.busy_pct, m.others_pct
+        );
+        let _ = writeln!(
+            out,
+            "\n  latency (us)             p50       p90       p99     p99.9    p99.99       max    samples"
+        );
+        let s = &self.stages_us;
+        percentile_row(&mut out, "sensor -> estimator", &s.sensor_to_estimator);
+        percentile_row(&mut out, "estimator processing", &s.estimator_processing);
+        percentile_row(&mut out, "estimate -> probe", &s.estimate_to_probe);
+        percentile_row(&mut out, "end to end", &self.e2e_us);
+        let _ = writeln!(
+            out,
+            "\n  samples: sent {}, received {}, lost {}, duplicates {}, reordered {}",
+            self.sent, self.samples, self.lost, self.duplicates, self.reordered
+        );
+        if let Some(l) = &self.loss_by_stage
+            && self.lost > 0
+        {
+            let _ = writeln!(
+                out,
+                "  lost before the estimator {}, after it {}",
+                l.before_estimator, l.after_estimator
+            );
+        }
+        if let (Some(late), Some(max)) = (self.publisher_late_ticks, self.publisher_max_late_us) {
+            let _ = writeln!(
+                out,
+                "  publisher: {late} ticks later than a period, max lateness {max:.0} us"
+            );
+        }
+        let w = &self.probe_wait;
+        let _ = writeln!(
+            out,
+            "  probe waits: {} calls, {} ready on entry, {} event wake-ups, {} spin hits, {} \
+             fallbacks, {} timeouts",
+            w.calls, w.ready_on_entry, w.event_wakeups, w.spin_hits, w.fallbacks, w.timeouts
+        );
+        let _ = writeln!(
+            out,
+            "\n  process         pid   CPU avg %  CPU max %      CPU s  peak RSS MB   RSS growth"
+        );
+        let p = &self.processes;
+        proc_row(&mut out, "publisher", &p.publisher);
+        proc_row(&mut out, "estimator", &p.estimator);
+        proc_row(&mut out, "probe", &p.probe);
+        if let Some(e) = &p.estimator {
+            let _ = writeln!(
+                out,
+                "  (CPU in % of one core; RSS growth from {:.0} s to the publisher's end)",
+                e.rss_growth_from_s
+            );
+        }
+        for w in &self.warnings {
+            let _ = writeln!(out, "warning: {w}");
+        }
+        if self.passed {
+            let _ = writeln!(
+                out,
+                "\nresult: PASS (no sample lost, every process ran to the end)"
+            );
+        } else {
+            let _ = writeln!(out, "\nresult: FAIL");
+            for f in &self.failures {
+                let _ = writeln!(out, "  - {f}");
+            }
+        }
+        out
+    }
+}
+
+/// CPU model and hardware threads of this machine.
+pub fn machine_identity() -> (String, usize) {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    (cpu, cores)
+}
