@@ -148,10 +148,10 @@ pub fn wait_for_subscribers(
 ///
 /// Each sample gets `seq` and `sample_time_ns` from its row, `wec_id` from the config,
 /// `send_time_ns` = `CLOCK_MONOTONIC` right before the send, and the validity flags from the
-/// finiteness of its values ([`validity_flags`](crate::validity_flags)). Malformed rows are never published: each is
-/// counted and the first [`MALFORMED_LOGGED`] are logged with their line. An I/O error ends
-/// the replay with an error. The per-row path does not allocate (except for the first
-/// malformed rows' messages).
+/// finiteness of its values ([`validity_flags`](crate::validity_flags)). Malformed rows are
+/// never published: each is counted and the first [`MALFORMED_LOGGED`] are logged with their
+/// line. An I/O error ends the replay with an error. The per-row path does not allocate
+/// (except for the first malformed rows' messages).
 pub fn replay<R: BufRead>(
     rows: &mut SensorsCsvReader<R>,
     publisher: &TopicPublisher<SensorSample>,

@@ -305,16 +305,7 @@ fn report_error(e: &anyhow::Error) -> ExitCode {
             break;
         }
     }
-    let mut msg = String::new();
-    for cause in e.chain() {
-        let text = cause.to_string();
-        if !msg.contains(&text) {
-            if !msg.is_empty() {
-                msg.push_str(": ");
-            }
-            msg.push_str(&text);
-        }
-    }
+    let msg = wec_record::cli::describe(e.chain());
     eprintln!("wec-eval: error: {}", msg.replace('\n', " "));
     ExitCode::from(code as u8)
 }
