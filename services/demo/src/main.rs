@@ -317,6 +317,10 @@ fn demo(args: &Args) -> anyhow::Result<bool> {
     drop(subs);
     drop(node);
     let _ = wec_transport::cleanup_dead_nodes(&prefix);
+    if args.prefix.is_none() {
+        // The deployment was the demo's own: remove what iceoryx2 keeps per prefix, too.
+        let _ = wec_transport::remove_prefix_files(&prefix);
+    }
     Ok(clean)
 }
 

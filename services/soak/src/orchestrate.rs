@@ -123,6 +123,10 @@ impl Proc {
         if std::env::var_os("RUST_LOG").is_none() {
             cmd.env("RUST_LOG", "info");
         }
+        // The logs go to files: no terminal colour codes in them.
+        if std::env::var_os("NO_COLOR").is_none() {
+            cmd.env("NO_COLOR", "1");
+        }
         // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
         unsafe {
             cmd.pre_exec(|| {
@@ -533,6 +537,9 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
     let mut next_progress_ns = origin_ns + 60_000_000_000;
     let mut interrupted = false;
     let publisher_status = loop {
+        if interrupted {
+            std::thread::sleep(Duration::from_millis(10));
+        }
         nap_until(next_ns, shutdown);
         if shutdown.requested() && !interrupted {
             interrupted = true;
@@ -712,9 +719,12 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
     }
 
     let run_s = (end_ns - origin_ns) as f64 * 1e-9;
+    // Memory growth up to the last reading while the publisher surely still published (a
+    // subscriber unmaps a departed publisher's shared memory, which is no shrinking).
+    let publishing_until_s = (args.duration - 0.5).min(run_s);
     let summaries: Vec<_> = tracks
         .iter()
-        .map(|t| t.summary(args.duration, run_s))
+        .map(|t| t.summary(args.duration, publishing_until_s))
         .collect();
     let ours_pct: f64 = summaries.iter().map(|s| s.cpu_avg_pct).sum();
     let busy_pct = if jiffies_end_total > jiffies_start_total {
