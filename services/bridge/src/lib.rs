@@ -104,14 +104,6 @@ pub enum BridgeError {
     /// Publishing failed.
     #[error(transparent)]
     Transport(#[from] wec_transport::TransportError),
-    /// The sensors service could not be opened to count its subscribers.
-    #[error("opening `{service}` to count its subscribers: {reason}")]
-    SubscriberCount {
-        /// The service name.
-        service: String,
-        /// The iceoryx2 cause.
-        reason: String,
-    },
     /// The UDP socket could not be bound or configured.
     #[error("UDP socket {addr}: {source}")]
     Bind {

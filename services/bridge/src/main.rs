@@ -139,12 +139,11 @@ fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
             args.wait_timeout
         );
         match wait_for_subscribers(
-            &node,
-            &service,
+            &publisher,
             args.wait_subscribers,
             args.wait_timeout,
             &shutdown,
-        )? {
+        ) {
             SubscriberWait::Ready(n) => tracing::info!(service, subscribers = n, "subscribed"),
             SubscriberWait::Shutdown => return Ok(()),
             SubscriberWait::TimedOut(n) => {

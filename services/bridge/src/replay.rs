@@ -3,11 +3,10 @@
 use std::io::BufRead;
 use std::time::Duration;
 
-use iceoryx2::prelude::{PortFactory, ServiceName};
 use wec_messages::SensorSample;
 use wec_record::{CsvError, SensorRow, SensorsCsvReader};
 use wec_transport::{
-    IpcNode, Shutdown, Topic, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
+    Shutdown, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
 };
 
 use crate::{BridgeError, publish_measurement};
@@ -95,49 +94,26 @@ pub enum SubscriberWait {
     Shutdown,
 }
 
-/// Waits until the publish-subscribe service `service` (payload [`SensorSample`]) has at least
-/// `min` subscribers, polling its dynamic config every 10 ms, for at most `timeout`.
-///
-/// iceoryx2 0.10 keeps the connected ports in the service's dynamic config:
-/// `PortFactory::dynamic_config().number_of_subscribers()`. The service is opened (or created)
-/// with the same QoS as [`TopicPublisher`] uses, so opening never conflicts.
+/// Waits until `publisher`'s topic has at least `min` subscribers, polling every 10 ms, for at
+/// most `timeout`.
 pub fn wait_for_subscribers(
-    node: &IpcNode,
-    service: &str,
+    publisher: &TopicPublisher<SensorSample>,
     min: usize,
     timeout: Duration,
     shutdown: &Shutdown,
-) -> Result<SubscriberWait, BridgeError> {
-    let failed = |reason: String| BridgeError::SubscriberCount {
-        service: service.to_owned(),
-        reason,
-    };
-    let name = ServiceName::new(service).map_err(|e| failed(format!("{e:?}")))?;
-    let spec = <SensorSample as Topic>::SPEC;
-    let factory = node
-        .service_builder(&name)
-        .publish_subscribe::<SensorSample>()
-        .max_publishers(spec.max_publishers)
-        .max_subscribers(spec.max_subscribers)
-        .max_nodes(spec.max_nodes)
-        .subscriber_max_buffer_size(spec.subscriber_max_buffer_size)
-        .subscriber_max_borrowed_samples(spec.subscriber_max_borrowed_samples)
-        .history_size(spec.history_size)
-        .enable_safe_overflow(spec.safe_overflow)
-        .open_or_create()
-        .map_err(|e| failed(e.to_string()))?;
+) -> SubscriberWait {
     let deadline_ns = monotonic_ns().saturating_add(duration_ns(timeout));
     loop {
-        let n = factory.dynamic_config().number_of_subscribers();
+        let n = publisher.subscriber_count();
         if n >= min {
-            return Ok(SubscriberWait::Ready(n));
+            return SubscriberWait::Ready(n);
         }
         if shutdown.requested() {
-            return Ok(SubscriberWait::Shutdown);
+            return SubscriberWait::Shutdown;
         }
         let now = monotonic_ns();
         if now >= deadline_ns {
-            return Ok(SubscriberWait::TimedOut(n));
+            return SubscriberWait::TimedOut(n);
         }
         sleep_until_monotonic_ns(deadline_ns.min(now + 10_000_000));
     }
@@ -282,16 +258,16 @@ mod tests {
         let node = open_node(&prefix, "replay_test").unwrap();
         let service = sensors_service(4);
         let shutdown = Shutdown::new();
+        let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
         assert_eq!(
-            wait_for_subscribers(&node, &service, 1, Duration::from_millis(30), &shutdown).unwrap(),
+            wait_for_subscribers(&publisher, 1, Duration::from_millis(30), &shutdown),
             SubscriberWait::TimedOut(0)
         );
         let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
         assert_eq!(
-            wait_for_subscribers(&node, &service, 1, Duration::from_secs(1), &shutdown).unwrap(),
+            wait_for_subscribers(&publisher, 1, Duration::from_secs(1), &shutdown),
             SubscriberWait::Ready(1)
         );
-        let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
         // the subscriber connects to the new publisher (maps its data segment)
         assert!(!subscriber.has_samples().unwrap());
         let text = "t_s,z_m,f_em_n,seq\n0.5,1,2,10\n0.51,oops,2,11\n0.52,NaN,3,12\n0.53,4,inf,13\n0.54,5,6\n0.55,7,8,15\n";

@@ -64,29 +64,10 @@ fn filter_step(c: &mut Criterion) {
 
 criterion_group!(benches, filter_step);
 
-/// The machine the figures are for.
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    format!(
-        "{cpu}, {cores} hardware threads available, {} {}",
-        std::env::consts::OS,
-        std::env::consts::ARCH
-    )
-}
-
 fn main() {
     println!(
         "filter_step: time per filter step (one predict + one update), on {}",
-        machine()
+        wec_transport::machine::describe()
     );
     benches();
     Criterion::default().configure_from_args().final_summary();

@@ -235,30 +235,11 @@ criterion_group! {
     targets = ipc_hop
 }
 
-/// The machine the figures are for.
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    format!(
-        "{cpu}, {cores} hardware threads, load average {}",
-        load.split_whitespace().next().unwrap_or("?")
-    )
-}
-
 fn main() {
     println!(
         "ipc_hop: time per operation of one iceoryx2 {} hop, on {}",
         iceoryx2_version(),
-        machine()
+        wec_transport::machine::describe()
     );
     benches();
     Criterion::default().configure_from_args().final_summary();

@@ -291,15 +291,8 @@ impl Report {
 
 /// CPU model and hardware threads of this machine.
 pub fn machine_identity() -> (String, usize) {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    (cpu, cores)
+    (
+        wec_transport::machine::cpu_model(),
+        wec_transport::machine::hardware_threads(),
+    )
 }

@@ -71,6 +71,7 @@
 mod clock;
 mod error;
 mod logging;
+pub mod machine;
 mod node;
 mod rt;
 mod shutdown;

@@ -144,6 +144,7 @@ fn open_services<T: Topic>(
 /// single-threaded).
 pub struct TopicPublisher<T: Topic> {
     service: String,
+    factory: PubSubFactory<T>,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
 }
@@ -185,6 +186,7 @@ impl<T: Topic> TopicPublisher<T> {
                 })?;
         Ok(Self {
             service: service.to_owned(),
+            factory: pubsub,
             publisher,
             notifier,
         })
@@ -193,6 +195,13 @@ impl<T: Topic> TopicPublisher<T> {
     /// The service name.
     pub fn service_name(&self) -> &str {
         &self.service
+    }
+
+    /// Subscribers connected to the topic now, in every process of the deployment (iceoryx2's
+    /// dynamic service config).
+    pub fn subscriber_count(&self) -> usize {
+        use iceoryx2::prelude::PortFactory;
+        self.factory.dynamic_config().number_of_subscribers()
     }
 
     /// Copies `value` into shared memory, delivers it to every connected subscriber and wakes
