@@ -319,6 +319,23 @@ impl Estimate {
     pub const fn filter_kind(&self) -> Option<FilterKind> {
         FilterKind::from_u32(self.filter_kind)
     }
+
+    /// Whether every floating-point field is finite (the estimator never publishes one that is
+    /// not).
+    pub fn is_finite(&self) -> bool {
+        [
+            self.f_ex_n,
+            self.v_mps,
+            self.z_m,
+            self.var_f_ex_n2,
+            self.var_v_m2ps2,
+            self.var_z_m2,
+            self.innovation_m,
+            self.nis,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
+    }
 }
 
 impl PlantTruth {

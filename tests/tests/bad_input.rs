@@ -66,18 +66,7 @@ impl Watch {
 
     fn assert_sound(&self) {
         for e in &self.received {
-            for x in [
-                e.f_ex_n,
-                e.v_mps,
-                e.z_m,
-                e.var_f_ex_n2,
-                e.var_v_m2ps2,
-                e.var_z_m2,
-                e.innovation_m,
-                e.nis,
-            ] {
-                assert!(x.is_finite(), "non-finite value published: {e:?}");
-            }
+            assert!(e.is_finite(), "non-finite value published: {e:?}");
         }
         let s = self.last_status.expect("a status heartbeat");
         assert_eq!(

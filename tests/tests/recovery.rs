@@ -48,9 +48,7 @@ fn run(choice: FilterChoice, bad_from: u64, corrupt: Option<Corrupt>) -> (f64, f
             continue;
         };
         reset |= e.flags & ESTIMATE_FILTER_RESET != 0;
-        for x in [e.f_ex_n, e.v_mps, e.var_f_ex_n2, e.nis] {
-            assert!(x.is_finite(), "non-finite estimate at sample {k}");
-        }
+        assert!(e.is_finite(), "non-finite estimate at sample {k}");
         if k >= BAD_TO && e.seq == p.seq {
             f.push(p.truth.f_ex_n);
             fh.push(e.f_ex_n);

@@ -297,18 +297,7 @@ mod tests {
     }
 
     fn assert_finite(e: &EstimateMsg) {
-        for x in [
-            e.f_ex_n,
-            e.v_mps,
-            e.z_m,
-            e.var_f_ex_n2,
-            e.var_v_m2ps2,
-            e.var_z_m2,
-            e.innovation_m,
-            e.nis,
-        ] {
-            assert!(x.is_finite(), "non-finite field in {e:?}");
-        }
+        assert!(e.is_finite(), "non-finite field in {e:?}");
     }
 
     #[test]

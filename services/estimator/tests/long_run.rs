@@ -93,21 +93,10 @@ fn a_non_finite_state_is_reset_flagged_and_never_published() {
             0,
             "{choice:?}: reset flagged"
         );
-        for x in [
-            e.f_ex_n,
-            e.v_mps,
-            e.z_m,
-            e.var_f_ex_n2,
-            e.var_v_m2ps2,
-            e.var_z_m2,
-            e.innovation_m,
-            e.nis,
-        ] {
-            assert!(
-                x.is_finite(),
-                "{choice:?}: non-finite value published: {e:?}"
-            );
-        }
+        assert!(
+            e.is_finite(),
+            "{choice:?}: non-finite value published: {e:?}"
+        );
         assert_eq!(ch.counters().resets, 1);
         assert!(ch.filter().health().is_ok());
         // And it works on from there.
