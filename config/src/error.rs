@@ -164,7 +164,7 @@ fn one_line(e: &toml::de::Error, text: &str) -> String {
 }
 
 /// Reads a file, naming it in the error.
-pub(crate) fn read_file(path: &std::path::Path) -> Result<(String, Origin), ConfigError> {
+pub fn read_file(path: &std::path::Path) -> Result<(String, Origin), ConfigError> {
     let origin = Origin::File(path.to_path_buf());
     match std::fs::read_to_string(path) {
         Ok(text) => Ok((text, origin)),

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ConfigError, Origin, Validator, parse_toml, read_file};
+pub use wec_messages::{FilterKind, WaitMode};
 
 /// The whole estimator configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -15,82 +16,6 @@ pub struct EstimatorConfig {
     pub kf: FilterTuning,
 }
 
-/// Which filter.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FilterChoice {
-    /// The extended Kalman filter over the nonlinear model (paper section 3.3).
-    Ekf,
-    /// The linear Kalman filter (paper section 3.2).
-    Kf,
-}
-
-/// How a process waits for its next sample (`daemon.wait`, and `--wait` on command lines).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, clap::ValueEnum,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum WaitMode {
-    /// Sleep in an iceoryx2 WaitSet until the publisher's event wakes the process.
-    #[default]
-    Event,
-    /// Spin on the subscribers (a dedicated core).
-    BusyPoll,
-    /// Sleep until shortly before the next sample is due, poll from there, fall back to the event.
-    Predictive,
-}
-
-impl WaitMode {
-    /// The name used on command lines and in files.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            WaitMode::Event => "event",
-            WaitMode::BusyPoll => "busy-poll",
-            WaitMode::Predictive => "predictive",
-        }
-    }
-
-    /// The wire value in `EstimatorStatus::wait_mode` (equal to `wec_messages::WAIT_MODE_*`,
-    /// checked by a test in `wec-transport`).
-    pub const fn as_u32(self) -> u32 {
-        match self {
-            WaitMode::Event => 1,
-            WaitMode::BusyPoll => 2,
-            WaitMode::Predictive => 3,
-        }
-    }
-
-    /// Decodes a wire value; `None` if unknown.
-    pub const fn from_u32(value: u32) -> Option<WaitMode> {
-        match value {
-            1 => Some(WaitMode::Event),
-            2 => Some(WaitMode::BusyPoll),
-            3 => Some(WaitMode::Predictive),
-            _ => None,
-        }
-    }
-}
-
-impl std::str::FromStr for WaitMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "event" => Ok(WaitMode::Event),
-            "busy-poll" => Ok(WaitMode::BusyPoll),
-            "predictive" => Ok(WaitMode::Predictive),
-            _ => Err(format!(
-                "`{s}`: must be one of event, busy-poll, predictive"
-            )),
-        }
-    }
-}
-
-impl std::fmt::Display for WaitMode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
 /// The daemon's process settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -98,7 +23,7 @@ pub struct Daemon {
     /// WEC ids served, one filter (or two) per WEC.
     pub wecs: Vec<u32>,
     /// Filters run per WEC, each on its own topic.
-    pub filters: Vec<FilterChoice>,
+    pub filters: Vec<FilterKind>,
     /// How the daemon waits for samples.
     pub wait: WaitMode,
     /// iceoryx2 prefix isolating this deployment's services from any other on the machine.
@@ -185,10 +110,10 @@ impl EstimatorConfig {
     }
 
     /// The tuning of one filter.
-    pub fn tuning(&self, filter: FilterChoice) -> &FilterTuning {
+    pub fn tuning(&self, filter: FilterKind) -> &FilterTuning {
         match filter {
-            FilterChoice::Ekf => &self.ekf,
-            FilterChoice::Kf => &self.kf,
+            FilterKind::Ekf => &self.ekf,
+            FilterKind::Kf => &self.kf,
         }
     }
 
@@ -340,7 +265,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(disk, EstimatorConfig::default());
-        assert_eq!(disk.daemon.filters, vec![FilterChoice::Ekf]);
+        assert_eq!(disk.daemon.filters, vec![FilterKind::Ekf]);
     }
 
     #[test]

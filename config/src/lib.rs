@@ -1,10 +1,9 @@
-//! Typed, validated configuration of the WEC estimation service, and the one definition of the
-//! physical model that the plant and the estimators share.
+//! Typed, validated configuration of the WEC estimation service. Only the parameters and their
+//! rules live here; what the parameters mean physically (the force laws, the hydrodynamic
+//! table) is the device model, `wec-model`.
 //!
 //! - [`wec`]: the floater, drag, friction, radiation, generator and sensor parameters
 //!   (`config/wec.toml`);
-//! - [`physics`]: the heave equations of motion and each force law;
-//! - [`hydro`]: the frequency-domain hydrodynamic table (`config/hydro/`);
 //! - [`scenario`]: the evaluation scenarios (`config/scenarios/`);
 //! - [`estimator`]: the estimator daemon and filter tuning (`config/estimator.toml`).
 //!
@@ -13,13 +12,10 @@
 
 pub mod error;
 pub mod estimator;
-pub mod hydro;
-pub mod physics;
 pub mod scenario;
 pub mod wec;
 
 pub use error::{ConfigError, Origin};
-pub use estimator::{EstimatorConfig, FilterChoice, FilterTuning, WaitMode};
-pub use hydro::HydroTable;
+pub use estimator::{EstimatorConfig, FilterKind, FilterTuning, WaitMode};
 pub use scenario::{Load, Scenario};
 pub use wec::WecConfig;

@@ -26,7 +26,11 @@
 use core::fmt;
 use core::str::FromStr;
 
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
+
+pub mod seq;
+pub use seq::{SeqEvent, SeqTracker};
 
 /// Validity flags and status bits of every payload, grouped in one place.
 ///
@@ -80,9 +84,73 @@ pub const WAIT_MODE_BUSY_POLL: u32 = 2;
 /// sample is due, then busy-polls, then falls back to an event wait.
 pub const WAIT_MODE_PREDICTIVE: u32 = 3;
 
+/// How a process waits for its next sample (`daemon.wait` in `estimator.toml`, `--wait` on
+/// command lines, `EstimatorStatus::wait_mode` on the wire). One definition for all three.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum WaitMode {
+    /// Sleep in an iceoryx2 WaitSet until the publisher's event wakes the process.
+    #[default]
+    Event = WAIT_MODE_EVENT,
+    /// Spin on the subscribers (a dedicated core).
+    BusyPoll = WAIT_MODE_BUSY_POLL,
+    /// Sleep until shortly before the next sample is due, poll from there, fall back to the event.
+    Predictive = WAIT_MODE_PREDICTIVE,
+}
+
+impl WaitMode {
+    /// Every wait mode, in wire-value order.
+    pub const ALL: [WaitMode; 3] = [WaitMode::Event, WaitMode::BusyPoll, WaitMode::Predictive];
+
+    /// The name used on command lines and in files: `event`, `busy-poll`, `predictive`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            WaitMode::Event => "event",
+            WaitMode::BusyPoll => "busy-poll",
+            WaitMode::Predictive => "predictive",
+        }
+    }
+
+    /// The wire value in `EstimatorStatus::wait_mode` (`WAIT_MODE_*`).
+    pub const fn as_u32(self) -> u32 {
+        self as u32
+    }
+
+    /// Decodes a wire value; `None` if unknown.
+    pub const fn from_u32(value: u32) -> Option<WaitMode> {
+        match value {
+            WAIT_MODE_EVENT => Some(WaitMode::Event),
+            WAIT_MODE_BUSY_POLL => Some(WaitMode::BusyPoll),
+            WAIT_MODE_PREDICTIVE => Some(WaitMode::Predictive),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for WaitMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for WaitMode {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        WaitMode::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| format!("`{s}`: must be one of event, busy-poll, predictive"))
+    }
+}
+
 /// The kind of state estimator that produced an [`Estimate`] or [`EstimatorStatus`].
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum FilterKind {
     /// Extended Kalman filter (estimates the excitation force with a nonlinear model).
     Ekf = 1,
@@ -152,8 +220,9 @@ impl FromStr for FilterKind {
 ///
 /// 48 bytes, alignment 8, iceoryx2 type name [`SensorSample::TYPE_NAME`].
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("wec::SensorSample.v1")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::SensorSample.v1"))]
 pub struct SensorSample {
     /// Sequence number, starting at 0 and incremented by 1 per sample of this WEC. A gap means
     /// lost samples; a decrease means the publisher restarted.
@@ -179,8 +248,9 @@ pub struct SensorSample {
 ///
 /// 120 bytes, alignment 8, iceoryx2 type name [`Estimate::TYPE_NAME`].
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("wec::Estimate.v1")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::Estimate.v1"))]
 pub struct Estimate {
     /// `seq` of the sensor sample this estimate was computed from.
     pub seq: u64,
@@ -226,8 +296,9 @@ pub struct Estimate {
 ///
 /// 80 bytes, alignment 8, iceoryx2 type name [`PlantTruth::TYPE_NAME`].
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("wec::PlantTruth.v1")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::PlantTruth.v1"))]
 pub struct PlantTruth {
     /// Sequence number; equal to the `seq` of the sensor sample of the same instant.
     pub seq: u64,
@@ -258,8 +329,9 @@ pub struct PlantTruth {
 ///
 /// 144 bytes, alignment 8, iceoryx2 type name [`EstimatorStatus::TYPE_NAME`].
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("wec::EstimatorStatus.v1")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::EstimatorStatus.v1"))]
 pub struct EstimatorStatus {
     /// `CLOCK_MONOTONIC` nanoseconds at which this heartbeat was sent.
     pub send_time_ns: u64,
@@ -387,6 +459,33 @@ pub fn status_service(wec_id: u32, kind: FilterKind) -> String {
 }
 
 #[cfg(test)]
+mod enum_tests {
+    use super::*;
+
+    #[test]
+    fn wait_mode_names_and_wire_values_round_trip() {
+        for mode in WaitMode::ALL {
+            assert_eq!(WaitMode::from_u32(mode.as_u32()), Some(mode));
+            assert_eq!(mode.as_str().parse::<WaitMode>(), Ok(mode));
+            assert_eq!(mode.to_string(), mode.as_str());
+        }
+        assert_eq!(WaitMode::Event.as_u32(), WAIT_MODE_EVENT);
+        assert_eq!(WaitMode::BusyPoll.as_u32(), WAIT_MODE_BUSY_POLL);
+        assert_eq!(WaitMode::Predictive.as_u32(), WAIT_MODE_PREDICTIVE);
+        assert_eq!(WaitMode::from_u32(0), None);
+        assert!("spin".parse::<WaitMode>().is_err());
+    }
+
+    #[test]
+    fn filter_kind_names_and_wire_values_round_trip() {
+        for kind in FilterKind::ALL {
+            assert_eq!(FilterKind::from_u32(kind.as_u32()), Some(kind));
+            assert_eq!(kind.as_str().parse::<FilterKind>(), Ok(kind));
+        }
+    }
+}
+
+#[cfg(all(test, feature = "iceoryx2"))]
 mod tests {
     use super::*;
     use core::mem::offset_of;

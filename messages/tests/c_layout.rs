@@ -162,7 +162,7 @@ fn binaries_default_prefix() -> String {
     #[derive(Parser)]
     struct Cli {
         #[command(flatten)]
-        common: wec_transport::CommonArgs,
+        common: wec_process::CommonArgs,
     }
     Cli::parse_from(["wec"]).common.prefix
 }

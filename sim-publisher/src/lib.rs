@@ -1,38 +1,7 @@
-//! # wec-sim: the simulated WEC plant (wave to wire)
+//! # wec-sim: the simulated plant as a process
 //!
-//! The higher-fidelity system the estimators are scored against (SPEC section 4): a seeded
-//! JONSWAP sea ([`waves`]), the true excitation force from the floater's hydrodynamic table,
-//! the heave mechanics of [`wec_config::physics`] with the plant's sharp friction and
-//! relative-velocity drag, the PMLG with a linear or diode-bridge load ([`generator`]) and the
-//! noisy sensors ([`sensors`]), integrated by [`Plant`] at the sensor rate. [`record`] writes runs
-//! to CSV and [`spectrum`] checks the sea state of a record.
-//!
-//! ```no_run
-//! use wec_config::{HydroTable, Scenario, WecConfig};
-//! use wec_sim::Plant;
-//!
-//! let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-//! let scenario = Scenario::resolve("s1")?;
-//! let mut plant = Plant::new(&wec, &scenario, &hydro)?;
-//! for _ in 0..1000 {
-//!     let sample = plant.step(); // t = 0, Ts, 2 Ts, ...
-//!     let _ = (sample.sensors.z_m, sample.sensors.f_em_n, sample.truth.f_ex_n);
-//! }
-//! # Ok::<(), Box<dyn std::error::Error>>(())
-//! ```
-//!
-//! The plant never depends on the estimators: they share only `wec-config`.
+//! The `wec-sim` binary runs the plant of `wec-plant` live, publishing sensor samples (and the
+//! truth) on iceoryx2 at the sensor rate ([`live`]), records it to CSV (`wec-sim record`), or
+//! checks the sea state of a scenario (`wec-sim check-sea`).
 
-pub mod generator;
 pub mod live;
-pub mod plant;
-pub mod record;
-pub mod sensors;
-pub mod spectrum;
-pub mod waves;
-
-pub use generator::{DiodeBridge, Generator, GeneratorModel, LinearLoad, Pmlg};
-pub use plant::{Plant, PlantBuilder, PlantError, PlantSample, Truth};
-pub use record::{RecordError, RecordSummary};
-pub use sensors::SensorReading;
-pub use waves::{Jonswap, WaveField, WaveSynthesizer};

@@ -6,13 +6,15 @@
 //! followed by a notification, so subscribers can sleep in a WaitSet. Per sample: no allocation,
 //! no lock, no log; lateness is counted and logged periodically.
 
-use wec_config::{HydroTable, Scenario, WecConfig};
+use wec_config::{Scenario, WecConfig};
+
 use wec_messages::{
     PlantTruth, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample, sensors_service, truth_service,
 };
+use wec_model::HydroTable;
 use wec_transport::{Shutdown, TopicPublisher, monotonic_ns, open_node, sleep_until_monotonic_ns};
 
-use crate::{Plant, PlantError, PlantSample};
+use wec_plant::{Plant, PlantError, PlantSample};
 
 /// How fast the plant runs.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -3,11 +3,13 @@
 //! channel (input guard + filter) run in-process, sample by sample, exactly as the daemon runs
 //! them.
 
-use wec_config::{EstimatorConfig, FilterChoice, HydroTable, Scenario, WecConfig};
-use wec_estimator::channel::Channel;
-use wec_estimator::{Filter, metrics::nmse};
+use wec_config::{EstimatorConfig, FilterKind, Scenario, WecConfig};
+
+use wec_filters::channel::Channel;
+use wec_filters::{Filter, metrics::nmse};
 use wec_messages::{ESTIMATE_FILTER_RESET, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample};
-use wec_sim::Plant;
+use wec_model::HydroTable;
+use wec_plant::Plant;
 
 const TS_NS: u64 = 1_000_000;
 const BAD_TO: u64 = 70_000; // 70 s: the bad stretch ends here
@@ -18,7 +20,7 @@ type Corrupt = fn(u64, &mut SensorSample) -> Option<()>;
 
 /// Runs S1 through a channel; `corrupt` may alter or drop (None) the samples of the bad stretch.
 /// Returns NMSE of f_ex and v over the minute after it, and whether a reset was flagged.
-fn run(choice: FilterChoice, bad_from: u64, corrupt: Option<Corrupt>) -> (f64, f64, bool) {
+fn run(choice: FilterKind, bad_from: u64, corrupt: Option<Corrupt>) -> (f64, f64, bool) {
     let wec = WecConfig::default();
     let est = EstimatorConfig::default();
     let scenario = Scenario::builtin("s1").unwrap();
@@ -63,7 +65,7 @@ fn run(choice: FilterChoice, bad_from: u64, corrupt: Option<Corrupt>) -> (f64, f
 /// The bad stretch runs from `bad_from_s` to 70 s; the score covers 70 s to 130 s.
 fn check(name: &str, bad_from_s: u64, corrupt: Corrupt, expect_reset: bool) {
     let bad_from = bad_from_s * 1000;
-    for choice in [FilterChoice::Ekf, FilterChoice::Kf] {
+    for choice in [FilterKind::Ekf, FilterKind::Kf] {
         let (clean_f, clean_v, _) = run(choice, bad_from, None);
         let (bad_f, bad_v, reset) = run(choice, bad_from, Some(corrupt));
         eprintln!(

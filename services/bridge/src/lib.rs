@@ -8,7 +8,7 @@
 //! * [`udp`]: `wec-bridge udp` receives one datagram per sample from a data-acquisition box;
 //!   the wire format is in [`datagram`] ([`encode_datagram`], [`decode_datagram`]);
 //! * [`replay`](mod@replay): `wec-bridge csv` replays a sensors CSV (the recorder's or `wec-sim record`'s
-//!   format, read with [`wec_record::SensorsCsvReader`]) at the file's pace or as fast as
+//!   format, read with [`wec_formats::SensorsCsvReader`]) at the file's pace or as fast as
 //!   the subscribers can take it.
 //!
 //! ## Validity flags
@@ -100,7 +100,7 @@ pub(crate) fn publish_measurement(
 pub enum BridgeError {
     /// The CSV file could not be read (rows that do not parse are skipped, not errors).
     #[error(transparent)]
-    Csv(#[from] wec_record::CsvError),
+    Csv(#[from] wec_formats::CsvError),
     /// Publishing failed.
     #[error(transparent)]
     Transport(#[from] wec_transport::TransportError),

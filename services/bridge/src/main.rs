@@ -11,10 +11,11 @@ use wec_bridge::{
     DATAGRAM_LEN, Pace, ReplayConfig, SubscriberWait, UdpConfig, replay, run_udp,
     sleep_until_or_shutdown, wait_for_subscribers,
 };
+use wec_formats::SensorsCsvReader;
 use wec_messages::{SensorSample, sensors_service};
-use wec_record::SensorsCsvReader;
-use wec_record::cli::{self, Failure};
-use wec_transport::{CommonArgs, Shutdown, TopicPublisher, duration_ns, monotonic_ns, open_node};
+use wec_process::CommonArgs;
+use wec_process::cli::{self, Failure};
+use wec_transport::{Shutdown, TopicPublisher, duration_ns, monotonic_ns, open_node};
 
 /// The hardware bridge: publishes SensorSample on wec/{id}/sensors, from a data-acquisition box
 /// over UDP or from a sensors CSV file.

@@ -3,8 +3,8 @@
 use std::io::BufRead;
 use std::time::Duration;
 
+use wec_formats::{CsvError, SensorRow, SensorsCsvReader};
 use wec_messages::SensorSample;
-use wec_record::{CsvError, SensorRow, SensorsCsvReader};
 use wec_transport::{
     Shutdown, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
 };

@@ -7,7 +7,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::time::Duration;
 
 use wec_messages::SensorSample;
-use wec_record::SeqTracker;
+use wec_messages::SeqTracker;
 use wec_transport::{
     Shutdown, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
 };

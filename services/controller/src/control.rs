@@ -17,7 +17,7 @@
 //! (at the 13 s peak period B is small, so v_ref is large) and is only meaningful once the
 //! estimate has converged (`ESTIMATE_CONVERGING` clear). A real controller adds those limits.
 
-use wec_config::HydroTable;
+use wec_model::HydroTable;
 
 /// Why the control law cannot be set up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -10,7 +10,8 @@
 //! 3. compute a control quantity from each estimate: here the impedance-matching reference
 //!    velocity `v_ref = f_ex / (2 B(omega_p))` ([`control`]);
 //! 4. measure the end-to-end latency of each estimate, `CLOCK_MONOTONIC` at receipt minus the
-//!    sensor's send time carried in `Estimate::sensor_send_time_ns` ([`latency`]), and count
+//!    sensor's send time carried in `Estimate::sensor_send_time_ns`
+//!    (`wec_process::latency::LatencyStats`), and count
 //!    lost estimates from gaps in their sequence numbers;
 //! 5. report once a second, and summarise at the end (text, and JSON for tools).
 //!
@@ -20,9 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod control;
-pub mod latency;
 pub mod run;
 
 pub use control::{ControlError, ImpedanceMatching};
-pub use latency::{LatencyStats, LatencySummary, WindowLatency};
 pub use run::{ControllerConfig, ControllerError, LastEstimate, RECORD_HEADER, Summary, run};

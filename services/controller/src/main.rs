@@ -8,11 +8,12 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use wec_config::HydroTable;
 use wec_controller::{ControllerConfig, ImpedanceMatching, run};
 use wec_messages::FilterKind;
-use wec_record::cli::{self, Failure};
-use wec_transport::{CommonArgs, Shutdown, WaitConfig, WaitMode, open_node};
+use wec_model::HydroTable;
+use wec_process::CommonArgs;
+use wec_process::cli::{self, Failure};
+use wec_transport::{Shutdown, WaitConfig, WaitMode, open_node};
 
 /// Example controller: subscribes to one WEC's estimates, computes the impedance-matching
 /// reference velocity v_ref = f_ex / (2 B(omega_p)) with omega_p = 2 pi / Tp and B the
@@ -44,7 +45,7 @@ struct Args {
     /// How to wait for estimates: `event` sleeps until the estimator notifies (default),
     /// `busy-poll` spins on a core, `predictive` sleeps until shortly before the next estimate
     /// is due (needs --period).
-    #[arg(long, value_enum, default_value_t = WaitMode::Event)]
+    #[arg(long, value_parser = wec_process::cli::wait_mode_parser(), default_value_t = WaitMode::Event)]
     wait: WaitMode,
 
     /// Expected estimate period in seconds, for --wait predictive.

@@ -5,15 +5,16 @@ use std::io::{self, Write};
 use std::time::Duration;
 
 use serde::Serialize;
+use wec_formats::write_estimate_fields;
+use wec_messages::SeqTracker;
 use wec_messages::{Estimate, FilterKind, estimate_service};
-use wec_record::{SeqTracker, write_estimate_fields};
 use wec_transport::{
     IpcNode, Shutdown, TopicSubscriber, TransportError, WaitConfig, WaitOutcome, Waiter,
     duration_ns, monotonic_ns,
 };
 
 use crate::control::ImpedanceMatching;
-use crate::latency::{LatencyStats, LatencySummary};
+use wec_process::latency::{LatencyStats, LatencySummary};
 
 /// Header of the `--record` CSV: the estimate columns, then the controller's own.
 pub const RECORD_HEADER: &str =
@@ -281,8 +282,8 @@ fn write_report_line(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wec_config::HydroTable;
     use wec_messages::ESTIMATE_CONVERGING;
+    use wec_model::HydroTable;
     use wec_transport::{TopicPublisher, open_node, remove_prefix_files};
 
     /// Removes the test's iceoryx2 files when dropped, also when the test panics.
@@ -298,7 +299,7 @@ mod tests {
     fn record_header_extends_the_estimates_header() {
         assert_eq!(
             RECORD_HEADER,
-            format!("{},v_ref_mps,latency_ns", wec_record::ESTIMATES_HEADER)
+            format!("{},v_ref_mps,latency_ns", wec_formats::ESTIMATES_HEADER)
         );
     }
 

@@ -1,5 +1,4 @@
-//! The demo's parts: the processes it starts ([`procs`]) and the live score it keeps
-//! ([`score`]), so that its `main` only sequences them.
+//! The demo's own view of the run ([`score`]), so that its `main` only sequences the lifecycle
+//! steps; the processes are started and stopped by `wec_process::supervise`.
 
-pub mod procs;
 pub mod score;

@@ -3,24 +3,30 @@
 //! (`wec-controller`) as separate processes in a deployment of their own, shows a live readout
 //! once a second, stops them, and prints the score (NMSE, IED) and the latency percentiles.
 //! Exits 0 only if every process ended cleanly.
+//!
+//! The run is a sequence of lifecycle steps: [`prepare`] (check the arguments, find the
+//! binaries, write the modelled device), [`start`] (subscribe, start the estimator and wait for
+//! its heartbeat, then the controller and the plant), [`sample`] (the live readout until the
+//! plant ends), [`stop`] and [`report`].
 
 use std::path::PathBuf;
-use std::process::ExitCode;
+use std::process::{Command, ExitCode};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Parser;
-use wec_config::{FilterChoice, Scenario};
-use wec_demo::procs::{Proc, sibling};
-use wec_demo::score::{Latency, Track, quantile_us};
-use wec_eval::table::{cell, paper};
+use wec_config::{FilterKind, Scenario, WaitMode, WecConfig};
+use wec_demo::score::Track;
+use wec_filters::paper::{cell, paper};
 use wec_messages::{
-    Estimate, EstimatorStatus, FilterKind, PlantTruth, estimate_service, status_service,
-    truth_service,
+    Estimate, EstimatorStatus, PlantTruth, estimate_service, status_service, truth_service,
 };
+use wec_process::cli::{self, Failure};
+use wec_process::latency::{LatencyStats, Percentiles};
+use wec_process::supervise::{Child, Stopped, sibling};
+use wec_process::{LogFormat, init_logging};
 use wec_transport::{
-    LogFormat, Shutdown, TopicSubscriber, WaitConfig, Waitable, Waiter, init_logging, monotonic_ns,
-    open_node,
+    IpcNode, Shutdown, TopicSubscriber, WaitConfig, Waitable, Waiter, monotonic_ns, open_node,
 };
 
 /// The demo: plant, estimator and controller as processes, a live readout, a final score.
@@ -41,8 +47,8 @@ struct Args {
     #[arg(long)]
     transient: Option<f64>,
     /// How the estimator and the controller wait for samples.
-    #[arg(long, value_enum, default_value_t = wec_config::WaitMode::Event)]
-    wait: wec_config::WaitMode,
+    #[arg(long, value_parser = cli::wait_mode_parser(), default_value_t = WaitMode::Event)]
+    wait: WaitMode,
     /// iceoryx2 prefix; default: one of the demo's own, so it never meets another deployment.
     #[arg(long)]
     prefix: Option<String>,
@@ -54,23 +60,107 @@ struct Args {
     log_format: LogFormat,
 }
 
+/// How long a process may take to stop after SIGTERM.
+const GRACE: Duration = Duration::from_secs(5);
+/// How long the estimator may take to send its first heartbeat.
+const READY_TIMEOUT: Duration = Duration::from_secs(20);
+
 fn main() -> ExitCode {
     let args = Args::parse();
     init_logging(args.log_format == LogFormat::Json);
-    match demo(&args) {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::FAILURE,
-        Err(e) => {
-            eprintln!("wec-demo: error: {e:#}");
-            ExitCode::from(if e.is::<wec_config::ConfigError>() {
-                2
-            } else {
-                1
-            })
-        }
+    cli::exit_code(run(&args))
+}
+
+fn run(args: &Args) -> Result<(), Failure> {
+    let plan = prepare(args)?;
+    let shutdown = Shutdown::install()?;
+    let mut running = start(&plan, &shutdown)?;
+    let seen = sample(&plan, &mut running, &shutdown)?;
+    let stopped = stop(&mut running);
+    let clean = report(&plan, &seen, &stopped, &running.controller_summary);
+    running.remove_deployment(plan.own_prefix);
+    if clean {
+        Ok(())
+    } else {
+        Err(Failure::Runtime(anyhow::anyhow!(
+            "a process did not end cleanly (logs in {})",
+            plan.out.display()
+        )))
     }
 }
 
+/// What the run will be, checked before anything starts.
+struct Plan {
+    args_scenario: String,
+    scenario: Scenario,
+    duration_s: f64,
+    speed: f64,
+    wait: WaitMode,
+    ts_s: f64,
+    transient_s: f64,
+    prefix: String,
+    own_prefix: bool,
+    out: PathBuf,
+    /// The device as the filters model it, written for the estimator when it differs.
+    modelled_wec: Option<PathBuf>,
+    plant_bin: PathBuf,
+    estimator_bin: PathBuf,
+    controller_bin: PathBuf,
+}
+
+/// Checks the arguments, finds the binaries and writes the modelled device (S2: no friction).
+fn prepare(args: &Args) -> Result<Plan, Failure> {
+    let scenario = Scenario::resolve(&args.scenario)?;
+    if !(args.duration.is_finite() && args.duration >= 3.0) {
+        return Err(Failure::usage(format!(
+            "--duration {}: must be at least 3 seconds",
+            args.duration
+        )));
+    }
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        return Err(Failure::usage(format!(
+            "--speed {}: must be a factor of real time > 0",
+            args.speed
+        )));
+    }
+    let wec = WecConfig::default();
+    let ts_s = wec.sensors.period_s;
+    let transient_s = args.transient.unwrap_or((args.duration / 3.0).min(30.0));
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))
+        .map_err(Failure::Usage)?;
+    // The estimator models the scenario's device: in S2 it has no friction (as wec-eval does).
+    let modelled = wec_filters::modelled_wec(&wec, &scenario);
+    let modelled_wec = if modelled != wec {
+        let path = args.out.join("wec-modelled.toml");
+        std::fs::write(&path, toml::to_string(&modelled)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        Some(path)
+    } else {
+        None
+    };
+    Ok(Plan {
+        args_scenario: args.scenario.clone(),
+        scenario,
+        duration_s: args.duration,
+        speed: args.speed,
+        wait: args.wait,
+        ts_s,
+        transient_s,
+        prefix: args
+            .prefix
+            .clone()
+            .unwrap_or_else(|| format!("demo{}_", std::process::id())),
+        own_prefix: args.prefix.is_none(),
+        out: args.out.clone(),
+        modelled_wec,
+        plant_bin: sibling("wec-sim").map_err(|e| Failure::Usage(e.into()))?,
+        estimator_bin: sibling("wec-estimator").map_err(|e| Failure::Usage(e.into()))?,
+        controller_bin: sibling("wec-controller").map_err(|e| Failure::Usage(e.into()))?,
+    })
+}
+
+/// The demo's own subscriptions.
 struct Subs {
     truth: TopicSubscriber<PlantTruth>,
     ekf: TopicSubscriber<Estimate>,
@@ -78,197 +168,232 @@ struct Subs {
     status: TopicSubscriber<EstimatorStatus>,
 }
 
-fn demo(args: &Args) -> anyhow::Result<bool> {
-    let scenario = Scenario::resolve(&args.scenario)?;
-    if !(args.duration.is_finite() && args.duration >= 3.0) {
-        bail!("--duration {}: must be at least 3 seconds", args.duration);
-    }
-    if !(args.speed.is_finite() && args.speed > 0.0) {
-        bail!("--speed {}: must be a factor of real time > 0", args.speed);
-    }
-    let wec = wec_config::WecConfig::default();
-    let ts = wec.sensors.period_s;
-    // The estimator models the scenario's device: in S2 it has no friction (as wec-eval does).
-    let modelled = wec_estimator::modelled_wec(&wec, &scenario);
-    let transient = args.transient.unwrap_or((args.duration / 3.0).min(30.0));
-    let prefix = args
-        .prefix
-        .clone()
-        .unwrap_or_else(|| format!("demo{}_", std::process::id()));
-    let bins = [
-        sibling("wec-sim")?,
-        sibling("wec-estimator")?,
-        sibling("wec-controller")?,
-    ];
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let shutdown = Shutdown::install()?;
+/// The deployment while it runs.
+struct Running {
+    prefix: String,
+    subs: Option<Subs>,
+    node: Option<IpcNode>,
+    estimator: Child,
+    controller: Child,
+    plant: Child,
+    controller_summary: PathBuf,
+}
 
-    // Our own subscriptions first, so nothing of the run is missed.
-    let node = open_node(&prefix, "wec-demo")?;
+impl Running {
+    /// Closes the demo's own services and removes what dead processes left; with the demo's
+    /// own prefix, also what iceoryx2 keeps per prefix.
+    fn remove_deployment(mut self, own_prefix: bool) {
+        self.subs = None;
+        self.node = None;
+        let _ = wec_transport::cleanup_dead_nodes(&self.prefix);
+        if own_prefix {
+            let _ = wec_transport::remove_prefix_files(&self.prefix);
+        }
+    }
+}
+
+fn command(bin: &std::path::Path, args: &[&str]) -> Command {
+    let mut cmd = Command::new(bin);
+    cmd.args(args);
+    cmd
+}
+
+/// Subscribes first (so nothing of the run is missed), starts the estimator and waits for its
+/// first heartbeat, then the controller and the plant.
+fn start(plan: &Plan, shutdown: &Shutdown) -> Result<Running, Failure> {
+    let node = open_node(&plan.prefix, "wec-demo")?;
     let subs = Subs {
         truth: TopicSubscriber::open(&node, &truth_service(0))?,
         ekf: TopicSubscriber::open(&node, &estimate_service(0, FilterKind::Ekf))?,
         kf: TopicSubscriber::open(&node, &estimate_service(0, FilterKind::Kf))?,
         status: TopicSubscriber::open(&node, &status_service(0, FilterKind::Ekf))?,
     };
-
     println!(
-        "wec-demo: {} ({}), {} s at {}x real time; deployment prefix {prefix}; logs in {}",
-        scenario.name,
-        scenario.description,
-        args.duration,
-        args.speed,
-        args.out.display()
+        "wec-demo: {} ({}), {} s at {}x real time; deployment prefix {}; logs in {}",
+        plan.scenario.name,
+        plan.scenario.description,
+        plan.duration_s,
+        plan.speed,
+        plan.prefix,
+        plan.out.display()
     );
-    let s = |x: &str| x.to_string();
-    let wait = args.wait.as_str().to_string();
-    let mut estimator_args = vec![
-        s("--prefix"),
-        prefix.clone(),
-        s("--wecs"),
-        s("0"),
-        s("--filter"),
-        s("both"),
-        s("--wait"),
-        wait.clone(),
-    ];
-    if modelled != wec {
-        let path = args.out.join("wec-modelled.toml");
-        std::fs::write(&path, toml::to_string(&modelled)?)
-            .with_context(|| format!("writing {}", path.display()))?;
-        estimator_args.extend([s("--wec-config"), path.display().to_string()]);
-    }
-    let mut estimator = Proc::start("estimator", &bins[1], &estimator_args, &args.out)?;
-    // The daemon is serving once its first heartbeat arrives.
-    let mut waiter = Waiter::new(WaitConfig::event())?;
-    let up = wait_for(
-        &mut waiter,
-        &subs.status,
-        &shutdown,
-        Duration::from_secs(20),
-    )?;
-    if !up {
-        bail!(
-            "the estimator sent no heartbeat within 20 s (log: {})",
-            estimator.log.display()
-        );
-    }
-    let peak_period = format!("{}", scenario.sea.tp_s);
-    let record = args.out.join("controller.csv");
-    let summary = args.out.join("controller.json");
-    let mut controller = Proc::start(
-        "controller",
-        &bins[2],
+    let wait = plan.wait.as_str();
+    let mut cmd = command(
+        &plan.estimator_bin,
         &[
-            s("--prefix"),
-            prefix.clone(),
-            s("--wec"),
-            s("0"),
-            s("--filter"),
-            s("ekf"),
-            s("--peak-period"),
-            peak_period,
-            s("--wait"),
+            "--prefix",
+            &plan.prefix,
+            "--wecs",
+            "0",
+            "--filter",
+            "both",
+            "--wait",
             wait,
-            s("--record"),
-            record.display().to_string(),
-            s("--json-summary"),
-            summary.display().to_string(),
         ],
-        &args.out,
-    )?;
+    );
+    if let Some(path) = &plan.modelled_wec {
+        cmd.arg("--wec-config").arg(path);
+    }
+    let estimator = Child::start("estimator", cmd, &plan.out)?;
+    // The daemon is serving once its first heartbeat arrives.
+    if !first_sample(&subs.status, shutdown, READY_TIMEOUT)? {
+        return Err(Failure::Runtime(anyhow::anyhow!(
+            "the estimator sent no heartbeat within {} s: {}",
+            READY_TIMEOUT.as_secs(),
+            estimator.log_tail(5)
+        )));
+    }
+    let record = plan.out.join("controller.csv");
+    let controller_summary = plan.out.join("controller.json");
+    let mut cmd = command(
+        &plan.controller_bin,
+        &[
+            "--prefix",
+            &plan.prefix,
+            "--wec",
+            "0",
+            "--filter",
+            "ekf",
+            "--peak-period",
+            &plan.scenario.sea.tp_s.to_string(),
+            "--wait",
+            wait,
+        ],
+    );
+    cmd.arg("--record")
+        .arg(&record)
+        .arg("--json-summary")
+        .arg(&controller_summary);
+    let controller = Child::start("controller", cmd, &plan.out)?;
     // Give the controller a moment to subscribe (it has no heartbeat of its own).
     std::thread::sleep(Duration::from_millis(500));
-    let mut plant = Proc::start(
+    let plant = Child::start(
         "plant",
-        &bins[0],
-        &[
-            s("run"),
-            s("--prefix"),
-            prefix.clone(),
-            s("--scenario"),
-            args.scenario.clone(),
-            s("--duration"),
-            format!("{}", args.duration),
-            s("--speed"),
-            format!("{}", args.speed),
-        ],
-        &args.out,
+        command(
+            &plan.plant_bin,
+            &[
+                "run",
+                "--prefix",
+                &plan.prefix,
+                "--scenario",
+                &plan.args_scenario,
+                "--duration",
+                &plan.duration_s.to_string(),
+                "--speed",
+                &plan.speed.to_string(),
+            ],
+        ),
+        &plan.out,
     )?;
+    Ok(Running {
+        prefix: plan.prefix.clone(),
+        subs: Some(subs),
+        node: Some(node),
+        estimator,
+        controller,
+        plant,
+        controller_summary,
+    })
+}
 
-    let mut ekf = Track::default();
-    let mut kf = Track::default();
-    let mut latency = Latency::default();
+/// What the demo saw of the run.
+struct Seen {
+    ekf: Track,
+    kf: Track,
+    latency: LatencyStats,
+}
+
+/// The live readout, once a second, until the plant has ended (and 300 ms more for the last
+/// estimates), a signal arrives, or another process ends early.
+fn sample(plan: &Plan, running: &mut Running, shutdown: &Shutdown) -> Result<Seen, Failure> {
+    let subs = running
+        .subs
+        .as_ref()
+        .expect("subscriptions live until the deployment is removed");
+    let mut seen = Seen {
+        ekf: Track::default(),
+        kf: Track::default(),
+        latency: LatencyStats::new(),
+    };
     let mut last_truth: Option<PlantTruth> = None;
     let waitables: [&dyn Waitable; 3] = [&subs.truth, &subs.ekf, &subs.kf];
-    let mut live =
-        Waiter::new(WaitConfig::new(args.wait).with_sample_period(Duration::from_secs_f64(ts)))?;
-    let started = Instant::now();
-    let mut next_line = started + Duration::from_secs(1);
+    let mut live = Waiter::new(
+        WaitConfig::new(plan.wait).with_sample_period(Duration::from_secs_f64(plan.ts_s)),
+    )?;
+    let mut next_line = Instant::now() + Duration::from_secs(1);
     println!(
         "{:>6}  {:>10} {:>10} {:>10}  {:>8} {:>8} {:>8}  {:>9} {:>9}",
         "t [s]", "f_ex [kN]", "EKF", "KF", "v [m/s]", "EKF", "KF", "p50 [us]", "p99 [us]"
     );
-    let mut plant_done = None;
     let mut drain_until: Option<Instant> = None;
     loop {
-        live.wait(&waitables, &shutdown)?;
+        live.wait(&waitables, shutdown)?;
         while let Some(t) = subs.truth.try_recv()? {
-            ekf.push_truth(&t);
-            kf.push_truth(&t);
+            seen.ekf.push_truth(&t);
+            seen.kf.push_truth(&t);
             last_truth = Some(t);
         }
         while let Some(e) = subs.ekf.try_recv()? {
-            latency.record(&e, monotonic_ns());
-            ekf.push_estimate(&e);
+            seen.latency
+                .record(monotonic_ns().saturating_sub(e.sensor_send_time_ns).max(1));
+            seen.ekf.push_estimate(&e);
         }
         while let Some(e) = subs.kf.try_recv()? {
-            kf.push_estimate(&e);
+            seen.kf.push_estimate(&e);
         }
         while subs.status.try_recv()?.is_some() {}
         let now = Instant::now();
         if now >= next_line {
-            print_line(&last_truth, &ekf, &kf, &mut latency);
+            print_line(&last_truth, &seen);
+            seen.latency.reset_window();
             next_line += Duration::from_secs(1);
         }
-        if plant_done.is_none()
-            && let Some(status) = plant.poll()
-        {
-            plant_done = Some(status);
+        if drain_until.is_none() && !running.plant.running() {
             drain_until = Some(now + Duration::from_millis(300));
         }
         if drain_until.is_some_and(|d| now >= d) || shutdown.requested() {
-            break;
+            return Ok(seen);
         }
-        if estimator.poll().is_some() || controller.poll().is_some() {
+        if !running.estimator.running() || !running.controller.running() {
             eprintln!("wec-demo: a process ended early; stopping");
-            break;
+            return Ok(seen);
         }
     }
+}
 
-    let grace = Duration::from_secs(5);
-    let statuses = [
-        ("plant", plant.stop(grace)),
-        ("estimator", estimator.stop(grace)),
-        ("controller", controller.stop(grace)),
-    ];
-    let from_seq = (transient / ts).round() as u64;
+/// Stops the plant first, then the estimator and the controller.
+fn stop(running: &mut Running) -> [(&'static str, Stopped); 3] {
+    [
+        ("plant", running.plant.stop(GRACE)),
+        ("estimator", running.estimator.stop(GRACE)),
+        ("controller", running.controller.stop(GRACE)),
+    ]
+}
+
+/// Prints the score, the latencies and how each process ended; whether all ended cleanly.
+fn report(
+    plan: &Plan,
+    seen: &Seen,
+    stopped: &[(&'static str, Stopped); 3],
+    controller_summary: &std::path::Path,
+) -> bool {
+    let from_seq = (plan.transient_s / plan.ts_s).round() as u64;
     println!();
     println!(
-        "Score over t >= {transient:.1} s (SPEC section 6): ours (the paper's, where it has one; it \
-         scored 600 s, a short demo scores less):"
+        "Score over t >= {:.1} s (docs/model.md section 6): ours (the paper's, where it has one; \
+         it scored 600 s, a short demo scores less):",
+        plan.transient_s
     );
     println!(
         "{:<6} {:>16} {:>16} {:>16} {:>9}",
         "filter", "NMSE f_ex [%]", "NMSE v [%]", "IED [%]", "samples"
     );
-    for (name, choice, track) in [
-        ("EKF", FilterChoice::Ekf, &ekf),
-        ("KF", FilterChoice::Kf, &kf),
+    for (name, kind, track) in [
+        ("EKF", FilterKind::Ekf, &seen.ekf),
+        ("KF", FilterKind::Kf, &seen.kf),
     ] {
-        let p = paper(&scenario.name, choice);
-        match track.score(from_seq, ts) {
+        let p = paper(&plan.scenario.name, kind);
+        match track.score(from_seq, plan.ts_s) {
             Some((f, v, i, n)) => println!(
                 "{name:<6} {:>16} {:>16} {:>16} {n:>9}",
                 cell(f, p.and_then(|p| p.nmse_fex)),
@@ -281,47 +406,31 @@ fn demo(args: &Args) -> anyhow::Result<bool> {
     println!();
     println!(
         "End-to-end latency, sensor send -> estimate received ({} EKF estimates, {} truth samples):",
-        ekf.estimates(),
-        ekf.truth_len()
+        seen.ekf.estimates(),
+        seen.ekf.truth_len()
     );
-    let h = &latency.total;
     println!(
-        "  demo's subscriber: p50 {:.1} us, p90 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us",
-        quantile_us(h, 0.5),
-        quantile_us(h, 0.9),
-        quantile_us(h, 0.99),
-        quantile_us(h, 0.999),
-        if h.is_empty() {
-            f64::NAN
-        } else {
-            h.max() as f64 * 1e-3
-        }
+        "  demo's subscriber: {}",
+        Percentiles::of_ns(seen.latency.total()).line()
     );
-    if let Some(line) = controller_latency(&summary) {
+    if let Some(line) = controller_latency(controller_summary) {
         println!("  wec-controller:    {line}");
     }
-    let mut clean = true;
     println!();
-    for (label, status) in statuses {
-        let ok = status.is_some_and(|s| s.success());
-        clean &= ok;
-        println!(
-            "  {label:<10} {}",
-            match status {
-                Some(s) if s.success() => "exited cleanly (0)".to_string(),
-                Some(s) => format!("FAILED: {s} (log: {}/{label}.log)", args.out.display()),
-                None => "FAILED: did not exit".to_string(),
-            }
-        );
+    let mut clean = true;
+    for (label, s) in stopped {
+        clean &= s.clean();
+        if s.clean() {
+            println!("  {label:<10} {}", s.describe());
+        } else {
+            println!(
+                "  {label:<10} FAILED: {} (log: {}/{label}.log)",
+                s.describe(),
+                plan.out.display()
+            );
+        }
     }
-    drop(subs);
-    drop(node);
-    let _ = wec_transport::cleanup_dead_nodes(&prefix);
-    if args.prefix.is_none() {
-        // The deployment was the demo's own: remove what iceoryx2 keeps per prefix, too.
-        let _ = wec_transport::remove_prefix_files(&prefix);
-    }
-    Ok(clean)
+    clean
 }
 
 /// The controller's own latency percentiles, from its `--json-summary`.
@@ -342,12 +451,12 @@ fn controller_latency(path: &std::path::Path) -> Option<String> {
 }
 
 /// Waits until `sub` has a sample (consumed), up to `timeout`.
-fn wait_for<T: wec_transport::Topic>(
-    waiter: &mut Waiter,
+fn first_sample<T: wec_transport::Topic>(
     sub: &TopicSubscriber<T>,
     shutdown: &Shutdown,
     timeout: Duration,
-) -> anyhow::Result<bool> {
+) -> Result<bool, Failure> {
+    let mut waiter = Waiter::new(WaitConfig::event())?;
     let deadline = Instant::now() + timeout;
     while Instant::now() < deadline && !shutdown.requested() {
         waiter.wait(std::slice::from_ref(sub), shutdown)?;
@@ -358,13 +467,15 @@ fn wait_for<T: wec_transport::Topic>(
     Ok(false)
 }
 
-fn print_line(truth: &Option<PlantTruth>, ekf: &Track, kf: &Track, latency: &mut Latency) {
-    let (Some(t), Some(e)) = (truth, ekf.last) else {
+fn print_line(truth: &Option<PlantTruth>, seen: &Seen) {
+    let (Some(t), Some(e)) = (truth, seen.ekf.last) else {
         println!("  (waiting for the plant and the estimates)");
         return;
     };
-    let k = kf.last.unwrap_or_default();
-    let w = &latency.window;
+    let k = seen.kf.last.unwrap_or_default();
+    let (p50, p99) = seen.latency.window().map_or((f64::NAN, f64::NAN), |w| {
+        (w.p50_ns as f64 * 1e-3, w.p99_ns as f64 * 1e-3)
+    });
     println!(
         "{:>6.1}  {:>10.1} {:>10.1} {:>10.1}  {:>8.3} {:>8.3} {:>8.3}  {:>9.1} {:>9.1}",
         t.sample_time_ns as f64 * 1e-9,
@@ -374,8 +485,7 @@ fn print_line(truth: &Option<PlantTruth>, ekf: &Track, kf: &Track, latency: &mut
         t.v_mps,
         e.v_mps,
         k.v_mps,
-        quantile_us(w, 0.5),
-        quantile_us(w, 0.99),
+        p50,
+        p99,
     );
-    latency.window.reset();
 }

@@ -1,9 +1,7 @@
 //! The demo's own view of the run: it subscribes to the truth and to each filter's estimates,
 //! pairs them by sequence number, and scores them with the project's metrics (NMSE and IED of
-//! SPEC section 6) after the transient. It also measures the end-to-end latency of the EKF's
-//! estimates as a controller would see it.
+//! SPEC section 6) after the transient.
 
-use hdrhistogram::Histogram;
 use wec_messages::{Estimate, PlantTruth};
 
 /// The truth and one filter's estimates, aligned by sequence number.
@@ -61,52 +59,15 @@ impl Track {
         if f.len() < 100 {
             return None;
         }
-        let m = wec_estimator::metrics::nmse(&f, &fh);
-        let n = wec_estimator::metrics::nmse(&v, &vh);
-        let i = wec_estimator::metrics::ied(&f, &v, &fh, &vh, ts_s);
+        let m = wec_filters::metrics::nmse(&f, &fh);
+        let n = wec_filters::metrics::nmse(&v, &vh);
+        let i = wec_filters::metrics::ied(&f, &v, &fh, &vh, ts_s);
         Some((m, n, i, f.len()))
     }
 
     /// Estimates received.
     pub fn estimates(&self) -> usize {
         self.est.iter().filter(|e| e.is_some()).count()
-    }
-}
-
-/// End-to-end latency (sensor send to receipt here), ns.
-#[derive(Debug, Clone)]
-pub struct Latency {
-    /// Whole run.
-    pub total: Histogram<u64>,
-    /// Last second.
-    pub window: Histogram<u64>,
-}
-
-impl Default for Latency {
-    fn default() -> Self {
-        let h = || Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid bounds");
-        Self {
-            total: h(),
-            window: h(),
-        }
-    }
-}
-
-impl Latency {
-    /// Records one estimate received at `now_ns`.
-    pub fn record(&mut self, e: &Estimate, now_ns: u64) {
-        let ns = now_ns.saturating_sub(e.sensor_send_time_ns).max(1);
-        self.total.saturating_record(ns);
-        self.window.saturating_record(ns);
-    }
-}
-
-/// Microseconds of a quantile, for printing.
-pub fn quantile_us(h: &Histogram<u64>, q: f64) -> f64 {
-    if h.is_empty() {
-        f64::NAN
-    } else {
-        h.value_at_quantile(q) as f64 * 1e-3
     }
 }
 

@@ -19,9 +19,9 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group};
 use hdrhistogram::Histogram;
-use wec_config::{EstimatorConfig, FilterChoice, WecConfig};
-use wec_estimator::Filter;
-use wec_estimator::channel::Channel;
+use wec_config::{EstimatorConfig, FilterKind, WecConfig};
+use wec_filters::Filter;
+use wec_filters::channel::Channel;
 use wec_messages::{
     Estimate, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample, estimate_service, sensors_service,
 };
@@ -55,9 +55,9 @@ fn warm_channel() -> (Channel, u64) {
     let wec = WecConfig::default();
     let est = EstimatorConfig::default();
     let filter = Filter::new(
-        FilterChoice::Ekf,
+        FilterKind::Ekf,
         &wec,
-        est.tuning(FilterChoice::Ekf),
+        est.tuning(FilterKind::Ekf),
         wec.sensors.period_s,
     )
     .unwrap();
@@ -191,7 +191,7 @@ criterion_group! {
 fn main() {
     println!(
         "daemon_step: the estimator's per-sample work, time per sample, on {}",
-        wec_transport::machine::describe()
+        wec_process::machine::describe()
     );
     benches();
     Criterion::default().configure_from_args().final_summary();

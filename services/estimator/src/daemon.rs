@@ -8,7 +8,7 @@
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
-use wec_config::{EstimatorConfig, FilterChoice, WaitMode as ConfigWaitMode, WecConfig};
+use wec_config::{EstimatorConfig, WecConfig};
 use wec_messages::{
     Estimate as EstimateMsg, EstimatorStatus, FilterKind, STATUS_CONVERGING, STATUS_RT_DEGRADED,
     STATUS_SHUTTING_DOWN, STATUS_STALE_INPUT, SensorSample, estimate_service, sensors_service,
@@ -19,8 +19,8 @@ use wec_transport::{
     monotonic_ns, open_node,
 };
 
-use crate::channel::{Channel, Counters};
-use crate::filter::Filter;
+use wec_filters::Filter;
+use wec_filters::channel::{Channel, Counters};
 
 /// Everything the daemon needs, resolved from the files and the command line.
 #[derive(Debug, Clone)]
@@ -40,23 +40,6 @@ pub struct DaemonSettings {
 pub struct RunSummary {
     /// (WEC id, filter, counters) per channel.
     pub channels: Vec<(u32, FilterKind, Counters)>,
-}
-
-/// A filter kind of the configuration as the wire's.
-pub fn filter_kind(choice: FilterChoice) -> FilterKind {
-    match choice {
-        FilterChoice::Ekf => FilterKind::Ekf,
-        FilterChoice::Kf => FilterKind::Kf,
-    }
-}
-
-/// The transport's wait mode for the configured one.
-pub fn wait_mode(mode: ConfigWaitMode) -> WaitMode {
-    match mode {
-        ConfigWaitMode::Event => WaitMode::Event,
-        ConfigWaitMode::BusyPoll => WaitMode::BusyPoll,
-        ConfigWaitMode::Predictive => WaitMode::Predictive,
-    }
 }
 
 struct Output {
@@ -81,13 +64,13 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
     let period_s = settings.wec.sensors.period_s;
     let mut rt_degraded = false;
     if let Some(cpu) = settings.cpu
-        && let Err(e) = wec_transport::pin_to_cpu(cpu)
+        && let Err(e) = wec_process::pin_to_cpu(cpu)
     {
         tracing::warn!("cannot pin to CPU {cpu}: {e}; running unpinned");
         rt_degraded = true;
     }
     if let Some(prio) = settings.fifo_priority
-        && let Err(e) = wec_transport::set_sched_fifo(prio)
+        && let Err(e) = wec_process::set_sched_fifo(prio)
     {
         tracing::warn!("cannot use SCHED_FIFO priority {prio}: {e}; running SCHED_OTHER");
         rt_degraded = true;
@@ -103,7 +86,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
         )?);
         let mut outputs = Vec::with_capacity(d.filters.len());
         for &choice in &d.filters {
-            let kind = filter_kind(choice);
+            let kind = choice;
             let filter = Filter::new(choice, &settings.wec, est.tuning(choice), period_s)?;
             outputs.push(Output {
                 channel: Channel::new(id, filter, est.input.clone()),
@@ -116,7 +99,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
         }
         wecs.push(outputs);
     }
-    let mode = wait_mode(d.wait);
+    let mode = d.wait;
     let period = Duration::from_secs_f64(period_s);
     // Wake at least once per stale limit even without input, so a silent publisher is reported
     // stale within `stale_after_periods` sensor periods, not at the next 1 s heartbeat.

@@ -13,9 +13,9 @@
 use std::path::PathBuf;
 
 use wec_config::wec::SENSOR_PERIOD_RANGE_S;
-use wec_config::{EstimatorConfig, FilterChoice, Origin, WecConfig};
-use wec_estimator::BuildError;
-use wec_estimator::channel::Counters;
+use wec_config::{EstimatorConfig, FilterKind, Origin, WecConfig};
+use wec_filters::BuildError;
+use wec_filters::channel::Counters;
 use wec_messages::{ESTIMATE_CONVERGING, Estimate};
 
 use crate::csv::{CsvError, EstimatesWriter, SensorRecord, TruthRecord, read_sensors, read_truth};
@@ -74,7 +74,7 @@ pub struct BatchOptions {
     /// The estimates CSV to write.
     pub out: PathBuf,
     /// Which filter.
-    pub filter: FilterChoice,
+    pub filter: FilterKind,
     /// A truth CSV to score against.
     pub truth: Option<PathBuf>,
     /// Seconds skipped before scoring; default [`DEFAULT_TRANSIENT_S`], or 0 for a record
@@ -228,7 +228,7 @@ pub fn wec_at_period(wec: &WecConfig, period_s: f64) -> Result<WecConfig, wec_co
 /// estimate to `sink`. `wec.sensors.period_s` must be the record's period. Returns the counters.
 pub fn run_filter<E: From<BatchError>>(
     rec: &SensorRecord,
-    filter: FilterChoice,
+    filter: FilterKind,
     wec: &WecConfig,
     estimator: &EstimatorConfig,
     mut sink: impl FnMut(usize, &Estimate) -> Result<(), E>,

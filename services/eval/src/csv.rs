@@ -1,6 +1,6 @@
 //! The CSV files of the batch tool: the sensors it reads, the truth it scores against, the
 //! estimates it writes. The sensors are read by the recorder's reader
-//! ([`wec_record::SensorsCsvReader`], the one definition of that format, which the bridge
+//! ([`wec_formats::SensorsCsvReader`], the one definition of that format, which the bridge
 //! replays); the truth and estimates readers are the batch tool's own.
 //!
 //! | file      | header                                                   |
@@ -19,13 +19,13 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use wec_messages::Estimate;
-use wec_record::csv::{
+use wec_formats::csv::{
     MAX_LINE_BYTES, SENSORS_HEADER, SENSORS_HEADER_WITHOUT_SEQ, SensorsCsvReader, ValueRule,
 };
+use wec_messages::Estimate;
 
 /// Header of the estimates CSV.
-pub const ESTIMATES_HEADER: &str = wec_record::csv::ESTIMATES_HEADER;
+pub const ESTIMATES_HEADER: &str = wec_formats::csv::ESTIMATES_HEADER;
 /// The columns a truth CSV must have (by name, in any order, among others).
 pub const TRUTH_COLUMNS: [&str; 3] = ["t_s", "f_ex_n", "v_mps"];
 
@@ -87,9 +87,9 @@ impl CsvError {
 
 /// An error of the sensors reader, worded as the batch tool's other errors:
 /// ``sensors.csv: line 3, column 2 (`z_m`): `abc`: not a number``.
-impl From<wec_record::CsvError> for CsvError {
-    fn from(e: wec_record::CsvError) -> Self {
-        use wec_record::CsvError as Sensors;
+impl From<wec_formats::CsvError> for CsvError {
+    fn from(e: wec_formats::CsvError) -> Self {
+        use wec_formats::CsvError as Sensors;
         let column = e.column_number().unwrap_or_default();
         match e {
             Sensors::Io { path, source } => CsvError::Read { path, source },
@@ -448,7 +448,7 @@ impl EstimatesWriter {
     pub fn write(&mut self, e: &Estimate) -> Result<(), CsvError> {
         // The row format of `wec-record` (one definition): t_s from the sample time, so a batch
         // run and a recording of the live pipeline print the same text.
-        wec_record::csv::write_estimate_row(&mut self.out, e).map_err(|source| CsvError::Write {
+        wec_formats::csv::write_estimate_row(&mut self.out, e).map_err(|source| CsvError::Write {
             path: self.path.clone(),
             source,
         })

@@ -1,23 +1,23 @@
 //! How a sample reaches a filter: exactly as in the estimator daemon.
 //!
 //! The daemon receives a [`SensorSample`] and hands it to its [`Channel`] (the per-WEC input
-//! guard and filter step, `wec_estimator::channel`), which returns the [`Estimate`] it publishes.
+//! guard and filter step, `wec_filters::channel`), which returns the [`Estimate`] it publishes.
 //! The evaluation and the batch tool do the same with the sample built by [`sensor_sample`]
 //! (receipt time = sample time), so their numbers are the daemon's.
 
-use wec_config::{EstimatorConfig, FilterChoice, WecConfig};
-use wec_estimator::channel::Channel;
-use wec_estimator::{BuildError, Filter};
+use wec_config::{EstimatorConfig, FilterKind, WecConfig};
+use wec_filters::channel::Channel;
+use wec_filters::{BuildError, Filter};
 use wec_messages::{Estimate, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample};
 
 /// The WEC id of every offline sample.
 pub const OFFLINE_WEC_ID: u32 = 0;
 
 /// A sample's time in nanoseconds: `round(t_s * 1e9)`, as the recorder's CSV format converts it
-/// ([`wec_record::sample_time_ns_from_t_s`]); 0 for a time that has none (negative, non-finite
+/// ([`wec_formats::sample_time_ns_from_t_s`]); 0 for a time that has none (negative, non-finite
 /// or beyond `u64` nanoseconds: the sensors reader rejects those before they get here).
 pub fn sample_time_ns(t_s: f64) -> u64 {
-    wec_record::sample_time_ns_from_t_s(t_s).unwrap_or(0)
+    wec_formats::sample_time_ns_from_t_s(t_s).unwrap_or(0)
 }
 
 /// The daemon's input for one measured sample: both values flagged valid, send time 0.
@@ -36,7 +36,7 @@ pub fn sensor_sample(seq: u64, t_s: f64, z_m: f64, f_em_n: f64) -> SensorSample 
 /// The channel of filter `choice` for the WEC `wec` (its sensor period is the filter's Ts), with
 /// the tuning and the input rules of `estimator`, as the daemon builds it.
 pub fn channel(
-    choice: FilterChoice,
+    choice: FilterKind,
     wec: &WecConfig,
     estimator: &EstimatorConfig,
 ) -> Result<Channel, BuildError> {
@@ -55,10 +55,10 @@ pub fn step(channel: &mut Channel, sample: &SensorSample) -> Option<Estimate> {
 }
 
 /// The name of a filter on command lines and in files.
-pub fn filter_name(choice: FilterChoice) -> &'static str {
+pub fn filter_name(choice: FilterKind) -> &'static str {
     match choice {
-        FilterChoice::Ekf => "ekf",
-        FilterChoice::Kf => "kf",
+        FilterKind::Ekf => "ekf",
+        FilterKind::Kf => "kf",
     }
 }
 

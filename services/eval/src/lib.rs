@@ -10,9 +10,9 @@
 //!   on wave-tank or sea data, optionally scored against a truth CSV.
 //!
 //! Both feed every sample to the filters exactly as the estimator daemon does ([`feed`]: a
-//! `wec_messages::SensorSample` through a `wec_estimator::channel::Channel`, the daemon's
+//! `wec_messages::SensorSample` through a `wec_filters::channel::Channel`, the daemon's
 //! per-WEC input guard and filter step) and score with the same code ([`score`], on
-//! `wec_estimator::metrics`), so offline, batch and daemon numbers are the same computation:
+//! `wec_filters::metrics`), so offline, batch and daemon numbers are the same computation:
 //! `wec-eval batch` on a `wec-sim record` of a scenario reproduces the in-process estimates bit
 //! for bit (tested).
 //!

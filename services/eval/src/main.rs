@@ -5,12 +5,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use wec_config::{ConfigError, EstimatorConfig, FilterChoice, HydroTable, Scenario, WecConfig};
+use wec_config::{ConfigError, EstimatorConfig, FilterKind, Scenario, WecConfig};
 use wec_eval::batch::{self, BatchError, BatchOptions};
 use wec_eval::report::{self, Sources};
 use wec_eval::run::{self, EvalError, EvalSettings};
 use wec_eval::{feed, table, targets};
-use wec_sim::PlantError;
+use wec_model::HydroTable;
+use wec_plant::PlantError;
 
 /// Offline evaluation of the WEC estimators (SPEC sections 5 and 6).
 ///
@@ -29,8 +30,8 @@ struct Cli {
     #[command(flatten)]
     evaluate: EvalArgs,
     /// Log format on stderr (level filter: RUST_LOG, default info).
-    #[arg(long, global = true, value_enum, default_value_t = wec_transport::LogFormat::Text)]
-    log_format: wec_transport::LogFormat,
+    #[arg(long, global = true, value_enum, default_value_t = wec_process::LogFormat::Text)]
+    log_format: wec_process::LogFormat,
 }
 
 #[derive(Debug, Subcommand)]
@@ -97,11 +98,11 @@ enum FilterArg {
     Kf,
 }
 
-impl From<FilterArg> for FilterChoice {
+impl From<FilterArg> for FilterKind {
     fn from(f: FilterArg) -> Self {
         match f {
-            FilterArg::Ekf => FilterChoice::Ekf,
-            FilterArg::Kf => FilterChoice::Kf,
+            FilterArg::Ekf => FilterKind::Ekf,
+            FilterArg::Kf => FilterKind::Kf,
         }
     }
 }
@@ -242,9 +243,9 @@ fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
 fn batch(args: &BatchArgs) -> anyhow::Result<()> {
     let (mut wec, estimator) = args.config.load()?;
     if let Some(s) = &args.scenario {
-        wec = wec_estimator::modelled_wec(&wec, &Scenario::resolve(s)?);
+        wec = wec_filters::modelled_wec(&wec, &Scenario::resolve(s)?);
     }
-    let filter = FilterChoice::from(args.filter);
+    let filter = FilterKind::from(args.filter);
     let opts = BatchOptions {
         sensors: args.sensors.clone(),
         out: args.out.clone(),
@@ -305,14 +306,14 @@ fn report_error(e: &anyhow::Error) -> ExitCode {
             break;
         }
     }
-    let msg = wec_record::cli::describe(e.chain());
+    let msg = wec_process::cli::describe(e.chain());
     eprintln!("wec-eval: error: {}", msg.replace('\n', " "));
     ExitCode::from(code as u8)
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    wec_transport::init_logging(cli.log_format == wec_transport::LogFormat::Json);
+    wec_process::init_logging(cli.log_format == wec_process::LogFormat::Json);
     let result = match &cli.command {
         None => evaluate(&cli.evaluate),
         Some(Command::Evaluate(args)) => evaluate(args),

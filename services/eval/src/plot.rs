@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
-use wec_config::FilterChoice;
+use wec_config::FilterKind;
 
 use crate::run::Trace;
 
@@ -30,10 +30,10 @@ const TRUE_COLOR: RGBColor = RGBColor(0, 0, 0);
 const EKF_COLOR: RGBColor = RGBColor(214, 39, 40);
 const KF_COLOR: RGBColor = RGBColor(31, 119, 180);
 
-fn style(filter: Option<FilterChoice>) -> (&'static str, RGBColor) {
+fn style(filter: Option<FilterKind>) -> (&'static str, RGBColor) {
     match filter {
-        Some(FilterChoice::Ekf) => ("EKF", EKF_COLOR),
-        Some(FilterChoice::Kf) => ("KF", KF_COLOR),
+        Some(FilterKind::Ekf) => ("EKF", EKF_COLOR),
+        Some(FilterKind::Kf) => ("KF", KF_COLOR),
         None => ("estimate", RGBColor(100, 100, 100)),
     }
 }
@@ -95,7 +95,7 @@ fn panel(
     trace: &Trace,
     scale: f64,
     truth: &[f64],
-    series: &[(Option<FilterChoice>, &[f64])],
+    series: &[(Option<FilterKind>, &[f64])],
 ) -> Result<(), String> {
     let t = &trace.t_s;
     let (t0, t1) = match (t.first(), t.last()) {
@@ -174,12 +174,12 @@ fn draw(path: &Path, title: &str, trace: &Trace) -> Result<(), String> {
         .titled(title, ("sans-serif", 26))
         .map_err(|e| e.to_string())?;
     let panels = root.split_evenly((2, 1));
-    let f_ex: Vec<(Option<FilterChoice>, &[f64])> = trace
+    let f_ex: Vec<(Option<FilterKind>, &[f64])> = trace
         .estimated
         .iter()
         .map(|e| (e.filter, e.f_ex_n.as_slice()))
         .collect();
-    let v: Vec<(Option<FilterChoice>, &[f64])> = trace
+    let v: Vec<(Option<FilterKind>, &[f64])> = trace
         .estimated
         .iter()
         .map(|e| (e.filter, e.v_mps.as_slice()))
@@ -238,7 +238,7 @@ mod tests {
             v_mps: v.iter().map(|x| g * x).collect(),
         };
         let trace = Trace {
-            estimated: vec![est(FilterChoice::Ekf, 0.95), est(FilterChoice::Kf, 0.8)],
+            estimated: vec![est(FilterKind::Ekf, 0.95), est(FilterKind::Kf, 0.8)],
             t_s: t,
             f_ex_n: f,
             v_mps: v,

@@ -359,14 +359,14 @@ pub fn markdown(
          Each sample reaches each filter exactly as it reaches the estimator daemon: as a \
          `wec_messages::SensorSample` (seq, sample time round(t * 1e9) ns, z, f_em, both flagged \
          valid, WEC id 0) through the daemon's per-WEC input guard and filter step \
-         (`wec_estimator::channel::Channel::on_sample`, receipt time = sample time), and the \
+         (`wec_filters::channel::Channel::on_sample`, receipt time = sample time), and the \
          estimate it returns (`f_ex_n`, `v_mps`) is scored against the plant's truth at the same \
-         sample. The filters model the scenario's device (`wec_estimator::modelled_wec`: S2, \
+         sample. The filters model the scenario's device (`wec_filters::modelled_wec`: S2, \
          without friction, is a device without friction); they never see the plant's v_f or its \
          sharp friction law. The scores use every sample from t = {} s to the end: \
          NMSE = 100 (1 - sum((x - x_hat)^2) / sum((x - mean x)^2)) for f_ex and v, and \
          IED = 100 (E - E_hat) / E with E = Ts sum(f_ex v) from the truth and \
-         E_hat = Ts sum(f_ex_hat v_hat) from the estimates (`wec_estimator::metrics`). \
+         E_hat = Ts sum(f_ex_hat v_hat) from the estimates (`wec_filters::metrics`). \
          `wec-eval batch` on a `wec-sim record` of the same scenario and seeds gives the same \
          estimates bit for bit (tested), so offline, batch and daemon numbers are one \
          computation.",

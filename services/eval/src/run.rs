@@ -2,7 +2,7 @@
 //!
 //! Per plant sample, each filter receives the sample as the daemon would ([`crate::feed`]) and
 //! its estimate is scored against the plant's truth after the transient ([`crate::score`]). The
-//! filters model the device of the scenario ([`wec_estimator::modelled_wec`]: no friction in the
+//! filters model the device of the scenario ([`wec_filters::modelled_wec`]: no friction in the
 //! frictionless S2), the plant is the full wave-to-wire model. Scenarios run in parallel threads,
 //! each one plant and two filters on one thread, so a run's numbers do not depend on the threads.
 
@@ -10,12 +10,14 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use wec_config::{EstimatorConfig, FilterChoice, HydroTable, Scenario, WecConfig};
-use wec_estimator::channel::Counters;
-use wec_estimator::{BuildError, modelled_wec};
+use wec_config::{EstimatorConfig, FilterKind, Scenario, WecConfig};
+
+use wec_filters::channel::Counters;
+use wec_filters::{BuildError, modelled_wec};
 use wec_messages::{ESTIMATE_CONVERGING, Estimate};
-use wec_sim::record::{PowerStatistics, sample_count};
-use wec_sim::{Plant, PlantError, PlantSample};
+use wec_model::HydroTable;
+use wec_plant::record::{PowerStatistics, sample_count};
+use wec_plant::{Plant, PlantError, PlantSample};
 
 use crate::feed;
 use crate::score::{Scorer, Scores};
@@ -29,7 +31,7 @@ pub const FIGURE_WINDOW_S: f64 = 60.0;
 /// Default start of the figures' window, s (the last 60 s of a shorter run).
 pub const FIGURE_WINDOW_START_S: f64 = 300.0;
 /// The filters every scenario runs, in the table's order.
-pub const FILTERS: [FilterChoice; 2] = [FilterChoice::Ekf, FilterChoice::Kf];
+pub const FILTERS: [FilterKind; 2] = [FilterKind::Ekf, FilterKind::Kf];
 
 /// A run that cannot be done.
 #[derive(Debug, thiserror::Error)]
@@ -161,7 +163,7 @@ impl EvalSettings {
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilterRun {
     /// Which filter.
-    pub filter: FilterChoice,
+    pub filter: FilterKind,
     /// Its scores after the transient.
     pub scores: Scores,
     /// What its input guard did.
@@ -174,7 +176,7 @@ pub struct FilterRun {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct EstimatedTrace {
     /// Which filter.
-    pub filter: Option<FilterChoice>,
+    pub filter: Option<FilterKind>,
     /// Estimated excitation force, N.
     pub f_ex_n: Vec<f64>,
     /// Estimated heave velocity, m/s.
@@ -215,7 +217,7 @@ pub struct ScenarioRun {
 
 impl ScenarioRun {
     /// The result of one filter.
-    pub fn filter(&self, choice: FilterChoice) -> Option<&FilterRun> {
+    pub fn filter(&self, choice: FilterKind) -> Option<&FilterRun> {
         self.filters.iter().find(|f| f.filter == choice)
     }
 }

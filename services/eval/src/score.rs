@@ -1,10 +1,10 @@
 //! Scoring an estimate against the truth (SPEC section 6) after an initial transient, the same
 //! way for the in-process evaluation and the batch tool: samples are collected from the first one
 //! whose time is at least `transient_s` after the first sample's, then scored with
-//! `wec_estimator::metrics` (NMSE of f_ex, NMSE of v, IED, all in percent).
+//! `wec_filters::metrics` (NMSE of f_ex, NMSE of v, IED, all in percent).
 
 use serde::Serialize;
-use wec_estimator::metrics;
+use wec_filters::metrics;
 
 /// The three scores of one filter over one record, in percent.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -8,7 +8,7 @@
 //! [`checks`] evaluates those that apply to the scenarios of a run.
 
 use serde::Serialize;
-use wec_config::FilterChoice;
+use wec_config::FilterKind;
 
 use crate::run::ScenarioRun;
 use crate::table::{label, paper};
@@ -43,10 +43,9 @@ pub fn checks(runs: &[ScenarioRun]) -> Vec<Check> {
         if !TARGET_SCENARIOS.contains(&name) {
             continue;
         }
-        let (Some(ekf), Some(paper_ekf)) = (
-            run.filter(FilterChoice::Ekf),
-            paper(name, FilterChoice::Ekf),
-        ) else {
+        let (Some(ekf), Some(paper_ekf)) =
+            (run.filter(FilterKind::Ekf), paper(name, FilterKind::Ekf))
+        else {
             continue;
         };
         let e = &ekf.scores;
@@ -85,7 +84,7 @@ pub fn checks(runs: &[ScenarioRun]) -> Vec<Check> {
             );
         }
         if run.scenario.friction
-            && let Some(kf) = run.filter(FilterChoice::Kf)
+            && let Some(kf) = run.filter(FilterKind::Kf)
         {
             let k = &kf.scores;
             check(

@@ -8,8 +8,8 @@ use wec_eval::batch::{self, BatchOptions};
 use wec_eval::csv::read_estimates;
 use wec_eval::run::{EvalSettings, FILTERS, run_scenario, simulate};
 use wec_messages::Estimate;
-use wec_sim::Plant;
-use wec_sim::record::{SENSORS_FILE, TRUTH_FILE};
+use wec_plant::Plant;
+use wec_plant::record::{SENSORS_FILE, TRUTH_FILE};
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("wec-eval-{name}-{}", std::process::id()));
@@ -26,7 +26,7 @@ fn batch_on_a_record_equals_the_in_process_run() {
     let s1 = Scenario::builtin("s1").unwrap();
     let dir = temp_dir("equivalence");
     let mut plant = Plant::new(&settings.wec, &s1, &settings.hydro).unwrap();
-    wec_sim::record::record(&mut plant, duration_s, &dir).unwrap();
+    wec_plant::record::record(&mut plant, duration_s, &dir).unwrap();
 
     let mut t_s = Vec::new();
     let mut in_process: [Vec<Estimate>; 2] = [Vec::new(), Vec::new()];
@@ -58,7 +58,7 @@ fn batch_on_a_record_equals_the_in_process_run() {
         for (i, (r, e)) in rows.iter().zip(&in_process[k]).enumerate() {
             let bits = |x: f64| x.to_bits();
             // Rows carry the sample time as the live pipeline records it (ns, then s).
-            let t_row = wec_record::csv::t_s(e.sample_time_ns);
+            let t_row = wec_formats::csv::t_s(e.sample_time_ns);
             assert_eq!(bits(r.t_s), bits(t_row), "{filter:?} row {i}");
             assert!((t_row - t_s[i]).abs() < 1e-12, "{filter:?} row {i}");
             assert_eq!(

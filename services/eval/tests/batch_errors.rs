@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use wec_config::{EstimatorConfig, FilterChoice, WecConfig};
+use wec_config::{EstimatorConfig, FilterKind, WecConfig};
 use wec_eval::batch::{self, BatchError, BatchOptions};
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -41,7 +41,7 @@ fn run_on(
     batch::run(&BatchOptions {
         sensors: path,
         out: dir.join("estimates.csv"),
-        filter: FilterChoice::Ekf,
+        filter: FilterKind::Ekf,
         truth: truth_path,
         transient_s: None,
         wec: WecConfig::default(),

@@ -3,7 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use wec_config::{HydroTable, Scenario, WecConfig};
+use wec_config::{Scenario, WecConfig};
+
+use wec_model::HydroTable;
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("wec-eval-cli-{name}-{}", std::process::id()));
@@ -104,8 +106,8 @@ fn evaluation_writes_summary_report_and_figure() {
 
 fn record(dir: &Path, seconds: f64) {
     let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-    let mut plant = wec_sim::Plant::new(&wec, &Scenario::builtin("s3").unwrap(), &hydro).unwrap();
-    wec_sim::record::record(&mut plant, seconds, dir).unwrap();
+    let mut plant = wec_plant::Plant::new(&wec, &Scenario::builtin("s3").unwrap(), &hydro).unwrap();
+    wec_plant::record::record(&mut plant, seconds, dir).unwrap();
 }
 
 #[test]

@@ -11,7 +11,7 @@
 //! sit a few points below, so that a retuning that keeps the targets passes and a broken filter,
 //! feed or metric does not.
 
-use wec_config::{FilterChoice, Scenario};
+use wec_config::{FilterKind, Scenario};
 use wec_eval::run::{EvalSettings, run_scenarios};
 
 #[test]
@@ -27,8 +27,8 @@ fn s1_and_s3_over_120_s() {
     // (scenario, min EKF NMSE f_ex, max |EKF IED|)
     for (run, min_nmse_fex, max_abs_ied) in [(&runs[0], 93.0, 6.0), (&runs[1], 93.5, 13.0)] {
         let name = &run.scenario.name;
-        let ekf = run.filter(FilterChoice::Ekf).unwrap().scores;
-        let kf = run.filter(FilterChoice::Kf).unwrap().scores;
+        let ekf = run.filter(FilterKind::Ekf).unwrap().scores;
+        let kf = run.filter(FilterKind::Kf).unwrap().scores;
         assert_eq!(ekf.samples, 90_000, "{name}");
         assert!(ekf.nmse_fex >= min_nmse_fex, "{name}: EKF {ekf:?}");
         assert!(ekf.nmse_v >= 99.0, "{name}: EKF {ekf:?}");

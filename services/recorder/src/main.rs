@@ -6,14 +6,16 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
+use wec_formats::CsvRecord;
 use wec_messages::{
     Estimate, FilterKind, PlantTruth, SensorSample, estimate_service, sensors_service,
     truth_service,
 };
-use wec_record::cli::{self, Failure};
-use wec_record::{CsvRecord, RecordError, create_output, record};
+use wec_process::CommonArgs;
+use wec_process::cli::{self, Failure};
+use wec_record::{RecordError, create_output, record};
 use wec_transport::{
-    CommonArgs, IpcNode, Shutdown, Topic, TopicSubscriber, WaitConfig, WaitMode, Waiter, open_node,
+    IpcNode, Shutdown, Topic, TopicSubscriber, WaitConfig, WaitMode, Waiter, open_node,
 };
 
 /// Record one topic of one WEC to CSV, every sample, until --duration has passed or
@@ -55,7 +57,7 @@ struct Args {
     /// How to wait for samples: `event` sleeps until the publisher notifies (default),
     /// `busy-poll` spins on a core, `predictive` sleeps until shortly before the next sample
     /// is due (needs --period).
-    #[arg(long, value_enum, default_value_t = WaitMode::Event)]
+    #[arg(long, value_parser = wec_process::cli::wait_mode_parser(), default_value_t = WaitMode::Event)]
     wait: WaitMode,
 
     /// Expected sample period in seconds, for --wait predictive.

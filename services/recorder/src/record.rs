@@ -10,8 +10,8 @@ use wec_transport::{
     monotonic_ns,
 };
 
-use crate::csv::CsvRecord;
-use crate::seq::SeqTracker;
+use wec_formats::CsvRecord;
+use wec_messages::SeqTracker;
 
 /// Size of the output buffer: about 10 000 rows, so the recorder makes one `write` system call
 /// every second at 10 kHz.
@@ -186,7 +186,7 @@ mod tests {
         assert_eq!(summary.rows, seqs.len() as u64);
         assert_eq!((summary.seq.gaps, summary.seq.lost), (1, 5));
         let text = String::from_utf8(out).unwrap();
-        let rows = crate::csv::parse_sensors_csv(&text, "mem.csv").unwrap();
+        let rows = wec_formats::parse_sensors_csv(&text, "mem.csv").unwrap();
         assert_eq!(rows.iter().map(|r| r.seq).collect::<Vec<_>>(), seqs);
         assert_eq!(rows[10].sample_time_ns, 10_000_000);
         assert_eq!(rows[10].z_m, 10.0 * 0.1);

@@ -239,7 +239,7 @@ fn main() {
     println!(
         "ipc_hop: time per operation of one iceoryx2 {} hop, on {}",
         iceoryx2_version(),
-        wec_transport::machine::describe()
+        wec_process::machine::describe()
     );
     benches();
     Criterion::default().configure_from_args().final_summary();

@@ -20,7 +20,7 @@
 //! The roles are hidden subcommands of the one binary, so a soak needs only `wec-soak`,
 //! `wec-estimator` and (for `--source plant`) `wec-sim` side by side.
 
-pub mod hist;
+pub use wec_process::latency as hist;
 pub mod orchestrate;
 pub mod plot;
 pub mod probe;
@@ -33,13 +33,13 @@ pub mod report;
 pub fn apply_realtime(role: &str, cpu: Option<usize>, fifo: Option<i32>) -> bool {
     let mut degraded = false;
     if let Some(cpu) = cpu
-        && let Err(e) = wec_transport::pin_to_cpu(cpu)
+        && let Err(e) = wec_process::pin_to_cpu(cpu)
     {
         tracing::warn!("{role}: cannot pin to CPU {cpu}: {e}; running unpinned");
         degraded = true;
     }
     if let Some(prio) = fifo
-        && let Err(e) = wec_transport::set_sched_fifo(prio)
+        && let Err(e) = wec_process::set_sched_fifo(prio)
     {
         tracing::warn!("{role}: cannot use SCHED_FIFO priority {prio}: {e}; running SCHED_OTHER");
         degraded = true;

@@ -5,10 +5,11 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use wec_process::{LogFormat, init_logging};
 use wec_soak::orchestrate::{self, SoakArgs};
 use wec_soak::probe::{self, ProbeArgs};
 use wec_soak::publish::{self, PublishArgs};
-use wec_transport::{LogFormat, Shutdown, init_logging};
+use wec_transport::Shutdown;
 
 /// Soak-test the real-time pipeline: a sensor publisher, the estimator daemon and a latency
 /// probe as separate processes, for `--duration` seconds. Prints per-stage latency percentiles,

@@ -69,7 +69,7 @@ pub struct SoakArgs {
     #[arg(long, default_value_t = 60.0)]
     pub duration: f64,
     /// How the estimator and the probe wait for samples.
-    #[arg(long, value_enum, default_value_t = WaitMode::Event)]
+    #[arg(long, value_parser = wec_process::cli::wait_mode_parser(), default_value_t = WaitMode::Event)]
     pub wait: WaitMode,
     /// Where the sensor samples come from.
     #[arg(long, value_enum, default_value_t = Source::Synthetic)]

@@ -52,7 +52,7 @@ pub struct ProbeArgs {
     #[arg(long)]
     pub rate: u32,
     /// How to wait for estimates.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = wec_process::cli::wait_mode_parser())]
     pub wait: WaitMode,
     /// Pin to this CPU (a warning if not permitted).
     #[arg(long)]

@@ -292,7 +292,7 @@ impl Report {
 /// CPU model and hardware threads of this machine.
 pub fn machine_identity() -> (String, usize) {
     (
-        wec_transport::machine::cpu_model(),
-        wec_transport::machine::hardware_threads(),
+        wec_process::machine::cpu_model(),
+        wec_process::machine::hardware_threads(),
     )
 }

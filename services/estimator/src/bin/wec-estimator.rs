@@ -6,9 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
-use wec_config::{ConfigError, EstimatorConfig, FilterChoice, WaitMode, WecConfig};
+use wec_config::{ConfigError, EstimatorConfig, FilterKind, WaitMode, WecConfig};
 use wec_estimator::daemon::{DaemonSettings, run};
-use wec_transport::{LogFormat, Shutdown, init_logging};
+use wec_process::{LogFormat, init_logging};
+use wec_transport::Shutdown;
 
 /// Which filters to run per WEC.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -41,7 +42,7 @@ struct Args {
     #[arg(long, value_enum)]
     filter: Option<FilterArg>,
     /// How to wait for samples, overriding `daemon.wait` (README: latency and CPU of each).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = wec_process::cli::wait_mode_parser())]
     wait: Option<WaitMode>,
     /// iceoryx2 prefix of the deployment, overriding `daemon.ipc_prefix`.
     #[arg(long, value_name = "PREFIX")]
@@ -108,9 +109,9 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
     }
     if let Some(f) = args.filter {
         estimator.daemon.filters = match f {
-            FilterArg::Ekf => vec![FilterChoice::Ekf],
-            FilterArg::Kf => vec![FilterChoice::Kf],
-            FilterArg::Both => vec![FilterChoice::Ekf, FilterChoice::Kf],
+            FilterArg::Ekf => vec![FilterKind::Ekf],
+            FilterArg::Kf => vec![FilterKind::Kf],
+            FilterArg::Both => vec![FilterKind::Ekf, FilterKind::Kf],
         };
     }
     if let Some(w) = args.wait {

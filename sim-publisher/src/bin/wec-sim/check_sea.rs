@@ -1,8 +1,8 @@
 //! `wec-sim check-sea`: Hs and Tp of the synthesised seas against their settings.
 
 use wec_config::Scenario;
-use wec_sim::spectrum::sea_statistics;
-use wec_sim::{WaveField, WaveSynthesizer};
+use wec_plant::spectrum::sea_statistics;
+use wec_plant::{WaveField, WaveSynthesizer};
 
 use crate::common::{self, ConfigArgs};
 
@@ -47,7 +47,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .into());
     }
     let ts = wec.sensors.period_s;
-    let n = wec_sim::record::sample_count(args.duration, ts) as usize;
+    let n = wec_plant::record::sample_count(args.duration, ts) as usize;
     println!(
         "sea-state check: {} s records at {} Hz, Hs = 4 sqrt(m0), Tp = 1 / peak of the smoothed Welch spectrum",
         args.duration,

@@ -3,8 +3,10 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use wec_config::{ConfigError, HydroTable, Scenario, WecConfig};
-use wec_sim::{PlantError, RecordError};
+use wec_config::{ConfigError, Scenario, WecConfig};
+
+use wec_model::HydroTable;
+use wec_plant::{PlantError, RecordError};
 
 /// Configuration flags common to the subcommands.
 #[derive(Debug, Clone, clap::Args)]

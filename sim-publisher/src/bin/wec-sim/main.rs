@@ -22,8 +22,8 @@ struct Cli {
     #[command(subcommand)]
     command: Command,
     /// Log format on stderr (level filter: RUST_LOG, default info).
-    #[arg(long, global = true, value_enum, default_value_t = wec_transport::LogFormat::Text)]
-    log_format: wec_transport::LogFormat,
+    #[arg(long, global = true, value_enum, default_value_t = wec_process::LogFormat::Text)]
+    log_format: wec_process::LogFormat,
 }
 
 /// Each subcommand's help is the doc comment of its `Args` (in its own module).
@@ -36,7 +36,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    wec_transport::init_logging(cli.log_format == wec_transport::LogFormat::Json);
+    wec_process::init_logging(cli.log_format == wec_process::LogFormat::Json);
     let result = match cli.command {
         Command::Record(args) => record::run(&args),
         Command::Run(args) => run::run(&args),

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use wec_sim::{Plant, RecordError};
+use wec_plant::{Plant, RecordError};
 
 use crate::common::{self, ConfigArgs};
 
@@ -50,7 +50,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         out = %common::show(&args.out),
         "recording"
     );
-    let summary = wec_sim::record::record(&mut plant, duration, &args.out)
+    let summary = wec_plant::record::record(&mut plant, duration, &args.out)
         .with_context(|| format!("recording scenario `{}`", scenario.name))?;
     let p = &summary.power;
     println!(
@@ -72,8 +72,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     println!(
         "{}: wrote {} and {}",
         scenario.name,
-        common::show(&args.out.join(wec_sim::record::SENSORS_FILE)),
-        common::show(&args.out.join(wec_sim::record::TRUTH_FILE))
+        common::show(&args.out.join(wec_plant::record::SENSORS_FILE)),
+        common::show(&args.out.join(wec_plant::record::TRUTH_FILE))
     );
     Ok(())
 }

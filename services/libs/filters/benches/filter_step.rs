@@ -1,0 +1,74 @@
+//! One filter step (predict + update) of the EKF and of the KF, in steady state on a
+//! pseudo-random heave signal. `cargo bench -p wec-estimator --bench filter_step`.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group};
+use wec_config::{EstimatorConfig, WecConfig};
+use wec_filters::{Ekf, Filter, FilterKind, Kf, StateEstimator};
+
+/// A heave record of a few wave periods, 1 kHz: (z, f_em).
+fn samples() -> Vec<(f64, f64)> {
+    (0..8192)
+        .map(|k| {
+            let t = k as f64 * 1e-3;
+            let z = 0.8 * (0.6 * t).sin() + 0.3 * (1.3 * t + 1.0).sin();
+            let v = 0.48 * (0.6 * t).cos() + 0.39 * (1.3 * t + 1.0).cos();
+            (z, -13_000.0 * v)
+        })
+        .collect()
+}
+
+fn bench_step<F: StateEstimator>(c: &mut Criterion, name: &str, mut filter: F) {
+    let data = samples();
+    // Past the transient, so the step measured is the steady-state one.
+    let mut u_prev = 0.0;
+    for &(z, u) in &data {
+        filter.predict(u_prev);
+        filter.update(z, f64::INFINITY);
+        u_prev = u;
+    }
+    let mut k = 0;
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            let (z, u) = data[k];
+            k = (k + 1) % data.len();
+            filter.predict(black_box(u_prev));
+            let upd = filter.update(black_box(z), black_box(25.0));
+            u_prev = u;
+            black_box(upd)
+        })
+    });
+}
+
+fn filter_step(c: &mut Criterion) {
+    let wec = WecConfig::default();
+    let est = EstimatorConfig::default();
+    let ts = wec.sensors.period_s;
+    bench_step(
+        c,
+        "ekf_step (predict+update)",
+        Ekf::new(&wec, &est.ekf, ts).unwrap(),
+    );
+    bench_step(
+        c,
+        "kf_step (predict+update)",
+        Kf::new(&wec, &est.kf, ts).unwrap(),
+    );
+    bench_step(
+        c,
+        "filter_enum_ekf_step (predict+update)",
+        Filter::new(FilterKind::Ekf, &wec, &est.ekf, ts).unwrap(),
+    );
+}
+
+criterion_group!(benches, filter_step);
+
+fn main() {
+    println!(
+        "filter_step: time per filter step (one predict + one update), on {}",
+        wec_process::machine::describe()
+    );
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -1,0 +1,270 @@
+//! The heave model of the floater (SPEC section 3, paper eq. 11 corrected): one definition of each
+//! force law, used by the plant (with its sharp friction and the real surface velocity) and by the
+//! estimators (with the smooth friction and v_f = 0) alike.
+//!
+//! State x = [z, v, q_r1, q_r2, q_r3, q_r4]:
+//! ```text
+//! dz/dt = v
+//! M dv/dt = f_ex - C_r q_r - (S_b + S_rs) z + f_d + f_f + u        M = m + m_inf
+//! dq_r/dt = A_r q_r + B_r v
+//! ```
+
+use nalgebra::{Matrix4, RowVector4, SMatrix, SVector, Vector4};
+
+use wec_config::wec::{Friction, WecConfig};
+
+/// The heave state [z, v, q_r (4)].
+pub type HeaveState = SVector<f64, 6>;
+/// A 6x6 matrix over the heave state.
+pub type HeaveMatrix = SMatrix<f64, 6, 6>;
+
+/// Index of z in [`HeaveState`].
+pub const Z: usize = 0;
+/// Index of v in [`HeaveState`].
+pub const V: usize = 1;
+/// Index of the first radiation state in [`HeaveState`].
+pub const QR: usize = 2;
+
+/// Morison drag, f_d = -0.5 rho A_w C_d |v - v_f| (v - v_f).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DragLaw {
+    /// 0.5 rho A_w C_d, N s^2/m^2.
+    pub gain_n_s2_per_m2: f64,
+}
+
+impl DragLaw {
+    /// From the floater and drag parameters.
+    pub fn new(cfg: &WecConfig) -> Self {
+        Self {
+            gain_n_s2_per_m2: 0.5
+                * cfg.floater.water_density_kg_per_m3
+                * cfg.floater.water_plane_area_m2
+                * cfg.drag.coefficient,
+        }
+    }
+
+    /// No drag.
+    pub fn none() -> Self {
+        Self {
+            gain_n_s2_per_m2: 0.0,
+        }
+    }
+
+    /// The force for a relative velocity v_rel = v - v_f.
+    #[inline]
+    pub fn force_n(&self, v_rel_mps: f64) -> f64 {
+        -self.gain_n_s2_per_m2 * v_rel_mps.abs() * v_rel_mps
+    }
+
+    /// d f_d / d v = -rho A_w C_d |v - v_f| (SPEC section 8 corrects the paper's missing |.|).
+    #[inline]
+    pub fn derivative(&self, v_rel_mps: f64) -> f64 {
+        -2.0 * self.gain_n_s2_per_m2 * v_rel_mps.abs()
+    }
+}
+
+/// Coulomb + Stribeck + viscous friction,
+/// f_f = -F_n mu_d s(v) - mu_v v - F_n (mu_s - mu_d) exp(-(v/v_s)^2) s(v), with s(v) = tanh(k v).
+///
+/// The estimator uses k = alpha (paper eq. 9); the plant uses a sharp k, regularised only as much
+/// as its integrator needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionLaw {
+    /// F_n mu_d.
+    pub coulomb_n: f64,
+    /// F_n (mu_s - mu_d).
+    pub stribeck_n: f64,
+    /// mu_v.
+    pub viscous_n_s_per_m: f64,
+    /// v_s.
+    pub stribeck_velocity_mps: f64,
+    /// k of tanh(k v).
+    pub sharpness_s_per_m: f64,
+}
+
+impl FrictionLaw {
+    /// The law with a given sign sharpness.
+    pub fn new(fr: &Friction, sharpness_s_per_m: f64) -> Self {
+        Self {
+            coulomb_n: fr.normal_force_n * fr.mu_dynamic,
+            stribeck_n: fr.normal_force_n * (fr.mu_static - fr.mu_dynamic),
+            viscous_n_s_per_m: fr.viscous_n_s_per_m,
+            stribeck_velocity_mps: fr.stribeck_velocity_mps,
+            sharpness_s_per_m,
+        }
+    }
+
+    /// The estimator's smooth law (tanh(alpha v)).
+    pub fn estimator(cfg: &WecConfig) -> Self {
+        Self::new(&cfg.friction, cfg.friction.estimator_sharpness_s_per_m)
+    }
+
+    /// The plant's sharp law.
+    pub fn plant(cfg: &WecConfig) -> Self {
+        Self::new(&cfg.friction, cfg.friction.plant_sharpness_s_per_m)
+    }
+
+    /// No friction (scenario S2).
+    pub fn none() -> Self {
+        Self {
+            coulomb_n: 0.0,
+            stribeck_n: 0.0,
+            viscous_n_s_per_m: 0.0,
+            stribeck_velocity_mps: 1.0,
+            sharpness_s_per_m: 1.0,
+        }
+    }
+
+    /// The friction force at velocity v.
+    #[inline]
+    pub fn force_n(&self, v_mps: f64) -> f64 {
+        let s = (self.sharpness_s_per_m * v_mps).tanh();
+        let r = v_mps / self.stribeck_velocity_mps;
+        -(self.coulomb_n + self.stribeck_n * (-r * r).exp()) * s - self.viscous_n_s_per_m * v_mps
+    }
+
+    /// d f_f / d v.
+    #[inline]
+    pub fn derivative(&self, v_mps: f64) -> f64 {
+        let k = self.sharpness_s_per_m;
+        let s = (k * v_mps).tanh();
+        let ds = k * (1.0 - s * s);
+        let r = v_mps / self.stribeck_velocity_mps;
+        let e = (-r * r).exp();
+        let de = -2.0 * r / self.stribeck_velocity_mps * e;
+        -(self.coulomb_n + self.stribeck_n * e) * ds
+            - self.stribeck_n * de * s
+            - self.viscous_n_s_per_m
+    }
+}
+
+/// The heave equations of motion with a chosen drag and friction law.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeaveModel {
+    /// M = m + m_inf.
+    pub total_mass_kg: f64,
+    /// S_b + S_rs.
+    pub stiffness_n_per_m: f64,
+    /// A_r.
+    pub a_r: Matrix4<f64>,
+    /// B_r.
+    pub b_r: Vector4<f64>,
+    /// C_r.
+    pub c_r: RowVector4<f64>,
+    /// The drag law in use.
+    pub drag: DragLaw,
+    /// The friction law in use.
+    pub friction: FrictionLaw,
+}
+
+impl HeaveModel {
+    /// The model of a WEC with the given drag and friction laws.
+    pub fn new(cfg: &WecConfig, drag: DragLaw, friction: FrictionLaw) -> Self {
+        Self {
+            total_mass_kg: cfg.floater.total_mass_kg(),
+            stiffness_n_per_m: cfg.floater.total_stiffness_n_per_m(),
+            a_r: cfg.radiation.a_matrix(),
+            b_r: cfg.radiation.b_vector(),
+            c_r: cfg.radiation.c_row(),
+            drag,
+            friction,
+        }
+    }
+
+    /// The estimator's model: smooth friction and drag (the EKF's f of paper eq. 11).
+    pub fn estimator(cfg: &WecConfig) -> Self {
+        Self::new(cfg, DragLaw::new(cfg), FrictionLaw::estimator(cfg))
+    }
+
+    /// The linear model (no drag, no friction): the KF's model.
+    pub fn linear(cfg: &WecConfig) -> Self {
+        Self::new(cfg, DragLaw::none(), FrictionLaw::none())
+    }
+
+    /// The radiation force's state part, C_r q_r.
+    #[inline]
+    pub fn radiation_force_n(&self, x: &HeaveState) -> f64 {
+        (self.c_r * x.fixed_rows::<4>(QR))[0]
+    }
+
+    /// dx/dt for excitation force f_ex, PTO (generator) force u and water surface velocity v_f.
+    #[inline]
+    pub fn derivative(&self, x: &HeaveState, f_ex_n: f64, u_n: f64, v_f_mps: f64) -> HeaveState {
+        let v = x[V];
+        let force = f_ex_n - self.radiation_force_n(x) - self.stiffness_n_per_m * x[Z]
+            + self.drag.force_n(v - v_f_mps)
+            + self.friction.force_n(v)
+            + u_n;
+        let dq = self.a_r * x.fixed_rows::<4>(QR) + self.b_r * v;
+        HeaveState::new(v, force / self.total_mass_kg, dq[0], dq[1], dq[2], dq[3])
+    }
+
+    /// The Jacobian d(dx/dt)/dx at x (continuous time).
+    pub fn jacobian(&self, x: &HeaveState, v_f_mps: f64) -> HeaveMatrix {
+        let mut j = HeaveMatrix::zeros();
+        let inv_m = 1.0 / self.total_mass_kg;
+        let v = x[V];
+        j[(Z, V)] = 1.0;
+        j[(V, Z)] = -self.stiffness_n_per_m * inv_m;
+        j[(V, V)] = (self.drag.derivative(v - v_f_mps) + self.friction.derivative(v)) * inv_m;
+        for k in 0..4 {
+            j[(V, QR + k)] = -self.c_r[k] * inv_m;
+            j[(QR + k, V)] = self.b_r[k];
+            for l in 0..4 {
+                j[(QR + k, QR + l)] = self.a_r[(k, l)];
+            }
+        }
+        j
+    }
+
+    /// The continuous linear system (A, B) of the model without drag and friction, input u
+    /// (the KF's A and B of SPEC section 5; f_ex enters like u).
+    pub fn linear_system(&self) -> (HeaveMatrix, HeaveState) {
+        let a = Self {
+            drag: DragLaw::none(),
+            friction: FrictionLaw::none(),
+            ..self.clone()
+        }
+        .jacobian(&HeaveState::zeros(), 0.0);
+        let mut b = HeaveState::zeros();
+        b[V] = 1.0 / self.total_mass_kg;
+        (a, b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn friction_derivative_matches_finite_difference() {
+        let cfg = WecConfig::default();
+        let law = FrictionLaw::estimator(&cfg);
+        for v in [-1.3, -0.2, -0.01, 0.0, 0.03, 0.4, 2.0] {
+            let h = 1e-6;
+            let fd = (law.force_n(v + h) - law.force_n(v - h)) / (2.0 * h);
+            let an = law.derivative(v);
+            assert!(
+                (fd - an).abs() <= 1e-5 * an.abs().max(1.0),
+                "v={v}: {fd} vs {an}"
+            );
+        }
+    }
+
+    #[test]
+    fn drag_opposes_relative_motion() {
+        let d = DragLaw::new(&WecConfig::default());
+        assert!(d.force_n(1.0) < 0.0 && d.force_n(-1.0) > 0.0);
+        assert!((d.force_n(2.0) + 0.5 * 1025.0 * 19.64 * 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn linear_model_natural_period_is_about_three_seconds() {
+        let cfg = WecConfig::default();
+        let m = HeaveModel::linear(&cfg);
+        let t = 2.0 * std::f64::consts::PI * (m.total_mass_kg / m.stiffness_n_per_m).sqrt();
+        assert!((t - 3.0).abs() < 0.05, "{t}");
+        let (a, _) = m.linear_system();
+        assert!(a.complex_eigenvalues().iter().all(|l| l.re < 0.0));
+    }
+}

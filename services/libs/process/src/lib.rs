@@ -1,0 +1,27 @@
+//! # wec-process: what every process of the project shares
+//!
+//! The binaries (`wec-estimator`, `wec-sim`, `wec-bridge`, `wec-record`, `wec-controller`,
+//! `wec-eval`, `wec-demo`, `wec-soak`) are thin command lines over their libraries; the
+//! conventions they have in common are defined once, here:
+//!
+//! - [`cli`]: exit codes (0 clean, 1 failed while running, 2 bad arguments or files) and the
+//!   one-line error naming what is wrong and where, plus the value parsers of common flags;
+//! - [`CommonArgs`], [`init_logging`]: `--prefix` and `--log-format` of every binary; logs go to
+//!   stderr through `tracing`, filtered by `RUST_LOG`;
+//! - [`rt`](mod@rt): CPU pinning, `SCHED_FIFO`, memory locking, timer slack;
+//! - [`supervise`]: starting, watching and stopping the project's binaries as child processes
+//!   (the demo, the soak harness and the multi-process tests);
+//! - [`latency`]: the latency histogram and the summaries every report prints;
+//! - [`machine`]: what machine a measurement was made on.
+
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod latency;
+mod logging;
+pub mod machine;
+pub mod rt;
+pub mod supervise;
+
+pub use logging::{CommonArgs, LogFormat, init_logging};
+pub use rt::{lock_memory, pin_to_cpu, set_sched_fifo, set_timer_slack_ns};

@@ -1,0 +1,115 @@
+//! Real-time helpers for the calling thread: CPU pinning, `SCHED_FIFO`, memory locking, timer
+//! slack.
+//!
+//! Each returns a [`Result`]; the usual caller logs a warning and carries on degraded (and sets
+//! `STATUS_RT_DEGRADED` in its heartbeat), because an unprivileged container or CI runner
+//! refuses `SCHED_FIFO` and `mlockall`:
+//!
+//! ```no_run
+//! if let Err(e) = wec_process::set_sched_fifo(80) {
+//!     tracing::warn!("running without SCHED_FIFO: {e}");
+//! }
+//! ```
+
+use std::io;
+
+use wec_transport::{Result, TransportError};
+
+fn os_error(op: String) -> TransportError {
+    TransportError::Os {
+        op,
+        source: io::Error::last_os_error(),
+    }
+}
+
+/// Pins the calling thread to CPU `core` (`sched_setaffinity`).
+pub fn pin_to_cpu(core: usize) -> Result<()> {
+    let op = || format!("sched_setaffinity(calling thread, cpu {core})");
+    if core >= libc::CPU_SETSIZE as usize {
+        return Err(TransportError::Os {
+            op: op(),
+            source: io::Error::from(io::ErrorKind::InvalidInput),
+        });
+    }
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET is given an in-range index; pid 0
+    // means the calling thread.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = core::mem::zeroed();
+        libc::CPU_SET(core, &mut set);
+        libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc != 0 {
+        return Err(os_error(op()));
+    }
+    Ok(())
+}
+
+/// Switches the calling thread to `SCHED_FIFO` with `priority` (1..=99 on Linux). Needs
+/// `CAP_SYS_NICE` or an `rtprio` limit (`ulimit -r`).
+pub fn set_sched_fifo(priority: i32) -> Result<()> {
+    let op = || format!("pthread_setschedparam(calling thread, SCHED_FIFO, priority {priority})");
+    // SAFETY: plain syscalls without pointers.
+    let (min, max) = unsafe {
+        (
+            libc::sched_get_priority_min(libc::SCHED_FIFO),
+            libc::sched_get_priority_max(libc::SCHED_FIFO),
+        )
+    };
+    if priority < min || priority > max {
+        return Err(TransportError::Os {
+            op: format!("{} (allowed {min}..={max})", op()),
+            source: io::Error::from(io::ErrorKind::InvalidInput),
+        });
+    }
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `param` is a valid sched_param; pthread_self() is the calling thread.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc != 0 {
+        return Err(TransportError::Os {
+            op: op(),
+            source: io::Error::from_raw_os_error(rc),
+        });
+    }
+    Ok(())
+}
+
+/// Locks all current and future pages of the process in RAM (`mlockall`), so the hot path never
+/// takes a page fault. Needs `CAP_IPC_LOCK` or a sufficient `ulimit -l`.
+pub fn lock_memory() -> Result<()> {
+    // SAFETY: plain syscall without pointers.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc != 0 {
+        return Err(os_error("mlockall(MCL_CURRENT | MCL_FUTURE)".to_owned()));
+    }
+    Ok(())
+}
+
+pub use wec_transport::set_timer_slack_ns;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn out_of_range_arguments_are_errors_not_panics() {
+        assert!(pin_to_cpu(usize::MAX).is_err());
+        assert!(set_sched_fifo(1000).is_err());
+        assert!(set_sched_fifo(-5).is_err());
+    }
+
+    #[test]
+    fn pin_to_an_allowed_cpu_and_set_slack() {
+        // Run in a scratch thread so the test harness thread keeps its affinity.
+        std::thread::spawn(|| {
+            // SAFETY: sched_getcpu has no arguments.
+            let cpu = unsafe { libc::sched_getcpu() };
+            assert!(cpu >= 0);
+            pin_to_cpu(cpu as usize).expect("pinning to the current cpu");
+            set_timer_slack_ns(1_000).expect("timer slack");
+        })
+        .join()
+        .unwrap();
+    }
+}
