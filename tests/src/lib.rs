@@ -4,13 +4,13 @@
 //! The binaries are those of `cargo build --release --workspace --bins` (`scripts/test` builds
 //! them before running the tests).
 
-use std::fs::File;
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, ExitStatus};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
+
+use wec_process::supervise::Child;
 
 /// Multi-process tests in one test binary run one at a time: the machine has 2 cores and each
 /// test starts several processes.
@@ -22,32 +22,20 @@ pub fn long_runs() -> bool {
     std::env::var("WEC_LONG").is_ok_and(|v| v == "1")
 }
 
-/// The directory holding the release binaries (next to this test executable's `deps/`).
-pub fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("current_exe");
-    let deps = exe.parent().expect("test binary has a parent directory");
-    deps.parent().expect("deps/ has a parent").to_path_buf()
-}
-
 /// The path of a project binary; panics with the command that builds it when absent.
 pub fn bin(name: &str) -> PathBuf {
-    let p = bin_dir().join(name);
-    assert!(
-        p.exists(),
-        "{} is missing: run `cargo build --release --workspace --bins` first (scripts/test does)",
-        p.display()
-    );
-    p
+    wec_process::supervise::sibling(name).unwrap_or_else(|e| panic!("{e} (scripts/test does)"))
 }
 
 /// One test's deployment: a unique iceoryx2 prefix, a scratch directory, the processes it
-/// started. Dropping it kills what is still running and removes the prefix's shared memory.
+/// started (through the project's one supervisor, `wec_process::supervise`). Dropping it kills
+/// what is still running and removes the prefix's shared memory.
 pub struct Deployment {
     /// The iceoryx2 prefix of this test.
     pub prefix: String,
     /// Scratch directory for logs and records.
     pub dir: PathBuf,
-    children: Vec<(String, Child)>,
+    children: Vec<Child>,
     _serial: MutexGuard<'static, ()>,
 }
 
@@ -74,8 +62,8 @@ impl Deployment {
         self.dir.join(file)
     }
 
-    /// Starts binary `name` with `args` (and `--prefix` added when `with_prefix`); its stderr
-    /// and stdout go to `<label>.stderr` / `<label>.stdout` in the scratch directory.
+    /// Starts binary `name` with `args` and `--prefix`; its stderr and stdout go to
+    /// `<label>.log` / `<label>.out` in the scratch directory.
     pub fn start(&mut self, label: &str, name: &str, args: &[&str]) -> u32 {
         self.start_with(label, name, args, true)
     }
@@ -91,53 +79,30 @@ impl Deployment {
     }
 
     /// Starts an arbitrary command (e.g. the Python client) under this deployment.
-    pub fn spawn(&mut self, label: &str, mut cmd: Command) -> u32 {
-        let stdout = File::create(self.path(&format!("{label}.stdout"))).expect("stdout file");
-        let stderr = File::create(self.path(&format!("{label}.stderr"))).expect("stderr file");
-        cmd.stdin(Stdio::null()).stdout(stdout).stderr(stderr);
-        if std::env::var_os("RUST_LOG").is_none() {
-            cmd.env("RUST_LOG", "info");
-        }
-        let child = cmd
-            .spawn()
+    pub fn spawn(&mut self, label: &str, cmd: Command) -> u32 {
+        let child = Child::start(label, cmd, &self.dir)
             .unwrap_or_else(|e| panic!("cannot start {label}: {e}"));
-        let pid = child.id();
-        self.children.push((label.to_string(), child));
+        let pid = child.pid();
+        self.children.push(child);
         pid
     }
 
     fn child_mut(&mut self, label: &str) -> &mut Child {
-        &mut self
-            .children
+        self.children
             .iter_mut()
             .rev()
-            .find(|(l, _)| l == label)
+            .find(|c| c.label() == label)
             .unwrap_or_else(|| panic!("no process labelled {label}"))
-            .1
     }
 
     /// Sends `signal` (libc::SIGTERM, SIGKILL, SIGINT) to the process labelled `label`.
     pub fn signal(&mut self, label: &str, signal: i32) {
-        let pid = self.child_mut(label).id() as i32;
-        // SAFETY: plain kill(2) on a child we started and have not reaped.
-        unsafe {
-            libc::kill(pid, signal);
-        }
+        self.child_mut(label).signal(signal);
     }
 
     /// Waits up to `timeout` for the process to exit; `None` if it is still running.
     pub fn wait(&mut self, label: &str, timeout: Duration) -> Option<ExitStatus> {
-        let child = self.child_mut(label);
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(status) = child.try_wait().expect("try_wait") {
-                return Some(status);
-            }
-            if Instant::now() >= deadline {
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        self.child_mut(label).wait(timeout)
     }
 
     /// Waits for a clean exit (code 0) within `timeout`, or panics with the process's log.
@@ -160,39 +125,31 @@ impl Deployment {
 
     /// Whether the process is still running.
     pub fn running(&mut self, label: &str) -> bool {
-        self.child_mut(label)
-            .try_wait()
-            .expect("try_wait")
-            .is_none()
+        self.child_mut(label).running()
     }
 
     /// The stderr (log) and stdout of a process so far.
     pub fn log(&self, label: &str) -> String {
-        let read = |ext: &str| {
-            let mut s = String::new();
-            if let Ok(mut f) = File::open(self.path(&format!("{label}.{ext}"))) {
-                let _ = f.read_to_string(&mut s);
-            }
-            s
-        };
         format!(
             "--- {label} stderr ---\n{}\n--- {label} stdout ---\n{}",
-            read("stderr"),
-            read("stdout")
+            self.stderr(label),
+            self.stdout(label)
         )
+    }
+
+    /// The stderr (the `tracing` log) of a process so far.
+    pub fn stderr(&self, label: &str) -> String {
+        std::fs::read_to_string(self.path(&format!("{label}.log"))).unwrap_or_default()
     }
 
     /// The stdout of a process so far.
     pub fn stdout(&self, label: &str) -> String {
-        std::fs::read_to_string(self.path(&format!("{label}.stdout"))).unwrap_or_default()
+        std::fs::read_to_string(self.path(&format!("{label}.out"))).unwrap_or_default()
     }
 
     /// Waits until `label`'s stderr contains `needle` (polling every 20 ms), up to `timeout`.
     pub fn wait_for_log(&self, label: &str, needle: &str, timeout: Duration) -> bool {
-        wait_until(timeout, || {
-            std::fs::read_to_string(self.path(&format!("{label}.stderr")))
-                .is_ok_and(|s| s.contains(needle))
-        })
+        wait_until(timeout, || self.stderr(label).contains(needle))
     }
 
     /// Files under /dev/shm and iceoryx2's directories that still carry this test's prefix.
@@ -218,12 +175,8 @@ impl Deployment {
 
 impl Drop for Deployment {
     fn drop(&mut self) {
-        for (_, child) in &mut self.children {
-            if child.try_wait().ok().flatten().is_none() {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
-        }
+        // Dropping a Child kills it if it still runs.
+        self.children.clear();
         let _ = wec_transport::cleanup_dead_nodes(&self.prefix);
         let _ = wec_transport::remove_prefix_files(&self.prefix);
         if !std::thread::panicking() {

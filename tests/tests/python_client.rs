@@ -82,7 +82,7 @@ fn start_controller(d: &mut Deployment, record: &Path) {
 
 /// The client's final `summary:` line (samples, lost, latency percentiles).
 fn summary(d: &Deployment, label: &str) -> String {
-    let log = std::fs::read_to_string(d.path(&format!("{label}.stderr"))).unwrap_or_default();
+    let log = d.stderr(label);
     log.lines()
         .find(|l| l.starts_with("summary:"))
         .unwrap_or_else(|| panic!("no summary line\n{}", d.log(label)))
