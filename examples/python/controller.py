@@ -9,7 +9,7 @@ received to CSV with the columns of ``wec-record --topic estimate``:
 
     t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq
 
-(``t_s`` = sample_time_ns * 1e-9; floats in Rust's ``{}`` format, so the files are textually
+(``t_s`` = the sample time in exact decimal seconds; floats in Rust's ``{}`` format, so the files are textually
 identical to the Rust recorder's and parse back to the same bits).
 
     pip install iceoryx2==0.10.0       # see README.md
@@ -38,6 +38,7 @@ from wec_messages import (  # noqa: E402
     Estimate,
     estimate_service,
     rust_f64,
+    t_s_text,
 )
 
 CSV_HEADER = "t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq"
@@ -230,7 +231,7 @@ def main(argv=None) -> int:
                 window_lat_max = max(window_lat_max, latency)
                 if record:
                     record.write(
-                        f"{rust_f64(est.sample_time_ns * 1e-9)},{rust_f64(est.f_ex_n)},"
+                        f"{t_s_text(est.sample_time_ns)},{rust_f64(est.f_ex_n)},"
                         f"{rust_f64(est.v_mps)},{rust_f64(est.z_m)},{rust_f64(est.var_f_ex_n2)},"
                         f"{rust_f64(est.var_v_m2ps2)},{rust_f64(est.nis)},{est.flags},{est.seq}\n"
                     )

@@ -184,6 +184,16 @@ def status_service(wec_id: int, kind: str) -> str:
     return f"wec/{wec_id}/status/{kind}"
 
 
+def t_s_text(sample_time_ns: int) -> str:
+    """The ``t_s`` column of the project's CSV files: the sample time in seconds, written
+    exactly from the integer nanoseconds (``9000000`` -> ``0.009``, ``1500000000`` -> ``1.5``,
+    ``0`` -> ``0``), as ``wec-formats`` writes it, so the files are textually identical."""
+    secs, frac = divmod(int(sample_time_ns), 1_000_000_000)
+    if frac == 0:
+        return str(secs)
+    return f"{secs}.{frac:09d}".rstrip("0")
+
+
 def rust_f64(x: float) -> str:
     """``x`` formatted as Rust's ``{}`` Display formats an ``f64``.
 

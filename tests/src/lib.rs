@@ -209,23 +209,20 @@ pub struct Csv {
 }
 
 impl Csv {
-    /// Reads a CSV file written by one of the project's tools.
+    /// Reads a CSV file written by one of the project's tools, as text
+    /// ([`wec_formats::read_table`]: blank and `#` lines skipped, fields trimmed).
     pub fn read(path: &Path) -> Csv {
-        let text = std::fs::read_to_string(path)
-            .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-        let mut lines = text
-            .lines()
-            .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
-        let header = lines
-            .next()
-            .unwrap_or_else(|| panic!("{} is empty", path.display()))
-            .split(',')
-            .map(str::to_string)
-            .collect();
-        let rows = lines
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect();
+        let (header, rows) = wec_formats::read_table(path).unwrap_or_else(|e| panic!("{e}"));
         Csv { header, rows }
+    }
+
+    /// A `t_s` column as exact sample times in nanoseconds ([`wec_formats::parse_t_s`]).
+    pub fn times_ns(&self, name: &str) -> Vec<u64> {
+        let c = self.col(name);
+        self.rows
+            .iter()
+            .map(|r| wec_formats::parse_t_s(&r[c]).expect("a time"))
+            .collect()
     }
 
     /// The index of a column.

@@ -428,7 +428,7 @@ fn python_client_receives_rust_publisher_bit_for_bit() {
         let pick = |k: u64| AWKWARD[((seq + k) % AWKWARD.len() as u64) as usize];
         let e = Estimate {
             seq,
-            // ns counts that are not exact in f64 too (t_s = sample_time_ns * 1e-9)
+            // ns counts of every size (t_s is written exactly from the integer ns)
             sample_time_ns: if seq % 3 == 0 {
                 seq * 1_000_000
             } else {
@@ -479,7 +479,7 @@ fn python_client_receives_rust_publisher_bit_for_bit() {
     for e in &sent {
         let row = &got[&e.seq];
         let expected = [
-            format!("{}", e.sample_time_ns as f64 * 1e-9),
+            wec_formats::t_s_text(e.sample_time_ns),
             format!("{}", e.f_ex_n),
             format!("{}", e.v_mps),
             format!("{}", e.z_m),
@@ -490,7 +490,9 @@ fn python_client_receives_rust_publisher_bit_for_bit() {
             format!("{}", e.seq),
         ];
         for (i, col) in ESTIMATE_COLUMNS.iter().enumerate() {
-            if FLOAT_COLUMNS.contains(col) {
+            if *col == "t_s" {
+                assert_eq!(row[i], expected[i], "seq {}: t_s", e.seq);
+            } else if FLOAT_COLUMNS.contains(col) {
                 assert!(
                     same_f64(&row[i], &expected[i]),
                     "seq {}: {col} Python {} vs Rust {}",
@@ -603,7 +605,14 @@ fn python_client_matches_wec_record() {
     for seq in &common {
         let (r, p) = (&rust[seq], &python[seq]);
         for (i, col) in ESTIMATE_COLUMNS.iter().enumerate() {
-            if FLOAT_COLUMNS.contains(col) {
+            if *col == "t_s" {
+                // Both write the sample time as exact decimal seconds (`0.009`): the same text.
+                assert_eq!(
+                    r[i], p[i],
+                    "seq {seq}: t_s differs: wec-record {} vs Python {}",
+                    r[i], p[i]
+                );
+            } else if FLOAT_COLUMNS.contains(col) {
                 assert!(
                     same_f64(&r[i], &p[i]),
                     "seq {seq}: {col} differs: wec-record {} vs Python {}",

@@ -1,6 +1,6 @@
 //! `wec-bridge csv`: replaying a sensors CSV onto `wec/{id}/sensors`.
 
-use std::io::BufRead;
+use std::io::Read;
 use std::time::Duration;
 
 use wec_formats::{CsvError, SensorRow, SensorsCsvReader};
@@ -128,7 +128,7 @@ pub fn wait_for_subscribers(
 /// never published: each is counted and the first [`MALFORMED_LOGGED`] are logged with their
 /// line. An I/O error ends the replay with an error. The per-row path does not allocate
 /// (except for the first malformed rows' messages).
-pub fn replay<R: BufRead>(
+pub fn replay<R: Read>(
     rows: &mut SensorsCsvReader<R>,
     publisher: &TopicPublisher<SensorSample>,
     config: &ReplayConfig,

@@ -5,7 +5,7 @@ use std::io::{self, Write};
 use std::time::Duration;
 
 use serde::Serialize;
-use wec_formats::write_estimate_fields;
+use wec_formats::CsvWriter;
 use wec_messages::SeqTracker;
 use wec_messages::{Estimate, FilterKind, estimate_service};
 use wec_transport::{
@@ -63,7 +63,7 @@ pub struct LastEstimate {
 ///
 /// JSON keys: `service`, `wec_id`, `filter` (`"ekf"`/`"kf"`), `wait`, `peak_period_s`,
 /// `radiation_damping_n_s_per_m`, `duration_s`, `estimates`, `rate_hz`, `lost` (missing
-/// sequence numbers), `gaps`, `backwards`, `latency_ns` (`null` if no estimate arrived, else
+/// sequence numbers), `gaps`, `late`, `duplicates`, `restarts`, `latency_ns` (`null` if no estimate arrived, else
 /// `count`, `min`, `mean`, `p50`, `p90`, `p99`, `p99_9`, `max`, all in ns) and `last`
 /// (`null` or `seq`, `f_ex_n`, `v_mps`, `v_ref_mps`; a non-finite value is `null`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -90,8 +90,12 @@ pub struct Summary {
     pub lost: u64,
     /// Runs of missing sequence numbers.
     pub gaps: u64,
-    /// Backward jumps of the sequence number (estimator or plant restarts).
-    pub backwards: u64,
+    /// Estimates that arrived after a later one (reordered; not lost).
+    pub late: u64,
+    /// Estimates of a sequence number already received.
+    pub duplicates: u64,
+    /// Restarts of the sequence (estimator or plant restarted).
+    pub restarts: u64,
     /// End-to-end latency, sensor send to controller receipt.
     pub latency_ns: Option<LatencySummary>,
     /// The last estimate.
@@ -103,14 +107,16 @@ impl Summary {
     pub fn print(&self, out: &mut impl Write) -> io::Result<()> {
         writeln!(
             out,
-            "summary: {} estimates from `{}` in {:.3} s ({:.1}/s), lost {} ({} gaps, {} backwards)",
+            "summary: {} estimates from `{}` in {:.3} s ({:.1}/s), lost {} ({} gaps, {} late, {} duplicates, {} restarts)",
             self.estimates,
             self.service,
             self.duration_s,
             self.rate_hz,
             self.lost,
             self.gaps,
-            self.backwards
+            self.late,
+            self.duplicates,
+            self.restarts
         )?;
         match &self.latency_ns {
             None => writeln!(out, "latency: no estimates received"),
@@ -149,7 +155,7 @@ pub fn run(
     node: &IpcNode,
     config: &ControllerConfig,
     shutdown: &Shutdown,
-    mut record: Option<&mut dyn Write>,
+    record: Option<&mut dyn Write>,
     report: &mut dyn Write,
 ) -> Result<Summary, ControllerError> {
     // 1. Subscribe to the estimates of one WEC. The service is created if the estimator is
@@ -157,9 +163,11 @@ pub fn run(
     let service = estimate_service(config.wec_id, config.filter);
     let estimates = [TopicSubscriber::<Estimate>::open(node, &service)?];
     let mut waiter = Waiter::new(config.wait)?;
-    if let Some(w) = record.as_deref_mut() {
-        writeln!(w, "{RECORD_HEADER}").map_err(ControllerError::Record)?;
-    }
+    // The estimates format of wec-formats, with the controller's two columns appended.
+    let mut record = match record {
+        Some(w) => Some(CsvWriter::new(w, RECORD_HEADER).map_err(ControllerError::Record)?),
+        None => None,
+    };
 
     let start_ns = monotonic_ns();
     let stop_ns = config
@@ -196,9 +204,11 @@ pub fn run(
                 v_ref_mps,
             });
 
-            if let Some(w) = record.as_deref_mut() {
-                write_estimate_fields(w, &e)
-                    .and_then(|()| writeln!(w, ",{v_ref_mps},{latency_ns}"))
+            if let Some(w) = record.as_mut() {
+                w.estimate_fields(&e)
+                    .and_then(|()| w.f64(v_ref_mps))
+                    .and_then(|()| w.u64(latency_ns))
+                    .and_then(|()| w.end_row())
                     .map_err(ControllerError::Record)?;
             }
         }
@@ -226,7 +236,7 @@ pub fn run(
         }
     }
 
-    if let Some(w) = record {
+    if let Some(mut w) = record {
         w.flush().map_err(ControllerError::Record)?;
     }
     let duration_s = (monotonic_ns() - start_ns) as f64 * 1e-9;
@@ -242,7 +252,9 @@ pub fn run(
         rate_hz: count as f64 / duration_s.max(1e-9),
         lost: seq.lost,
         gaps: seq.gaps,
-        backwards: seq.backwards,
+        late: seq.late,
+        duplicates: seq.duplicates,
+        restarts: seq.restarts,
         latency_ns: latency.summary(),
         last,
     })

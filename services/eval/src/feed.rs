@@ -22,9 +22,14 @@ pub fn sample_time_ns(t_s: f64) -> u64 {
 
 /// The daemon's input for one measured sample: both values flagged valid, send time 0.
 pub fn sensor_sample(seq: u64, t_s: f64, z_m: f64, f_em_n: f64) -> SensorSample {
+    sensor_sample_ns(seq, sample_time_ns(t_s), z_m, f_em_n)
+}
+
+/// [`sensor_sample`] with the sample time in nanoseconds (as a CSV reader gives it, exactly).
+pub fn sensor_sample_ns(seq: u64, sample_time_ns: u64, z_m: f64, f_em_n: f64) -> SensorSample {
     SensorSample {
         seq,
-        sample_time_ns: sample_time_ns(t_s),
+        sample_time_ns,
         send_time_ns: 0,
         z_m,
         f_em_n,
@@ -49,7 +54,7 @@ pub fn channel(
 }
 
 /// Feeds one sample to a channel, receipt time = sample time. `None` only for a sample the
-/// channel drops (a sequence number at or below the last one).
+/// channel drops (a sequence number at or below the last one: a duplicate or a late sample).
 pub fn step(channel: &mut Channel, sample: &SensorSample) -> Option<Estimate> {
     channel.on_sample(sample, sample.sample_time_ns)
 }

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use wec_config::Scenario;
 use wec_eval::batch::{self, BatchOptions};
-use wec_eval::csv::read_estimates;
 use wec_eval::run::{EvalSettings, FILTERS, run_scenario, simulate};
+use wec_formats::read_estimates_csv as read_estimates;
 use wec_messages::Estimate;
 use wec_plant::Plant;
 use wec_plant::record::{SENSORS_FILE, TRUTH_FILE};
@@ -57,7 +57,7 @@ fn batch_on_a_record_equals_the_in_process_run() {
         assert_eq!(rows.len(), in_process[k].len());
         for (i, (r, e)) in rows.iter().zip(&in_process[k]).enumerate() {
             let bits = |x: f64| x.to_bits();
-            // Rows carry the sample time as the live pipeline records it (ns, then s).
+            // Rows carry the sample time as the live pipeline records it (ns, as exact decimal s).
             let t_row = wec_formats::csv::t_s(e.sample_time_ns);
             assert_eq!(bits(r.t_s), bits(t_row), "{filter:?} row {i}");
             assert!((t_row - t_s[i]).abs() < 1e-12, "{filter:?} row {i}");

@@ -60,7 +60,9 @@ fn a_malformed_row_names_its_file_line_and_column() {
     let e = run_on(&dir, &text, None).unwrap_err();
     let msg = e.to_string();
     assert!(
-        msg.ends_with("sensors.csv: line 5, column 2 (`z_m`): `1.0e`: not a number"),
+        msg.ends_with(
+            "sensors.csv:5: column 2 (`z_m`) = `1.0e`: must be a number (NaN, inf and -inf included)"
+        ),
         "{msg}"
     );
     assert_eq!(e.exit_code(), 2);
@@ -68,7 +70,7 @@ fn a_malformed_row_names_its_file_line_and_column() {
     let text = sensors(100, |k, row| if k == 10 { "0.01,0.2".into() } else { row });
     let msg = run_on(&dir, &text, None).unwrap_err().to_string();
     assert!(
-        msg.contains("sensors.csv: line 12: 2 columns: must have 3 (t_s,z_m,f_em_n)"),
+        msg.contains("sensors.csv:12: 2 columns, expected 3 (`t_s,z_m,f_em_n`)"),
         "{msg}"
     );
 
@@ -77,7 +79,7 @@ fn a_malformed_row_names_its_file_line_and_column() {
         |k, row| if k == 50 { row.replace(',', ";") } else { row },
     );
     let msg = run_on(&dir, &text, None).unwrap_err().to_string();
-    assert!(msg.contains("line 52: 1 columns"), "{msg}");
+    assert!(msg.contains("sensors.csv:52: 1 columns"), "{msg}");
 }
 
 #[test]
@@ -88,7 +90,7 @@ fn non_uniform_or_non_increasing_time_is_rejected() {
     let e = run_on(&dir, &text.replace("\n\n", "\n"), None).unwrap_err();
     let msg = e.to_string();
     assert!(
-        msg.contains("sensors.csv: line 41, column 1 (`t_s`): `0.04`"),
+        msg.contains("sensors.csv:41: column 1 (`t_s`) = `0.04`"),
         "{msg}"
     );
     assert!(msg.contains("the time column must be uniform"), "{msg}");
@@ -103,7 +105,10 @@ fn non_uniform_or_non_increasing_time_is_rejected() {
         }
     });
     let msg = run_on(&dir, &text, None).unwrap_err().to_string();
-    assert!(msg.contains("line 22, column 1 (`t_s`): `0.0203`"), "{msg}");
+    assert!(
+        msg.contains("sensors.csv:22: column 1 (`t_s`) = `0.0203`"),
+        "{msg}"
+    );
 
     // Time going backwards.
     let text = sensors(100, |k, row| {
@@ -116,7 +121,7 @@ fn non_uniform_or_non_increasing_time_is_rejected() {
     let msg = run_on(&dir, &text, None).unwrap_err().to_string();
     assert!(
         msg.contains(
-            "line 62, column 1 (`t_s`): `0.058`: not after the previous row's t_s = 0.059 (line 61)"
+            "sensors.csv:62: column 1 (`t_s`) = `0.058`: not after the previous row's t_s = 0.059 (line 61)"
         ),
         "{msg}"
     );

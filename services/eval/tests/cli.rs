@@ -32,7 +32,7 @@ fn a_config_error_exits_2_with_one_line() {
     let err = stderr(&o);
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
-        err.starts_with("wec-eval: error: /nonexistent/wec.toml: cannot read"),
+        err.contains("ERROR") && err.contains("/nonexistent/wec.toml: cannot read"),
         "{err}"
     );
 
@@ -147,9 +147,6 @@ fn batch_scores_against_a_truth_and_reports_a_bad_row() {
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(
-        err.contains("bad.csv: line 7, column 2 (`z_m`): `zz"),
-        "{err}"
-    );
+    assert!(err.contains("bad.csv:7: column 2 (`z_m`) = `zz"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

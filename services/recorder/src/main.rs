@@ -21,9 +21,11 @@ use wec_transport::{
 /// Record one topic of one WEC to CSV, every sample, until --duration has passed or
 /// SIGINT/SIGTERM; then flush and print the number of rows and the sequence gaps seen.
 ///
-/// Formats (one row per sample, f64 in shortest round-trip form, t_s = sample time in s):
+/// Formats (those of wec-formats, the same as `wec-sim record`'s; one row per sample, f64 in
+/// shortest round-trip form, t_s = the sample time in ns as exact decimal seconds):
 ///   sensors   t_s,z_m,f_em_n,seq
-///   truth     t_s,eta_m,f_ex_n,z_m,v_mps,f_em_n,power_w,seq
+///   truth     t_s,eta_m,f_ex_n,z_m,v_mps,f_em_n,power_w,v_f_mps,seq (v_f_mps empty: the
+///             truth topic does not carry it)
 ///   estimate  t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq
 ///
 /// Only samples published after the recorder subscribed are recorded (no history). Exit codes:
@@ -152,7 +154,9 @@ fn record_topic<T: Topic + CsvRecord>(
         rows = summary.rows,
         lost = s.lost,
         gaps = s.gaps,
-        backwards = s.backwards,
+        late = s.late,
+        duplicates = s.duplicates,
+        restarts = s.restarts,
         elapsed_s = summary.elapsed.as_secs_f64(),
         "recording finished"
     );

@@ -10,7 +10,7 @@ use wec_transport::{
     monotonic_ns,
 };
 
-use wec_formats::CsvRecord;
+use wec_formats::{CsvRecord, CsvWriter};
 use wec_messages::SeqTracker;
 
 /// Size of the output buffer: about 10 000 rows, so the recorder makes one `write` system call
@@ -70,8 +70,9 @@ pub fn create_output(path: &Path) -> Result<BufWriter<File>, RecordError> {
 /// Each wake-up of `waiter` drains the subscriber completely, so nothing is lost as long as
 /// the recorder keeps up on average and never falls more than the subscriber queue (4096
 /// samples, 0.4 s at 10 kHz) behind. Losses upstream or in the queue show as sequence gaps in
-/// the summary. `path` names the output in error messages. The per-sample path formats into
-/// the buffer and does not allocate, lock or log; progress is logged every
+/// the summary. `path` names the output in error messages. The rows are written by
+/// `wec-formats`' [`CsvWriter`]; the per-sample path formats into its buffer and does not
+/// allocate, lock or log; progress is logged every
 /// [`PROGRESS_INTERVAL`].
 pub fn record<T, W>(
     subscriber: &TopicSubscriber<T>,
@@ -89,7 +90,7 @@ where
         path: path.to_owned(),
         source,
     };
-    writeln!(out, "{}", T::HEADER).map_err(write_error)?;
+    let mut csv = CsvWriter::for_record::<T>(out).map_err(write_error)?;
 
     let subs = [subscriber];
     let start_ns = monotonic_ns();
@@ -101,7 +102,7 @@ where
     let mut drain = |rows: &mut u64, seq: &mut SeqTracker| -> Result<(), RecordError> {
         while let Some(sample) = subscriber.try_recv()? {
             seq.observe(sample.seq());
-            sample.write_row(out).map_err(write_error)?;
+            csv.write(&sample).map_err(write_error)?;
             *rows += 1;
         }
         Ok(())
@@ -121,14 +122,16 @@ where
                 rows,
                 lost = seq.lost,
                 gaps = seq.gaps,
-                backwards = seq.backwards,
+                late = seq.late,
+                duplicates = seq.duplicates,
+                restarts = seq.restarts,
                 "recording"
             );
         }
     }
     // Whatever arrived between the last wake-up and the stop decision.
     drain(&mut rows, &mut seq)?;
-    out.flush().map_err(write_error)?;
+    csv.flush().map_err(write_error)?;
     Ok(RecordSummary {
         rows,
         seq,

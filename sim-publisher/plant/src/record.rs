@@ -1,21 +1,27 @@
 //! Recording a plant run to CSV: `DIR/sensors.csv` (what the sensors measured, the estimator's
 //! batch input) and `DIR/truth.csv` (the plant's true values), one row per sensor sample.
 //!
-//! Numbers are written with Rust's `{}` Display of f64, the shortest text that parses back to the
-//! same f64, so re-reading a file gives back exactly the values the plant produced (and an
-//! estimator fed from the file reproduces an in-process run bit for bit).
+//! The formats are those of `wec-formats` (one definition, the same that `wec-record` writes):
+//! `t_s` is the sample time in whole nanoseconds (`round(t_s * 1e9)`, as the live publisher
+//! stamps `sample_time_ns`) written as exact decimal seconds, and every f64 is written with
+//! Rust's `{}` Display, the shortest text that parses back to the same f64, so re-reading a file
+//! gives back exactly the values the plant produced (and an estimator fed from the file
+//! reproduces an in-process run bit for bit).
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use wec_formats::{CsvWriter, sample_time_ns_from_t_s};
+use wec_messages::{PlantTruth, SensorSample};
+
 use crate::plant::{Plant, PlantSample, Truth};
 
-/// Header of `sensors.csv`.
-pub const SENSORS_HEADER: &str = "t_s,z_m,f_em_n";
-/// Header of `truth.csv`.
-pub const TRUTH_HEADER: &str = "t_s,eta_m,f_ex_n,z_m,v_mps,f_em_n,power_w,v_f_mps";
+/// Header of `sensors.csv` ([`wec_formats::SENSORS_HEADER`]).
+pub const SENSORS_HEADER: &str = wec_formats::SENSORS_HEADER;
+/// Header of `truth.csv` ([`wec_formats::TRUTH_HEADER`]).
+pub const TRUTH_HEADER: &str = wec_formats::TRUTH_HEADER;
 /// File name of the sensor record.
 pub const SENSORS_FILE: &str = "sensors.csv";
 /// File name of the truth record.
@@ -52,8 +58,8 @@ pub fn sample_count(duration_s: f64, period_s: f64) -> u64 {
 /// Writes plant samples to the two CSV files.
 #[derive(Debug)]
 pub struct CsvRecorder {
-    sensors: BufWriter<File>,
-    truth: BufWriter<File>,
+    sensors: CsvWriter<BufWriter<File>>,
+    truth: CsvWriter<BufWriter<File>>,
     sensors_path: PathBuf,
     truth_path: PathBuf,
 }
@@ -65,14 +71,16 @@ impl CsvRecorder {
             path: dir.to_path_buf(),
             source,
         })?;
-        let open = |name: &str, header: &str| -> Result<(BufWriter<File>, PathBuf), RecordError> {
+        let open = |name: &str,
+                    header: &str|
+         -> Result<(CsvWriter<BufWriter<File>>, PathBuf), RecordError> {
             let path = dir.join(name);
             let err = |source| RecordError::Write {
                 path: path.clone(),
                 source,
             };
-            let mut w = BufWriter::with_capacity(1 << 20, File::create(&path).map_err(err)?);
-            writeln!(w, "{header}").map_err(err)?;
+            let file = File::create(&path).map_err(err)?;
+            let w = CsvWriter::new(BufWriter::with_capacity(1 << 20, file), header).map_err(err)?;
             Ok((w, path))
         };
         let (sensors, sensors_path) = open(SENSORS_FILE, SENSORS_HEADER)?;
@@ -85,25 +93,41 @@ impl CsvRecorder {
         })
     }
 
-    /// Appends one sample to both files.
+    /// Appends one sample to both files: the messages the live publisher would send for it
+    /// (`sample_time_ns` = `round(t_s * 1e9)`), and the truth's `v_f_mps`.
     pub fn write(&mut self, s: &PlantSample) -> Result<(), RecordError> {
-        let r = &s.sensors;
-        writeln!(self.sensors, "{},{},{}", s.t_s, r.z_m, r.f_em_n).map_err(|source| {
-            RecordError::Write {
+        let sample_time_ns = sample_time_ns_from_t_s(s.t_s).unwrap_or(0);
+        let sensors = SensorSample {
+            seq: s.seq,
+            sample_time_ns,
+            z_m: s.sensors.z_m,
+            f_em_n: s.sensors.f_em_n,
+            ..SensorSample::default()
+        };
+        self.sensors
+            .write_sensors(&sensors)
+            .map_err(|source| RecordError::Write {
                 path: self.sensors_path.clone(),
                 source,
-            }
-        })?;
+            })?;
         let t = &s.truth;
-        writeln!(
-            self.truth,
-            "{},{},{},{},{},{},{},{}",
-            s.t_s, t.eta_m, t.f_ex_n, t.z_m, t.v_mps, t.f_em_n, t.power_w, t.v_f_mps
-        )
-        .map_err(|source| RecordError::Write {
-            path: self.truth_path.clone(),
-            source,
-        })
+        let truth = PlantTruth {
+            seq: s.seq,
+            sample_time_ns,
+            eta_m: t.eta_m,
+            f_ex_n: t.f_ex_n,
+            z_m: t.z_m,
+            v_mps: t.v_mps,
+            f_em_n: t.f_em_n,
+            power_w: t.power_w,
+            ..PlantTruth::default()
+        };
+        self.truth
+            .write_truth(&truth, Some(t.v_f_mps))
+            .map_err(|source| RecordError::Write {
+                path: self.truth_path.clone(),
+                source,
+            })
     }
 
     /// Flushes both files.
@@ -261,22 +285,34 @@ mod tests {
         let (sl, tl): (Vec<_>, Vec<_>) = (sensors.lines().collect(), truth.lines().collect());
         assert_eq!((sl[0], tl[0]), (SENSORS_HEADER, TRUTH_HEADER));
         assert_eq!((sl.len(), tl.len()), (2001, 2001));
-        // Re-reading gives back the plant's f64 values exactly.
+        // Re-reading (with the formats' readers) gives back the plant's f64 values exactly.
+        let srows = wec_formats::read_sensors_csv(dir.join(SENSORS_FILE)).unwrap();
+        let trows = wec_formats::read_truth_csv(dir.join(TRUTH_FILE)).unwrap();
         let mut p = Plant::new(&wec, &s, &hydro).unwrap();
-        for (row_s, row_t) in sl[1..].iter().zip(&tl[1..]) {
+        for (rs, rt) in srows.iter().zip(&trows) {
             let smp = p.step();
-            let v: Vec<f64> = row_s.split(',').map(|x| x.parse().unwrap()).collect();
-            assert_eq!(v, [smp.t_s, smp.sensors.z_m, smp.sensors.f_em_n]);
-            let t: Vec<f64> = row_t.split(',').map(|x| x.parse().unwrap()).collect();
+            let ns = wec_formats::sample_time_ns_from_t_s(smp.t_s).unwrap();
+            assert_eq!((rs.seq, rs.sample_time_ns, rs.t_s), (smp.seq, ns, smp.t_s));
+            assert_eq!((rs.z_m, rs.f_em_n), (smp.sensors.z_m, smp.sensors.f_em_n));
             let tr = smp.truth;
+            assert_eq!((rt.seq, rt.sample_time_ns), (Some(smp.seq), ns));
             assert_eq!(
-                t,
                 [
-                    smp.t_s, tr.eta_m, tr.f_ex_n, tr.z_m, tr.v_mps, tr.f_em_n, tr.power_w,
-                    tr.v_f_mps
+                    rt.eta_m,
+                    Some(rt.f_ex_n),
+                    rt.z_m,
+                    Some(rt.v_mps),
+                    rt.f_em_n,
+                    rt.power_w,
+                    rt.v_f_mps
+                ],
+                [
+                    tr.eta_m, tr.f_ex_n, tr.z_m, tr.v_mps, tr.f_em_n, tr.power_w, tr.v_f_mps
                 ]
+                .map(Some)
             );
         }
+        assert_eq!((srows.len(), trows.len()), (2000, 2000));
         assert_eq!(sl[2].split(',').next(), Some("0.001"));
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -1,4 +1,4 @@
-//! The synthesised sea over 20-minute records (SPEC section 4): 4 sqrt(m0) within 5 % of Hs and
+//! The synthesised sea over 20-minute records (docs/model.md section 4): 4 sqrt(m0) within 5 % of Hs and
 //! the spectral peak within 10 % of 1/Tp.
 
 use wec_config::{Scenario, WecConfig};

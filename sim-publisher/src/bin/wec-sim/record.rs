@@ -9,8 +9,9 @@ use crate::common::{self, ConfigArgs};
 
 /// Record a plant run.
 ///
-/// Writes DIR/sensors.csv (`t_s,z_m,f_em_n`: what the sensors measured) and DIR/truth.csv
-/// (`t_s,eta_m,f_ex_n,z_m,v_mps,f_em_n,power_w,v_f_mps`: the plant's true values), one row per
+/// Writes DIR/sensors.csv (`t_s,z_m,f_em_n,seq`: what the sensors measured) and DIR/truth.csv
+/// (`t_s,eta_m,f_ex_n,z_m,v_mps,f_em_n,power_w,v_f_mps,seq`: the plant's true values; the
+/// formats of `wec-formats`, the same that `wec-record` writes), one row per
 /// sensor sample at t = 0, Ts, ..., with numbers that parse back to the same f64. Prints how many
 /// times faster than real time the run was, the mean absorbed power and the effective damping.
 #[derive(Debug, Clone, clap::Args)]
