@@ -426,13 +426,10 @@ fn check(lang: &str, output: &str, payloads: &[Payload], cxx: bool) {
 
 #[test]
 fn c_header_matches_rust_layout() {
-    let Some(cc) = find_compiler("CC", &["cc", "gcc", "clang"]) else {
-        eprintln!(
-            "SKIPPED c_header_matches_rust_layout: no C compiler found ($CC, cc, gcc, clang); \
-             install gcc to check include/wec_messages.h against the Rust types"
-        );
-        return;
-    };
+    // A C compiler is a prerequisite of the build itself (Rust links with `cc`; README).
+    let cc = find_compiler("CC", &["cc", "gcc", "clang"]).expect(
+        "no C compiler found ($CC, cc, gcc, clang): install build-essential (README, quick start)",
+    );
     let payloads = payloads();
     let output = compile_and_run(
         &cc,
@@ -445,13 +442,9 @@ fn c_header_matches_rust_layout() {
 
 #[test]
 fn cxx_header_matches_rust_layout() {
-    let Some(cxx) = find_compiler("CXX", &["c++", "g++", "clang++"]) else {
-        eprintln!(
-            "SKIPPED cxx_header_matches_rust_layout: no C++ compiler found ($CXX, c++, g++, \
-             clang++)"
-        );
-        return;
-    };
+    let cxx = find_compiler("CXX", &["c++", "g++", "clang++"]).expect(
+        "no C++ compiler found ($CXX, c++, g++, clang++): install build-essential (README)",
+    );
     let payloads = payloads();
     let output = compile_and_run(
         &cxx,

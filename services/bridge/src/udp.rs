@@ -25,6 +25,10 @@ pub const RECV_BUFFER_LEN: usize = 64;
 /// How often the counters are logged.
 pub const LOG_INTERVAL: Duration = Duration::from_secs(10);
 
+/// The first this many rejected datagrams are logged one by one (with the reason and the
+/// sender); later ones are only counted, as in the CSV replay.
+pub const LOGGED_REJECTS: u64 = 10;
+
 /// Input silent for this many sample periods (and at least [`READ_TIMEOUT`]) counts as a
 /// silence; its start and its end are logged once each.
 pub const SILENCE_PERIODS: u32 = 10;
@@ -138,13 +142,41 @@ pub fn run_udp(
                 counters.datagrams += 1;
                 if first_peer.is_none() {
                     first_peer = Some(peer);
+                    // The rate counts from the first datagram, not from the bridge's start.
+                    last_log_ns = monotonic_ns();
+                    next_log_ns = last_log_ns + duration_ns(LOG_INTERVAL);
                     tracing::info!(%peer, "first datagram received");
                 }
-                match decode_datagram(&buf[..len.min(RECV_BUFFER_LEN)]) {
+                let decoded = decode_datagram(&buf[..len.min(RECV_BUFFER_LEN)]);
+                let rejected_before = counters.rejected();
+                match &decoded {
                     Err(DatagramError::Truncated { .. }) => counters.truncated += 1,
                     Err(DatagramError::Oversized { .. }) => counters.oversized += 1,
                     Err(DatagramError::BadMagic { .. }) => counters.bad_magic += 1,
                     Ok(d) if d.wec_id != config.wec_id => counters.wrong_wec += 1,
+                    Ok(_) => {}
+                }
+                if counters.rejected() > rejected_before && rejected_before < LOGGED_REJECTS {
+                    let reason = match &decoded {
+                        Err(e) => e.to_string(),
+                        Ok(d) => {
+                            format!("WEC id {} (this bridge serves {})", d.wec_id, config.wec_id)
+                        }
+                    };
+                    tracing::warn!(
+                        %peer,
+                        len,
+                        "datagram rejected: {reason}{}",
+                        if rejected_before + 1 == LOGGED_REJECTS {
+                            " (further rejected datagrams are counted, not logged)"
+                        } else {
+                            ""
+                        }
+                    );
+                }
+                match decoded {
+                    Err(_) => {}
+                    Ok(d) if d.wec_id != config.wec_id => {}
                     Ok(d) => {
                         counters.z_invalid += u64::from(!d.z_m.is_finite());
                         counters.f_em_invalid += u64::from(!d.f_em_n.is_finite());

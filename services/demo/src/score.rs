@@ -1,6 +1,6 @@
 //! The demo's own view of the run: it subscribes to the truth and to each filter's estimates,
 //! pairs them by sequence number, and scores them with the project's metrics (NMSE and IED of
-//! SPEC section 6) after the transient.
+//! docs/model.md section 6) after the transient.
 
 use wec_messages::{Estimate, PlantTruth};
 

@@ -92,7 +92,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
                 channel: Channel::new(id, filter, est.input.clone()),
                 estimates: TopicPublisher::open(&node, &estimate_service(id, kind))?,
                 status: TopicPublisher::open(&node, &status_service(id, kind))?,
-                processing_ns: Histogram::new_with_bounds(1, 10_000_000_000, 3)?,
+                processing_ns: wec_process::latency::latency_histogram(),
                 received_at_last_status: 0,
                 reported_stale: false,
             });

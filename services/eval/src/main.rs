@@ -12,8 +12,9 @@ use wec_eval::run::{self, EvalError, EvalSettings};
 use wec_eval::{feed, table, targets};
 use wec_model::HydroTable;
 use wec_plant::PlantError;
+use wec_process::cli::{self, Failure};
 
-/// Offline evaluation of the WEC estimators (SPEC sections 5 and 6).
+/// Offline evaluation of the WEC estimators (docs/model.md sections 5 and 6).
 ///
 /// Without a subcommand: run the simulated plant and both filters (EKF and KF) over the
 /// scenarios, print the paper's table with our numbers beside the paper's and the target checks,
@@ -257,16 +258,23 @@ fn batch(args: &BatchArgs) -> anyhow::Result<()> {
     };
     let o = batch::run(&opts)?;
     let name = feed::filter_name(filter).to_uppercase();
+    let c = &o.counters;
     println!(
-        "{}: {} rows, Ts = {} s ({} Hz, the median step of t_s), {} s; {name} estimates written to {}",
+        "{}: {} rows, Ts = {} s ({} Hz, the median step of t_s), {} s; {} {name} estimates written to {}",
         args.sensors.display(),
         o.rows,
         o.period_s,
         1.0 / o.period_s,
         o.duration_s,
+        o.estimates,
         args.out.display()
     );
-    let c = &o.counters;
+    if c.dropped > 0 {
+        println!(
+            "{name}: {} duplicate or late rows dropped (a sequence number at or below an earlier one), as the daemon drops them",
+            c.dropped
+        );
+    }
     println!(
         "{name}: converged at {}; updates gated by NIS: {}, samples rejected: {}, missing samples predicted through: {}, resets: {}",
         o.converged_at_s
@@ -289,26 +297,24 @@ fn batch(args: &BatchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Prints the error on one line; the exit code by its kind.
-fn report_error(e: &anyhow::Error) -> ExitCode {
-    let mut code = 1;
-    for c in e.chain() {
-        if c.is::<ConfigError>() || c.is::<PlantError>() || c.is::<UsageError>() {
-            code = ConfigError::EXIT_CODE;
-            break;
-        }
-        if let Some(e) = c.downcast_ref::<EvalError>() {
-            code = e.exit_code();
-            break;
-        }
-        if let Some(e) = c.downcast_ref::<BatchError>() {
-            code = e.exit_code();
-            break;
-        }
+/// The project's exit-code convention (`wec_process::cli`): configuration, usage and input
+/// errors (a bad file, scenario or flag value, a CSV row that breaks a rule) exit 2 with one
+/// line; anything else 1.
+fn failure(e: anyhow::Error) -> Failure {
+    let usage = e.chain().any(|c| {
+        c.is::<ConfigError>()
+            || c.is::<PlantError>()
+            || c.is::<UsageError>()
+            || c.downcast_ref::<EvalError>()
+                .is_some_and(|e| e.exit_code() == 2)
+            || c.downcast_ref::<BatchError>()
+                .is_some_and(|e| e.exit_code() == 2)
+    });
+    if usage {
+        Failure::Usage(e)
+    } else {
+        Failure::Runtime(e)
     }
-    let msg = wec_process::cli::describe(e.chain());
-    eprintln!("wec-eval: error: {}", msg.replace('\n', " "));
-    ExitCode::from(code as u8)
 }
 
 fn main() -> ExitCode {
@@ -319,8 +325,5 @@ fn main() -> ExitCode {
         Some(Command::Evaluate(args)) => evaluate(args),
         Some(Command::Batch(args)) => batch(args),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => report_error(&e),
-    }
+    cli::exit_code(result.map_err(failure))
 }

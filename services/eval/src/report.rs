@@ -190,7 +190,6 @@ pub fn markdown(
     checks: &[Check],
 ) -> String {
     let mut o = String::new();
-    let ts = settings.wec.sensors.period_s;
     let _ = writeln!(
         o,
         "# WEC estimator evaluation: the paper's table, ours beside it\n"
@@ -201,18 +200,37 @@ pub fn markdown(
         env!("CARGO_PKG_VERSION"),
         sources.command
     );
+    results_section(&mut o, runs, settings);
+    targets_section(&mut o, runs, settings, checks);
+    figures_section(&mut o, runs);
+    settings_section(&mut o, runs, settings, sources);
+    tuning_section(&mut o, settings);
+    diagnostics_section(&mut o, runs);
+    method_section(&mut o, settings);
+    o
+}
 
+/// The table of scores, ours beside the paper's.
+fn results_section(o: &mut String, runs: &[ScenarioRun], settings: &EvalSettings) {
     let _ = writeln!(o, "## Results\n");
     let _ = writeln!(
         o,
-        "Percent; each cell is ours (the paper's, Jama et al., section 4 and SPEC section 6; `-` \
+        "Percent; each cell is ours (the paper's, Jama et al., section 4 and docs/model.md section 6; `-` \
          where the paper gives none). NMSE: 100 is a perfect fit. IED: 0 is perfect, positive when the estimates \
          under-state the incident energy. {} s records, scored after {} s.\n",
         settings.duration_s, settings.transient_s
     );
     o.push_str(&table::markdown_table(runs));
     o.push('\n');
+}
 
+/// The targets and which pass.
+fn targets_section(
+    o: &mut String,
+    runs: &[ScenarioRun],
+    settings: &EvalSettings,
+    checks: &[Check],
+) {
     let _ = writeln!(o, "## Targets\n");
     let passed = checks.iter().filter(|c| c.pass).count();
     let _ = writeln!(
@@ -255,7 +273,10 @@ pub fn markdown(
         }
         o.push('\n');
     }
+}
 
+/// One figure per scenario.
+fn figures_section(o: &mut String, runs: &[ScenarioRun]) {
     let _ = writeln!(o, "## Figures\n");
     for run in runs {
         let _ = writeln!(
@@ -265,7 +286,16 @@ pub fn markdown(
             figure_file(&run.scenario)
         );
     }
+}
 
+/// The run's settings and each scenario's sea, load and seeds.
+fn settings_section(
+    o: &mut String,
+    runs: &[ScenarioRun],
+    settings: &EvalSettings,
+    sources: &Sources,
+) {
+    let ts = settings.wec.sensors.period_s;
     let _ = writeln!(o, "## Settings\n");
     let (w0, w1) = settings.window_s();
     let _ = writeln!(
@@ -311,21 +341,27 @@ pub fn markdown(
         );
     }
     o.push('\n');
+}
 
+/// The filters' tuning and the input rules.
+fn tuning_section(o: &mut String, settings: &EvalSettings) {
     let _ = writeln!(
         o,
         "Filter tuning (states x = [z, v, q_r1..q_r4, f_ex]; Q_k = Ts q_diag):\n\n\
          | filter | q_diag (units^2/s) | r_z (m^2) | p0_diag | converged below sqrt(P_f_ex) (N) |\n|---|---|---|---|---:|"
     );
-    tuning_rows(&mut o, "EKF", &settings.estimator.ekf);
-    tuning_rows(&mut o, "KF", &settings.estimator.kf);
+    tuning_rows(o, "EKF", &settings.estimator.ekf);
+    tuning_rows(o, "KF", &settings.estimator.kf);
     let i = &settings.estimator.input;
     let _ = writeln!(
         o,
         "\nInput rules: NIS gate {}, |z| <= {} m, |f_em| <= {} N, gaps up to {} samples bridged.\n",
         i.nis_gate, i.max_abs_z_m, i.max_abs_f_em_n, i.max_gap_samples
     );
+}
 
+/// Per scenario and filter: convergence, gated updates, rejected samples, resets.
+fn diagnostics_section(o: &mut String, runs: &[ScenarioRun]) {
     let _ = writeln!(
         o,
         "Filter diagnostics:\n\n| scenario | filter | converged at (s) | updates gated by NIS | samples rejected | resets |\n|---|---|---:|---:|---:|---:|"
@@ -348,11 +384,15 @@ pub fn markdown(
         }
     }
     o.push('\n');
+}
 
+/// How the numbers were made: the same computation as the daemon's and `wec-eval batch`'s.
+fn method_section(o: &mut String, settings: &EvalSettings) {
+    let ts = settings.wec.sensors.period_s;
     let _ = writeln!(o, "## How the numbers were made\n");
     let _ = writeln!(
         o,
-        "For each scenario one process runs the simulated plant (`wec-sim`'s `Plant`: the \
+        "For each scenario one process runs the simulated plant (`wec-plant`'s `Plant`: the \
          seeded JONSWAP sea, the true excitation force from the hydrodynamic table, the heave \
          mechanics with the sharp friction and the relative-velocity drag, the generator with \
          its load, the noisy sensors) for {} s at Ts = {ts} s, and both filters on its samples. \
@@ -372,10 +412,8 @@ pub fn markdown(
          computation.",
         settings.duration_s, settings.transient_s
     );
-    o
 }
 
-/// Text for a Markdown table cell: `|` escaped.
 fn cell_text(s: &str) -> String {
     s.replace('|', "\\|")
 }

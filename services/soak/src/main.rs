@@ -5,6 +5,7 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use wec_process::cli::{self, Failure};
 use wec_process::{LogFormat, init_logging};
 use wec_soak::orchestrate::{self, SoakArgs};
 use wec_soak::probe::{self, ProbeArgs};
@@ -40,29 +41,31 @@ enum Role {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.log_format == LogFormat::Json);
-    let result = match &cli.role {
-        Some(Role::Publish(args)) => publish::main(args).map(|()| true),
-        Some(Role::Probe(args)) => probe::main(args).map(|()| true),
+    cli::exit_code(match &cli.role {
+        Some(Role::Publish(args)) => publish::main(args).map_err(Failure::Runtime),
+        Some(Role::Probe(args)) => probe::main(args).map_err(Failure::Runtime),
         None => soak(&cli.soak),
-    };
-    match result {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::FAILURE,
-        Err(e) => {
-            eprintln!("wec-soak: error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    })
 }
 
-fn soak(args: &SoakArgs) -> anyhow::Result<bool> {
+/// Exit 0 if the soak passed, 1 if it ran and failed (samples lost, a process died), 2 if it
+/// could not start (bad arguments, missing binaries, a configuration error).
+fn soak(args: &SoakArgs) -> Result<(), Failure> {
     let shutdown = Shutdown::install()?;
-    let report = orchestrate::run(args, &shutdown)?;
+    // As before the one convention: a run that cannot be set up or carried out exits 2.
+    let report = orchestrate::run(args, &shutdown).map_err(Failure::Usage)?;
     print!("{}", report.table());
     println!(
         "report: {} and {}",
         args.out.join("soak.json").display(),
         args.out.join("soak.png").display()
     );
-    Ok(report.passed)
+    if report.passed {
+        Ok(())
+    } else {
+        Err(Failure::Runtime(anyhow::anyhow!(
+            "the soak failed: {}",
+            report.failures.join("; ")
+        )))
+    }
 }

@@ -7,14 +7,13 @@
 //! SIGTERM; the probe writes its histograms, the publisher its sent counts, and the report is
 //! assembled from both: lost = sent - matched.
 //!
-//! Children run in their own process group (a terminal's Ctrl-C reaches only `wec-soak`, which
-//! then stops them in order) and get SIGTERM if `wec-soak` itself dies (`PR_SET_PDEATHSIG`).
+//! The children are started by the project's one supervisor (`wec_process::supervise`): in
+//! their own process group (a terminal's Ctrl-C reaches only `wec-soak`, which then stops them
+//! in order), with SIGTERM if `wec-soak` itself dies (`PR_SET_PDEATHSIG`).
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
@@ -22,8 +21,9 @@ use wec_config::{Origin, WaitMode, WecConfig};
 use wec_messages::{
     EstimatorStatus, FilterKind, STATUS_RT_DEGRADED, STATUS_SHUTTING_DOWN, status_service,
 };
+use wec_process::supervise::{Child, sibling};
 use wec_transport::{
-    DEFAULT_PREFIX, MAX_WAIT_SUBSCRIBERS, Shutdown, TopicSubscriber, cleanup_dead_nodes,
+    DEFAULT_PREFIX, IpcNode, MAX_WAIT_SUBSCRIBERS, Shutdown, TopicSubscriber, cleanup_dead_nodes,
     monotonic_ns, open_node, remove_prefix_files, sleep_until_monotonic_ns,
 };
 
@@ -100,121 +100,6 @@ pub struct SoakArgs {
     /// Milliseconds between the publisher's last sample and stopping the estimator and probe.
     #[arg(long, default_value_t = 200)]
     pub drain_ms: u64,
-}
-
-/// A child process with its log files.
-struct Proc {
-    label: &'static str,
-    child: Child,
-    log: PathBuf,
-    status: Option<ExitStatus>,
-}
-
-impl Proc {
-    fn start(label: &'static str, bin: &Path, args: &[String], dir: &Path) -> anyhow::Result<Self> {
-        let out = dir.join(format!("{label}.out"));
-        let log = dir.join(format!("{label}.log"));
-        let mut cmd = Command::new(bin);
-        cmd.args(args)
-            .stdin(Stdio::null())
-            .stdout(File::create(&out).with_context(|| format!("creating {}", out.display()))?)
-            .stderr(File::create(&log).with_context(|| format!("creating {}", log.display()))?)
-            .process_group(0);
-        if std::env::var_os("RUST_LOG").is_none() {
-            cmd.env("RUST_LOG", "info");
-        }
-        // The logs go to files: no terminal colour codes in them.
-        if std::env::var_os("NO_COLOR").is_none() {
-            cmd.env("NO_COLOR", "1");
-        }
-        // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                Ok(())
-            });
-        }
-        let child = cmd
-            .spawn()
-            .with_context(|| format!("starting {}", bin.display()))?;
-        tracing::debug!(label, pid = child.id(), "started");
-        Ok(Self {
-            label,
-            child,
-            log,
-            status: None,
-        })
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    fn poll(&mut self) -> Option<ExitStatus> {
-        if self.status.is_none() {
-            self.status = self.child.try_wait().ok().flatten();
-        }
-        self.status
-    }
-
-    fn terminate(&mut self) {
-        if self.poll().is_none() {
-            // SAFETY: kill(2) on our own child, not yet reaped.
-            unsafe {
-                libc::kill(self.child.id() as i32, libc::SIGTERM);
-            }
-        }
-    }
-
-    /// Waits up to `timeout`; SIGKILL after that. `(status, killed)`.
-    fn wait(&mut self, timeout: Duration) -> (Option<ExitStatus>, bool) {
-        let deadline = monotonic_ns() + timeout.as_nanos() as u64;
-        while monotonic_ns() < deadline {
-            if let Some(s) = self.poll() {
-                return (Some(s), false);
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        if let Some(s) = self.poll() {
-            return (Some(s), false);
-        }
-        let _ = self.child.kill();
-        self.status = self.child.wait().ok();
-        (self.status, true)
-    }
-
-    fn log_tail(&self) -> String {
-        let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-        let lines: Vec<&str> = text.lines().collect();
-        let tail = lines[lines.len().saturating_sub(5)..].join("\n    ");
-        format!("{} (log {}):\n    {tail}", self.label, self.log.display())
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if self.poll().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
-/// A binary next to `wec-soak`, or an error that says how to build it.
-pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe().context("locating the wec-soak executable")?;
-    let path = exe
-        .parent()
-        .context("the executable has no directory")?
-        .join(name);
-    if !path.exists() {
-        bail!(
-            "{} not found: build the workspace's binaries first with \
-             `cargo build --release --workspace --bins`",
-            path.display()
-        );
-    }
-    Ok(path)
 }
 
 /// The built-in WEC configuration with the sensor period of `rate_hz`, written to `path` and
@@ -342,25 +227,46 @@ fn nap_until(deadline_ns: u64, shutdown: &Shutdown) {
     }
 }
 
-/// Runs the soak and returns its report (also written to `--out`).
+/// Runs the soak and returns its report (also written to `--out`), as lifecycle steps:
+/// [`prepare`], [`start`] (which waits until the estimator and the probe are ready, then starts
+/// the publisher), [`sample`] (until the publisher is done), [`drain_and_stop`],
+/// [`assemble_report`] and [`write_report`].
 pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
+    let mut plan = prepare(args)?;
+    let mut dep = start(&mut plan, shutdown)?;
+    let mut end = sample(&plan, &mut dep, shutdown)?;
+    drain_and_stop(&plan, &mut dep, &mut end)?;
+    let report = assemble_report(&mut plan, &dep, end)?;
+    dep.remove(&plan);
+    write_report(&plan, &report)?;
+    Ok(report)
+}
+
+/// The run as planned before anything starts.
+struct Plan {
+    args: SoakArgs,
+    prefix: String,
+    own_prefix: bool,
+    estimator_bin: PathBuf,
+    /// `wec-soak` itself, for its `probe` and `publish` subcommands.
+    me: PathBuf,
+    plant_bin: Option<PathBuf>,
+    wec_toml: PathBuf,
+    probe_json: PathBuf,
+    publisher_json: PathBuf,
+    warnings: Vec<String>,
+    cpu_model: String,
+    cores: usize,
+}
+
+/// Checks the arguments, finds the binaries, writes the run's `wec.toml`.
+fn prepare(args: &SoakArgs) -> anyhow::Result<Plan> {
     if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 7.0 * 86_400.0) {
         bail!(
             "--duration {}: must be a number of seconds > 0 (at most a week)",
             args.duration
         );
     }
-    let prefix = args
-        .prefix
-        .clone()
-        .unwrap_or_else(|| format!("soak{}_", std::process::id()));
-    let own_prefix = args.prefix.is_none();
-    let estimator_bin = sibling("wec-estimator")?;
-    let me = std::env::current_exe().context("locating the wec-soak executable")?;
-    let plant_bin = match args.source {
-        Source::Plant => Some(sibling("wec-sim")?),
-        Source::Synthetic => None,
-    };
     let out = &args.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let wec_toml = out.join("wec.toml");
@@ -370,149 +276,177 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
     for stale in [&probe_json, &publisher_json] {
         let _ = std::fs::remove_file(stale);
     }
-
-    let mut warnings = Vec::new();
     let (cpu_model, cores) = machine_identity();
+    let mut warnings = Vec::new();
     if args.wait == WaitMode::BusyPoll && cores < 3 {
         warnings.push(format!(
             "busy-poll: the estimator and the probe each spin on a core, and this machine has \
              {cores}: the publisher and everything else compete with them"
         ));
     }
+    Ok(Plan {
+        args: args.clone(),
+        prefix: args
+            .prefix
+            .clone()
+            .unwrap_or_else(|| format!("soak{}_", std::process::id())),
+        own_prefix: args.prefix.is_none(),
+        estimator_bin: sibling("wec-estimator")?,
+        me: std::env::current_exe().context("locating the wec-soak executable")?,
+        plant_bin: match args.source {
+            Source::Plant => Some(sibling("wec-sim")?),
+            Source::Synthetic => None,
+        },
+        wec_toml,
+        probe_json,
+        publisher_json,
+        warnings,
+        cpu_model,
+        cores,
+    })
+}
+
+/// The running deployment.
+struct Deployment {
+    node: Option<IpcNode>,
+    heartbeats: Option<Heartbeats>,
+    estimator: Child,
+    probe: Child,
+    publisher: Child,
+    /// publisher, estimator, probe.
+    tracks: [ProcTrack; 3],
+    origin_ns: u64,
+    load_start: f64,
+    jiffies_start: (u64, u64),
+}
+
+impl Deployment {
+    fn heartbeats(&mut self) -> &mut Heartbeats {
+        self.heartbeats
+            .as_mut()
+            .expect("the heartbeats live until the deployment is removed")
+    }
+
+    /// Closes the harness's own services and removes what the processes left.
+    fn remove(mut self, plan: &Plan) {
+        self.heartbeats = None;
+        self.node = None;
+        let _ = cleanup_dead_nodes(&plan.prefix);
+        if plan.own_prefix && plan.prefix != DEFAULT_PREFIX {
+            let _ = remove_prefix_files(&plan.prefix);
+        }
+    }
+}
+
+/// A command with `args`, the value of each flag given as text.
+fn command(bin: &Path, args: &[String]) -> Command {
+    let mut cmd = Command::new(bin);
+    cmd.args(args);
+    cmd
+}
+
+fn flag_values(args: &mut Vec<String>, flag: &str, value: Option<impl ToString>) {
+    if let Some(v) = value {
+        args.extend([flag.to_string(), v.to_string()]);
+    }
+}
+
+/// Subscribes to the heartbeats, starts the estimator and the probe, waits until both are
+/// ready (the estimator's first heartbeat, the probe's `ready`), then starts the publisher.
+fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
+    let a = &plan.args;
     let s = |x: &str| x.to_string();
-    let node = open_node(&prefix, "wec-soak")?;
+    let node = open_node(&plan.prefix, "wec-soak")?;
     let mut heartbeats = Heartbeats {
-        subs: (0..args.wecs)
+        subs: (0..a.wecs)
             .map(|id| TopicSubscriber::open(&node, &status_service(id, FilterKind::Ekf)))
             .collect::<Result<Vec<_>, _>>()?,
-        last: vec![None; args.wecs as usize],
+        last: vec![None; a.wecs as usize],
         rt_degraded: false,
     };
-
     let mut est_args = vec![
         s("--prefix"),
-        prefix.clone(),
+        plan.prefix.clone(),
         s("--wecs"),
-        format!("..{}", args.wecs),
+        format!("..{}", a.wecs),
         s("--filter"),
         s("ekf"),
         s("--wait"),
-        s(args.wait.as_str()),
+        s(a.wait.as_str()),
         s("--wec-config"),
-        wec_toml.display().to_string(),
+        plan.wec_toml.display().to_string(),
     ];
-    if let Some(cpu) = args.cpu_estimator {
-        est_args.extend([s("--cpu"), cpu.to_string()]);
-    }
-    if let Some(prio) = args.fifo {
-        est_args.extend([s("--fifo"), prio.to_string()]);
-    }
-    let mut estimator = Proc::start("estimator", &estimator_bin, &est_args, out)?;
+    flag_values(&mut est_args, "--cpu", a.cpu_estimator);
+    flag_values(&mut est_args, "--fifo", a.fifo);
+    let mut estimator = Child::start("estimator", command(&plan.estimator_bin, &est_args), &a.out)?;
     let mut probe_args = vec![
         s("probe"),
         s("--prefix"),
-        prefix.clone(),
+        plan.prefix.clone(),
         s("--wecs"),
-        args.wecs.to_string(),
+        a.wecs.to_string(),
         s("--rate"),
-        args.rate.to_string(),
+        a.rate.to_string(),
         s("--wait"),
-        s(args.wait.as_str()),
+        s(a.wait.as_str()),
         s("--out"),
-        probe_json.display().to_string(),
+        plan.probe_json.display().to_string(),
     ];
-    if let Some(cpu) = args.cpu_probe {
-        probe_args.extend([s("--cpu"), cpu.to_string()]);
-    }
-    if let Some(prio) = args.fifo {
-        probe_args.extend([s("--fifo"), prio.to_string()]);
-    }
-    let mut probe = Proc::start("probe", &me, &probe_args, out)?;
-
-    // Up: the estimator's first heartbeat, the probe's "ready".
-    let up_deadline = monotonic_ns() + 30_000_000_000;
-    let probe_out = out.join("probe.out");
-    let (mut estimator_up, mut probe_up) = (false, false);
-    while !(estimator_up && probe_up) {
-        estimator_up |= heartbeats.drain()?;
-        probe_up |= std::fs::read_to_string(&probe_out).is_ok_and(|t| t.contains("ready"));
-        for p in [&mut estimator, &mut probe] {
-            if let Some(status) = p.poll() {
-                bail!(
-                    "{} exited during start-up ({status}): {}",
-                    p.label,
-                    p.log_tail()
-                );
-            }
-        }
-        if shutdown.requested() {
-            bail!("interrupted during start-up");
-        }
-        if monotonic_ns() > up_deadline {
-            bail!(
-                "not up within 30 s (estimator heartbeat: {estimator_up}, probe ready: \
-                 {probe_up}): {}\n{}",
-                estimator.log_tail(),
-                probe.log_tail()
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    flag_values(&mut probe_args, "--cpu", a.cpu_probe);
+    flag_values(&mut probe_args, "--fifo", a.fifo);
+    let mut probe = Child::start("probe", command(&plan.me, &probe_args), &a.out)?;
+    wait_until_ready(&mut heartbeats, &mut estimator, &mut probe, shutdown)?;
     let load_start = procstat::load_average().unwrap_or(0.0);
 
-    // The publisher.
-    let duration = format!("{}", args.duration);
-    let mut publisher = match &plant_bin {
+    let duration = format!("{}", a.duration);
+    let publisher = match &plan.plant_bin {
         None => {
-            let mut a = vec![
+            let mut pa = vec![
                 s("publish"),
                 s("--prefix"),
-                prefix.clone(),
+                plan.prefix.clone(),
                 s("--rate"),
-                args.rate.to_string(),
+                a.rate.to_string(),
                 s("--wecs"),
-                args.wecs.to_string(),
+                a.wecs.to_string(),
                 s("--duration"),
-                duration.clone(),
+                duration,
                 s("--json-summary"),
-                publisher_json.display().to_string(),
+                plan.publisher_json.display().to_string(),
             ];
-            if let Some(cpu) = args.cpu_publisher {
-                a.extend([s("--cpu"), cpu.to_string()]);
-            }
-            if let Some(prio) = args.fifo {
-                a.extend([s("--fifo"), prio.to_string()]);
-            }
-            Proc::start("publisher", &me, &a, out)?
+            flag_values(&mut pa, "--cpu", a.cpu_publisher);
+            flag_values(&mut pa, "--fifo", a.fifo);
+            Child::start("publisher", command(&plan.me, &pa), &a.out)?
         }
         Some(bin) => {
-            let a = vec![
+            let pa = vec![
                 s("run"),
                 s("--prefix"),
-                prefix.clone(),
+                plan.prefix.clone(),
                 s("--scenario"),
-                args.scenario.clone(),
+                a.scenario.clone(),
                 s("--wecs"),
-                args.wecs.to_string(),
+                a.wecs.to_string(),
                 s("--duration"),
-                duration.clone(),
+                duration,
                 s("--speed"),
                 s("1"),
                 s("--no-truth"),
                 s("--config"),
-                wec_toml.display().to_string(),
+                plan.wec_toml.display().to_string(),
                 s("--json-summary"),
-                publisher_json.display().to_string(),
+                plan.publisher_json.display().to_string(),
             ];
-            let p = Proc::start("publisher", bin, &a, out)?;
-            if realtime_for_pid(p.pid(), args.cpu_publisher, args.fifo) {
-                warnings.push("publisher: CPU pinning or SCHED_FIFO refused".into());
+            let p = Child::start("publisher", command(bin, &pa), &a.out)?;
+            if realtime_for_pid(p.pid(), a.cpu_publisher, a.fifo) {
+                plan.warnings
+                    .push("publisher: CPU pinning or SCHED_FIFO refused".into());
             }
             p
         }
     };
     let origin_ns = monotonic_ns();
-    let (jiffies_start_busy, jiffies_start_total) = procstat::machine_jiffies().unwrap_or((0, 0));
+    let jiffies_start = procstat::machine_jiffies().unwrap_or((0, 0));
     let mut tracks = [
         ProcTrack::new("publisher", publisher.pid()),
         ProcTrack::new("estimator", estimator.pid()),
@@ -522,17 +456,84 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
         t.sample(origin_ns);
     }
     println!(
-        "wec-soak: {} WEC(s) x {} Hz for {} s, wait {}, source {}, prefix {prefix}; logs in {}",
-        args.wecs,
-        args.rate,
-        args.duration,
-        args.wait.as_str(),
-        args.source.as_str(),
-        out.display()
+        "wec-soak: {} WEC(s) x {} Hz for {} s, wait {}, source {}, prefix {}; logs in {}",
+        a.wecs,
+        a.rate,
+        a.duration,
+        a.wait.as_str(),
+        a.source.as_str(),
+        plan.prefix,
+        a.out.display()
     );
+    Ok(Deployment {
+        node: Some(node),
+        heartbeats: Some(heartbeats),
+        estimator,
+        probe,
+        publisher,
+        tracks,
+        origin_ns,
+        load_start,
+        jiffies_start,
+    })
+}
 
+/// How long the estimator and the probe may take to come up.
+const READY_TIMEOUT_NS: u64 = 30_000_000_000;
+
+/// Waits for the estimator's first heartbeat and the probe's `ready`, failing if either exits.
+fn wait_until_ready(
+    heartbeats: &mut Heartbeats,
+    estimator: &mut Child,
+    probe: &mut Child,
+    shutdown: &Shutdown,
+) -> anyhow::Result<()> {
+    let deadline = monotonic_ns() + READY_TIMEOUT_NS;
+    let (mut estimator_up, mut probe_up) = (false, false);
+    while !(estimator_up && probe_up) {
+        estimator_up |= heartbeats.drain()?;
+        probe_up |= probe.out_text().contains("ready");
+        for p in [&mut *estimator, &mut *probe] {
+            if let Some(status) = p.poll() {
+                bail!(
+                    "{} exited during start-up ({status}): {}",
+                    p.label(),
+                    p.log_tail(5)
+                );
+            }
+        }
+        if shutdown.requested() {
+            bail!("interrupted during start-up");
+        }
+        if monotonic_ns() > deadline {
+            bail!(
+                "not up within 30 s (estimator heartbeat: {estimator_up}, probe ready: \
+                 {probe_up}): {}\n{}",
+                estimator.log_tail(5),
+                probe.log_tail(5)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
+}
+
+/// What happened while the publisher published.
+struct RunEnd {
+    failures: Vec<String>,
+    interrupted: bool,
+    end_ns: u64,
+    load_end: f64,
+    jiffies_end: (u64, u64),
+}
+
+/// Once a second: CPU and memory of each process, the heartbeats; until the publisher ends, a
+/// process dies, a signal arrives, or the publisher overruns its duration by 30 s.
+fn sample(plan: &Plan, dep: &mut Deployment, shutdown: &Shutdown) -> anyhow::Result<RunEnd> {
+    let a = &plan.args;
+    let origin_ns = dep.origin_ns;
     let mut failures = Vec::new();
-    let give_up_ns = origin_ns + ((args.duration + 30.0) * 1e9) as u64;
+    let give_up_ns = origin_ns + ((a.duration + 30.0) * 1e9) as u64;
     let mut next_ns = origin_ns + 1_000_000_000;
     let mut next_progress_ns = origin_ns + 60_000_000_000;
     let mut interrupted = false;
@@ -544,20 +545,26 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
         if shutdown.requested() && !interrupted {
             interrupted = true;
             failures.push("interrupted: the run is incomplete".to_string());
-            publisher.terminate();
+            dep.publisher.signal(libc::SIGTERM);
         }
         let now = monotonic_ns();
         if now >= next_ns {
             // The publisher only while it publishes: not its exit (freeing memory, writing JSON).
-            let publishing = now + 500_000_000 < origin_ns + (args.duration * 1e9) as u64;
-            for t in &mut tracks[usize::from(!publishing)..] {
+            let publishing = now + 500_000_000 < origin_ns + (a.duration * 1e9) as u64;
+            for t in &mut dep.tracks[usize::from(!publishing)..] {
                 t.sample(origin_ns);
             }
-            heartbeats.drain()?;
+            dep.heartbeats().drain()?;
             next_ns += 1_000_000_000;
         }
         if now >= next_progress_ns {
-            let received: u64 = heartbeats.last.iter().flatten().map(|s| s.received).sum();
+            let received: u64 = dep
+                .heartbeats()
+                .last
+                .iter()
+                .flatten()
+                .map(|s| s.received)
+                .sum();
             println!(
                 "  {:.0} s: estimator received {received} samples",
                 (now - origin_ns) as f64 * 1e-9
@@ -565,79 +572,131 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
             next_progress_ns += 60_000_000_000;
         }
         let mut died = false;
-        for p in [&mut estimator, &mut probe] {
+        for p in [&mut dep.estimator, &mut dep.probe] {
             if let Some(status) = p.poll() {
                 failures.push(format!(
                     "{} died during the run ({status}): {}",
-                    p.label,
-                    p.log_tail()
+                    p.label(),
+                    p.log_tail(5)
                 ));
                 died = true;
             }
         }
-        if let Some(status) = publisher.poll() {
+        if let Some(status) = dep.publisher.poll() {
             break Some(status);
         }
         if died {
-            publisher.terminate();
-            break publisher.wait(Duration::from_secs(5)).0;
+            break dep.publisher.stop(Duration::from_secs(5)).status;
         }
         if now > give_up_ns {
             failures.push(format!(
                 "publisher still running {:.0} s after its duration: stopped",
-                (now - origin_ns) as f64 * 1e-9 - args.duration
+                (now - origin_ns) as f64 * 1e-9 - a.duration
             ));
-            publisher.terminate();
-            break publisher.wait(Duration::from_secs(5)).0;
+            break dep.publisher.stop(Duration::from_secs(5)).status;
         }
     };
-    let end_ns = monotonic_ns();
     match publisher_status {
         Some(s) if s.success() => {}
         Some(s) if interrupted => tracing::info!("publisher stopped by the interruption ({s})"),
         other => failures.push(format!(
             "publisher ended with {}: {}",
             other.map_or("no status".to_string(), |s| s.to_string()),
-            publisher.log_tail()
+            dep.publisher.log_tail(5)
         )),
     }
+    Ok(RunEnd {
+        failures,
+        interrupted,
+        end_ns: monotonic_ns(),
+        load_end: 0.0,
+        jiffies_end: (0, 0),
+    })
+}
 
-    // Drain, then stop the estimator and the probe.
-    std::thread::sleep(Duration::from_millis(args.drain_ms));
-    for t in &mut tracks[1..] {
-        t.sample(origin_ns);
+/// Lets the pipeline drain (`--drain-ms`), then stops the estimator and the probe (SIGTERM to
+/// both, then up to 10 s each) and collects the last heartbeats.
+fn drain_and_stop(plan: &Plan, dep: &mut Deployment, end: &mut RunEnd) -> anyhow::Result<()> {
+    std::thread::sleep(Duration::from_millis(plan.args.drain_ms));
+    for t in &mut dep.tracks[1..] {
+        t.sample(dep.origin_ns);
     }
-    let (jiffies_end_busy, jiffies_end_total) = procstat::machine_jiffies().unwrap_or((0, 0));
-    let load_end = procstat::load_average().unwrap_or(0.0);
-    let died_early = [estimator.poll().is_some(), probe.poll().is_some()];
-    estimator.terminate();
-    probe.terminate();
-    for (p, died_early) in [&mut estimator, &mut probe].into_iter().zip(died_early) {
-        let (status, killed) = p.wait(Duration::from_secs(10));
-        if died_early || (!killed && status.is_some_and(|s| s.success())) {
+    end.jiffies_end = procstat::machine_jiffies().unwrap_or((0, 0));
+    end.load_end = procstat::load_average().unwrap_or(0.0);
+    let died_early = [!dep.estimator.running(), !dep.probe.running()];
+    dep.estimator.signal(libc::SIGTERM);
+    dep.probe.signal(libc::SIGTERM);
+    for (p, died_early) in [&mut dep.estimator, &mut dep.probe]
+        .into_iter()
+        .zip(died_early)
+    {
+        let stopped = p.stop(Duration::from_secs(10));
+        if died_early || stopped.clean() {
             continue;
         }
-        failures.push(format!(
-            "{} did not stop cleanly ({}{}): {}",
-            p.label,
-            status.map_or("no status".to_string(), |s| s.to_string()),
-            if killed { ", killed after 10 s" } else { "" },
-            p.log_tail()
+        end.failures.push(format!(
+            "{} did not stop cleanly ({}): {}",
+            p.label(),
+            stopped.describe(),
+            p.log_tail(5)
         ));
     }
-    heartbeats.drain()?;
+    dep.heartbeats().drain()?;
+    Ok(())
+}
 
-    // Results.
-    let (sent_per_wec, late_ticks, max_late_us, publisher_degraded) =
-        match read_publisher_summary(&publisher_json) {
-            Ok(v) => (Some(v.0), Some(v.1), Some(v.2), v.3),
-            Err(e) => {
-                failures.push(format!("no publisher summary: {e:#}"));
-                (None, None, None, false)
+/// The histogram of a probe report's field (empty without a report).
+fn probe_histogram(text: Option<&String>) -> anyhow::Result<hdrhistogram::Histogram<u64>> {
+    text.map_or_else(|| Ok(crate::hist::latency_histogram()), |t| decode(t))
+}
+
+/// Every WEC's tally: sent by the publisher, received and published by the estimator (its last
+/// heartbeat), matched by the probe.
+fn wec_lines(
+    wecs: u32,
+    sent: Option<u64>,
+    probe: Option<&ProbeReport>,
+    heartbeats: &Heartbeats,
+) -> Vec<WecLine> {
+    (0..wecs)
+        .map(|id| {
+            let tally = probe
+                .and_then(|r| r.wecs.iter().find(|t| t.wec_id == id).copied())
+                .unwrap_or_default();
+            let status = heartbeats.last[id as usize];
+            let sent = sent.unwrap_or(0);
+            WecLine {
+                wec_id: id,
+                sent,
+                estimator_received: status.map(|s| s.received),
+                estimator_published: status.map(|s| s.published),
+                matched: tally.matched,
+                lost: sent.saturating_sub(tally.matched),
+                duplicates: tally.duplicates,
+                reordered: tally.reordered,
             }
-        };
-    let probe_report: Option<ProbeReport> = match std::fs::read_to_string(&probe_json)
-        .with_context(|| format!("reading {}", probe_json.display()))
+        })
+        .collect()
+}
+
+/// What the publisher and the probe wrote at exit.
+struct Outputs {
+    /// Sent per WEC, late ticks, max lateness (us), real-time setup refused.
+    publisher: (Option<u64>, Option<u64>, Option<f64>, bool),
+    probe: Option<ProbeReport>,
+}
+
+/// Reads the publisher's summary and the probe's report; a missing one is a failure.
+fn read_outputs(plan: &Plan, failures: &mut Vec<String>) -> Outputs {
+    let publisher = match read_publisher_summary(&plan.publisher_json) {
+        Ok(v) => (Some(v.0), Some(v.1), Some(v.2), v.3),
+        Err(e) => {
+            failures.push(format!("no publisher summary: {e:#}"));
+            (None, None, None, false)
+        }
+    };
+    let probe = match std::fs::read_to_string(&plan.probe_json)
+        .with_context(|| format!("reading {}", plan.probe_json.display()))
         .and_then(|t| serde_json::from_str(&t).context("parsing the probe's report"))
     {
         Ok(r) => Some(r),
@@ -646,6 +705,50 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
             None
         }
     };
+    Outputs { publisher, probe }
+}
+
+/// The probe's per-second latency points, in seconds since the publisher started.
+fn latency_series(r: &ProbeReport, origin_ns: u64) -> Vec<SeriesPoint> {
+    r.series
+        .iter()
+        .map(|p| SeriesPoint {
+            t_s: p.end_ns.saturating_sub(origin_ns) as f64 * 1e-9,
+            count: p.count,
+            p50_us: p.p50_us,
+            p99_us: p.p99_us,
+            max_us: p.max_us,
+        })
+        .collect()
+}
+
+/// The machine's busy share between two (busy, total) jiffy readings, percent.
+fn busy_percent((busy0, total0): (u64, u64), (busy1, total1): (u64, u64)) -> f64 {
+    if total1 > total0 {
+        100.0 * busy1.saturating_sub(busy0) as f64 / (total1 - total0) as f64
+    } else {
+        0.0
+    }
+}
+
+/// Reads the publisher's and the probe's files and puts the report together.
+fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Result<Report> {
+    let a = &plan.args;
+    let RunEnd {
+        mut failures,
+        interrupted,
+        end_ns,
+        load_end,
+        jiffies_end,
+    } = end;
+    let heartbeats = dep
+        .heartbeats
+        .as_ref()
+        .expect("the heartbeats live until the deployment is removed");
+    let outputs = read_outputs(plan, &mut failures);
+    let (sent_per_wec, late_ticks, max_late_us, publisher_degraded) = outputs.publisher;
+    let probe_report = outputs.probe;
+    let mut warnings = std::mem::take(&mut plan.warnings);
     if publisher_degraded
         || heartbeats.rt_degraded
         || probe_report.as_ref().is_some_and(|r| r.rt_degraded)
@@ -656,47 +759,21 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
                 .into(),
         );
     }
-    let empty = crate::hist::latency_histogram();
-    let hist = |text: Option<&String>| -> anyhow::Result<hdrhistogram::Histogram<u64>> {
-        text.map_or_else(|| Ok(empty.clone()), |t| decode(t))
-    };
-    let e2e = hist(probe_report.as_ref().map(|r| &r.e2e))?;
+    let pr = probe_report.as_ref();
+    let e2e = probe_histogram(pr.map(|r| &r.e2e))?;
     let stages = Stages {
-        sensor_to_estimator: Percentiles::of_ns(&hist(
-            probe_report.as_ref().map(|r| &r.sensor_to_estimator),
+        sensor_to_estimator: Percentiles::of_ns(&probe_histogram(
+            pr.map(|r| &r.sensor_to_estimator),
         )?),
-        estimator_processing: Percentiles::of_ns(&hist(
-            probe_report.as_ref().map(|r| &r.estimator_processing),
+        estimator_processing: Percentiles::of_ns(&probe_histogram(
+            pr.map(|r| &r.estimator_processing),
         )?),
-        estimate_to_probe: Percentiles::of_ns(&hist(
-            probe_report.as_ref().map(|r| &r.estimate_to_probe),
-        )?),
+        estimate_to_probe: Percentiles::of_ns(&probe_histogram(pr.map(|r| &r.estimate_to_probe))?),
     };
-
-    let mut per_wec = Vec::with_capacity(args.wecs as usize);
-    for id in 0..args.wecs {
-        let tally = probe_report
-            .as_ref()
-            .and_then(|r| r.wecs.iter().find(|t| t.wec_id == id).copied())
-            .unwrap_or_default();
-        let status = heartbeats.last[id as usize];
-        let sent = sent_per_wec.unwrap_or(0);
-        per_wec.push(WecLine {
-            wec_id: id,
-            sent,
-            estimator_received: status.map(|s| s.received),
-            estimator_published: status.map(|s| s.published),
-            matched: tally.matched,
-            lost: sent.saturating_sub(tally.matched),
-            duplicates: tally.duplicates,
-            reordered: tally.reordered,
-        });
-    }
+    let per_wec = wec_lines(a.wecs, sent_per_wec, pr, heartbeats);
     let sent: u64 = per_wec.iter().map(|w| w.sent).sum();
     let samples: u64 = per_wec.iter().map(|w| w.matched).sum();
     let lost: u64 = per_wec.iter().map(|w| w.lost).sum();
-    let duplicates: u64 = per_wec.iter().map(|w| w.duplicates).sum();
-    let reordered: u64 = per_wec.iter().map(|w| w.reordered).sum();
     let final_heartbeats = heartbeats
         .last
         .iter()
@@ -718,61 +795,43 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
         failures.push("no estimate reached the probe".into());
     }
 
-    let run_s = (end_ns - origin_ns) as f64 * 1e-9;
+    let run_s = (end_ns - dep.origin_ns) as f64 * 1e-9;
     // Memory growth up to the last reading while the publisher surely still published (a
     // subscriber unmaps a departed publisher's shared memory, which is no shrinking).
-    let publishing_until_s = (args.duration - 0.5).min(run_s);
-    let summaries: Vec<_> = tracks
+    let publishing_until_s = (a.duration - 0.5).min(run_s);
+    let summaries: Vec<_> = dep
+        .tracks
         .iter()
-        .map(|t| t.summary(args.duration, publishing_until_s))
+        .map(|t| t.summary(a.duration, publishing_until_s))
         .collect();
     let ours_pct: f64 = summaries.iter().map(|s| s.cpu_avg_pct).sum();
-    let busy_pct = if jiffies_end_total > jiffies_start_total {
-        100.0 * (jiffies_end_busy - jiffies_start_busy) as f64
-            / (jiffies_end_total - jiffies_start_total) as f64
-    } else {
-        0.0
-    };
-    let others_pct = (busy_pct - ours_pct / cores.max(1) as f64).max(0.0);
+    let busy_pct = busy_percent(dep.jiffies_start, jiffies_end);
+    let others_pct = (busy_pct - ours_pct / plan.cores.max(1) as f64).max(0.0);
     if others_pct > 10.0 {
         warnings.push(format!(
             "other work used {others_pct:.0} % of the machine during the run: the latencies are \
              pessimistic"
         ));
     }
-    let series = probe_report
-        .as_ref()
-        .map(|r| {
-            r.series
-                .iter()
-                .map(|p| SeriesPoint {
-                    t_s: p.end_ns.saturating_sub(origin_ns) as f64 * 1e-9,
-                    count: p.count,
-                    p50_us: p.p50_us,
-                    p99_us: p.p99_us,
-                    max_us: p.max_us,
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    let report = Report {
+    let series = pr.map_or_else(Vec::new, |r| latency_series(r, dep.origin_ns));
+    Ok(Report {
         passed: failures.is_empty(),
         failures,
         warnings,
         config: RunConfig {
-            rate_hz: args.rate,
-            wecs: args.wecs,
-            duration_s: args.duration,
-            wait: args.wait.as_str().to_string(),
-            source: args.source.as_str().to_string(),
-            prefix: prefix.clone(),
-            cpus: [args.cpu_publisher, args.cpu_estimator, args.cpu_probe],
-            fifo: args.fifo,
+            rate_hz: a.rate,
+            wecs: a.wecs,
+            duration_s: a.duration,
+            wait: a.wait.as_str().to_string(),
+            source: a.source.as_str().to_string(),
+            prefix: plan.prefix.clone(),
+            cpus: [a.cpu_publisher, a.cpu_estimator, a.cpu_probe],
+            fifo: a.fifo,
         },
         machine: Machine {
-            cpu: cpu_model,
-            cores,
-            load_start,
+            cpu: plan.cpu_model.clone(),
+            cores: plan.cores,
+            load_start: dep.load_start,
             load_end,
             busy_pct,
             others_pct,
@@ -781,8 +840,8 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
         sent,
         samples,
         lost,
-        duplicates,
-        reordered,
+        duplicates: per_wec.iter().map(|w| w.duplicates).sum(),
+        reordered: per_wec.iter().map(|w| w.reordered).sum(),
         loss_by_stage,
         e2e_us: Percentiles::of_ns(&e2e),
         stages_us: stages,
@@ -793,30 +852,28 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
         },
         publisher_late_ticks: late_ticks,
         publisher_max_late_us: max_late_us,
-        probe_wait: probe_report.as_ref().map(|r| r.wait).unwrap_or_default(),
+        probe_wait: pr.map(|r| r.wait).unwrap_or_default(),
         per_wec,
         series,
         e2e_histogram: log_buckets(&e2e),
-        process_series: tracks
+        process_series: dep
+            .tracks
             .iter()
             .map(|t| (t.label.clone(), t.points.clone()))
             .collect(),
-    };
+    })
+}
 
-    drop(heartbeats);
-    drop(node);
-    let _ = cleanup_dead_nodes(&prefix);
-    if own_prefix && prefix != DEFAULT_PREFIX {
-        let _ = remove_prefix_files(&prefix);
-    }
-    let json = out.join("soak.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&report)?)
+/// `soak.json` and `soak.png` in `--out` (a warning if the figure cannot be drawn).
+fn write_report(plan: &Plan, report: &Report) -> anyhow::Result<()> {
+    let json = plan.args.out.join("soak.json");
+    std::fs::write(&json, serde_json::to_string_pretty(report)?)
         .with_context(|| format!("writing {}", json.display()))?;
-    let png = out.join("soak.png");
-    if let Err(e) = crate::plot::draw(&report, &png) {
+    let png = plan.args.out.join("soak.png");
+    if let Err(e) = crate::plot::draw(report, &png) {
         tracing::warn!("no figure: {e:#}");
     }
-    Ok(report)
+    Ok(())
 }
 
 #[cfg(test)]

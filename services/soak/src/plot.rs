@@ -28,6 +28,7 @@ pub fn draw(report: &Report, path: &Path) -> anyhow::Result<()> {
 }
 
 fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    wec_figures::init()?;
     let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE)?;
     let title = format!(
@@ -42,7 +43,7 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
         report.e2e_us.p999,
         report.e2e_us.max,
     );
-    let root = root.titled(&title, ("sans-serif", 18))?;
+    let root = root.titled(&title, (wec_figures::FONT, 18))?;
     let panels = root.split_evenly((3, 1));
 
     // 1. latency over time
@@ -58,7 +59,7 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
     let mut chart = ChartBuilder::on(&panels[0])
         .caption(
             "end-to-end latency per second (sensor send to probe receipt)",
-            ("sans-serif", 16),
+            (wec_figures::FONT, 16),
         )
         .margin(12)
         .x_label_area_size(36)
@@ -104,7 +105,7 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
                 "end-to-end latency histogram ({} estimates)",
                 report.e2e_us.count
             ),
-            ("sans-serif", 16),
+            (wec_figures::FONT, 16),
         )
         .margin(12)
         .x_label_area_size(36)
@@ -149,7 +150,10 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
         .flat_map(|(_, pts)| pts.iter().map(|p| p.rss_kb as f64 / 1024.0))
         .fold(1.0, f64::max);
     let mut chart = ChartBuilder::on(&panels[2])
-        .caption("resident memory (VmRSS) per process", ("sans-serif", 16))
+        .caption(
+            "resident memory (VmRSS) per process",
+            (wec_figures::FONT, 16),
+        )
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(64)

@@ -65,9 +65,11 @@ pub struct ProbeArgs {
     pub out: PathBuf,
 }
 
-/// Which sequence numbers of one WEC arrived.
+/// Which sequence numbers of one WEC arrived, over a window of SEQ_WINDOW numbers: the soak
+/// matches every estimate to a sent sample (`wec_messages::SeqTracker` is the client-side
+/// accounting with a 64-number window; this one counts distinct matches for the loss figure).
 #[derive(Debug, Clone)]
-pub struct SeqTracker {
+pub struct MatchTracker {
     seen: Vec<u64>,
     highest: Option<u64>,
     /// The tally so far.
@@ -103,7 +105,7 @@ pub struct WecTally {
     pub flagged_reset: u64,
 }
 
-impl SeqTracker {
+impl MatchTracker {
     /// A tracker for WEC `wec_id`.
     pub fn new(wec_id: u32) -> Self {
         Self {
@@ -251,7 +253,7 @@ pub struct ProbeReport {
 
 /// The probe's measurements while running.
 pub struct Recorder {
-    trackers: Vec<SeqTracker>,
+    trackers: Vec<MatchTracker>,
     e2e: Histogram<u64>,
     sensor_to_estimator: Histogram<u64>,
     estimator_processing: Histogram<u64>,
@@ -265,7 +267,7 @@ impl Recorder {
     /// A recorder for WEC ids `0..wecs`, with room for `expected_s` seconds of series.
     pub fn new(wecs: u32, expected_s: usize) -> Self {
         Self {
-            trackers: (0..wecs).map(SeqTracker::new).collect(),
+            trackers: (0..wecs).map(MatchTracker::new).collect(),
             e2e: latency_histogram(),
             sensor_to_estimator: latency_histogram(),
             estimator_processing: latency_histogram(),
@@ -423,7 +425,7 @@ mod tests {
     use super::*;
 
     fn tally(seqs: &[u64]) -> WecTally {
-        let mut t = SeqTracker::new(0);
+        let mut t = MatchTracker::new(0);
         for &s in seqs {
             t.on_seq(s);
         }
@@ -451,7 +453,7 @@ mod tests {
 
     #[test]
     fn the_window_wraps_without_false_duplicates() {
-        let mut t = SeqTracker::new(0);
+        let mut t = MatchTracker::new(0);
         for s in 0..3 * SEQ_WINDOW {
             t.on_seq(s);
         }

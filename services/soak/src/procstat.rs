@@ -1,10 +1,10 @@
-//! CPU time and resident memory of a process, read from `/proc` once a second.
+//! CPU time and resident memory of a process, read from `/proc` once a second through the
+//! `procfs` crate.
 //!
-//! CPU: `utime + stime` of `/proc/PID/stat` (fields 14 and 15, all threads, in clock ticks of
-//! `sysconf(_SC_CLK_TCK)`, 10 ms on Linux), so a per-second figure has a resolution of 1 % of a
-//! core. Memory: `VmRSS` and `VmHWM` (peak) of `/proc/PID/status`, in kB. The machine's total
-//! load comes from the first line of `/proc/stat`, so a report can tell how much of the CPU
-//! other work on the machine took during the run.
+//! CPU: `utime + stime` of `/proc/PID/stat` (all threads, in clock ticks, 10 ms on Linux), so a
+//! per-second figure has a resolution of 1 % of a core. Memory: `VmRSS` and `VmHWM` (peak) of
+//! `/proc/PID/status`, in kB. The machine's total load comes from `/proc/stat`, so a report can
+//! tell how much of the CPU other work on the machine took during the run.
 
 use serde::Serialize;
 
@@ -21,46 +21,19 @@ pub struct ProcReading {
     pub hwm_kb: u64,
 }
 
-fn clock_tick_ns() -> u64 {
-    // SAFETY: sysconf has no memory-safety preconditions.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
-    if hz > 0 {
-        1_000_000_000 / hz as u64
-    } else {
-        10_000_000
-    }
-}
-
-/// `utime + stime` in clock ticks from the text of `/proc/PID/stat`. The command name (field
-/// 2) is in parentheses and may contain spaces, so fields are counted after the last `)`.
-pub fn parse_stat_cpu_ticks(stat: &str) -> Option<u64> {
-    let rest = &stat[stat.rfind(')')? + 1..];
-    // After ")": field 3 (state) is index 0, so utime (14) is index 11 and stime (15) index 12.
-    let mut fields = rest.split_ascii_whitespace();
-    let utime: u64 = fields.nth(11)?.parse().ok()?;
-    let stime: u64 = fields.next()?.parse().ok()?;
-    Some(utime + stime)
-}
-
-/// The value in kB of `key` (e.g. `VmRSS`) in the text of `/proc/PID/status`.
-pub fn parse_status_kb(status: &str, key: &str) -> Option<u64> {
-    status.lines().find_map(|line| {
-        let value = line.strip_prefix(key)?.strip_prefix(':')?;
-        value.split_ascii_whitespace().next()?.parse().ok()
-    })
-}
-
-/// Reads process `pid` now; `None` if it is gone.
+/// Reads process `pid` now; `None` if it is gone (a zombie, exited but not yet reaped, has
+/// no `VmRSS`: gone too).
 pub fn read(pid: u32) -> Option<ProcReading> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let process = procfs::process::Process::new(i32::try_from(pid).ok()?).ok()?;
+    let stat = process.stat().ok()?;
+    let status = process.status().ok()?;
     let at_ns = wec_transport::monotonic_ns();
-    // A zombie (exited, not yet reaped) has no VmRSS line: gone.
+    let tick_ns = 1_000_000_000 / procfs::ticks_per_second().max(1);
     Some(ProcReading {
         at_ns,
-        cpu_ns: parse_stat_cpu_ticks(&stat)? * clock_tick_ns(),
-        rss_kb: parse_status_kb(&status, "VmRSS")?,
-        hwm_kb: parse_status_kb(&status, "VmHWM").unwrap_or(0),
+        cpu_ns: (stat.utime + stat.stime) * tick_ns,
+        rss_kb: status.vmrss?,
+        hwm_kb: status.vmhwm.unwrap_or(0),
     })
 }
 
@@ -184,36 +157,28 @@ impl ProcTrack {
     }
 }
 
-/// Jiffies of the whole machine, from the first line of `/proc/stat`: (busy, total).
+/// Clock ticks of the whole machine since boot, from `/proc/stat`: (busy, total); idle and
+/// iowait are not busy.
 pub fn machine_jiffies() -> Option<(u64, u64)> {
-    let stat = std::fs::read_to_string("/proc/stat").ok()?;
-    parse_machine_jiffies(stat.lines().next()?)
-}
-
-/// (busy, total) jiffies from a `cpu  user nice system idle iowait irq softirq steal ...` line;
-/// idle and iowait are not busy.
-pub fn parse_machine_jiffies(line: &str) -> Option<(u64, u64)> {
-    let mut fields = line.split_ascii_whitespace();
-    if fields.next()? != "cpu" {
-        return None;
-    }
-    let values: Vec<u64> = fields.take(8).filter_map(|f| f.parse().ok()).collect();
-    if values.len() < 5 {
-        return None;
-    }
-    let total: u64 = values.iter().sum();
-    let idle = values[3] + values[4];
+    use procfs::CurrentSI;
+    let cpu = procfs::KernelStats::current().ok()?.total;
+    let idle = cpu.idle + cpu.iowait.unwrap_or(0);
+    let total = cpu.user
+        + cpu.nice
+        + cpu.system
+        + idle
+        + cpu.irq.unwrap_or(0)
+        + cpu.softirq.unwrap_or(0)
+        + cpu.steal.unwrap_or(0);
     Some((total - idle, total))
 }
 
 /// The 1-minute load average (`/proc/loadavg`).
 pub fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_ascii_whitespace()
-        .next()?
-        .parse()
+    use procfs::Current;
+    procfs::LoadAverage::current()
         .ok()
+        .map(|l| f64::from(l.one))
 }
 
 #[cfg(test)]
@@ -221,26 +186,15 @@ mod tests {
     use super::*;
 
     #[test]
-    fn stat_fields_are_counted_after_the_command_name() {
-        let stat = "1234 (wec soak) (x) S 1 1234 1234 0 -1 4194560 100 0 0 0 \
-                    250 75 0 0 20 0 3 0 555 1000000 300 18446744073709551615";
-        assert_eq!(parse_stat_cpu_ticks(stat), Some(325));
-        assert_eq!(parse_stat_cpu_ticks("garbage"), None);
+    fn the_machine_is_read() {
+        let (busy, total) = machine_jiffies().expect("/proc/stat");
+        assert!(total > 0 && busy <= total);
+        assert!(load_average().is_some_and(|l| l >= 0.0));
     }
 
     #[test]
-    fn status_values_in_kb() {
-        let status = "Name:\twec-estimator\nVmHWM:\t   12345 kB\nVmRSS:\t    9876 kB\n";
-        assert_eq!(parse_status_kb(status, "VmRSS"), Some(9876));
-        assert_eq!(parse_status_kb(status, "VmHWM"), Some(12345));
-        assert_eq!(parse_status_kb(status, "VmSwap"), None);
-    }
-
-    #[test]
-    fn machine_line() {
-        let line = "cpu  100 5 50 800 20 3 2 0 0 0";
-        assert_eq!(parse_machine_jiffies(line), Some((160, 980)));
-        assert_eq!(parse_machine_jiffies("cpu0 1 2 3 4 5"), None);
+    fn a_missing_process_is_gone() {
+        assert_eq!(read(u32::MAX), None);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 
 use std::fmt::Write as _;
 
+use comfy_table::{Cell, CellAlignment, ContentArrangement, Table};
 use serde::Serialize;
 
 use crate::hist::Percentiles;
@@ -175,32 +176,76 @@ pub struct Report {
     pub process_series: Vec<(String, Vec<ProcPoint>)>,
 }
 
-fn percentile_row(out: &mut String, name: &str, p: &Percentiles) {
-    let _ = writeln!(
-        out,
-        "  {name:<22} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>10}",
-        p.p50, p.p90, p.p99, p.p999, p.p9999, p.max, p.count
-    );
-}
-
-fn proc_row(out: &mut String, name: &str, p: &Option<ProcSummary>) {
-    match p {
-        Some(p) => {
-            let _ = writeln!(
-                out,
-                "  {name:<11} {:>7} {:>10.1} {:>10.1} {:>10.2} {:>11.1} {:>12}",
-                p.pid,
-                p.cpu_avg_pct,
-                p.cpu_max_pct,
-                p.cpu_s,
-                p.peak_rss_kb as f64 / 1024.0,
-                format!("{:+} kB", p.rss_growth_kb),
-            );
-        }
-        None => {
-            let _ = writeln!(out, "  {name:<11} (not sampled)");
+/// A table in the project's one text style (Markdown pipes), numbers right-aligned.
+fn grid(header: &[&str]) -> Table {
+    let mut t = Table::new();
+    t.load_preset(comfy_table::presets::ASCII_MARKDOWN)
+        .set_content_arrangement(ContentArrangement::Disabled)
+        .set_header(header.iter().map(Cell::new));
+    for i in 1..header.len() {
+        if let Some(c) = t.column_mut(i) {
+            c.set_cell_alignment(CellAlignment::Right);
         }
     }
+    t
+}
+
+/// The latency table: one row per stage.
+fn latency_table(rows: &[(&str, &Percentiles)]) -> Table {
+    let mut t = grid(&[
+        "latency (us)",
+        "p50",
+        "p90",
+        "p99",
+        "p99.9",
+        "p99.99",
+        "max",
+        "samples",
+    ]);
+    for (name, p) in rows {
+        let mut row = vec![name.to_string()];
+        row.extend(
+            [p.p50, p.p90, p.p99, p.p999, p.p9999, p.max]
+                .iter()
+                .map(|x| format!("{x:.1}")),
+        );
+        row.push(p.count.to_string());
+        t.add_row(row);
+    }
+    t
+}
+
+/// The process table: CPU and memory of each process.
+fn process_table(rows: &[(&str, &Option<ProcSummary>)]) -> Table {
+    let mut t = grid(&[
+        "process",
+        "pid",
+        "CPU avg %",
+        "CPU max %",
+        "CPU s",
+        "peak RSS MB",
+        "RSS growth",
+    ]);
+    for (name, p) in rows {
+        match p {
+            Some(p) => t.add_row(vec![
+                name.to_string(),
+                p.pid.to_string(),
+                format!("{:.1}", p.cpu_avg_pct),
+                format!("{:.1}", p.cpu_max_pct),
+                format!("{:.2}", p.cpu_s),
+                format!("{:.1}", p.peak_rss_kb as f64 / 1024.0),
+                format!("{:+} kB", p.rss_growth_kb),
+            ]),
+            None => t.add_row(vec![name.to_string(), "(not sampled)".into()]),
+        };
+    }
+    t
+}
+
+/// Indents every line of a table by two spaces, as the rest of the report.
+fn indented(t: &Table) -> String {
+    t.to_string().lines().map(|l| format!("  {l}\n")).collect()
 }
 
 impl Report {
@@ -220,15 +265,14 @@ impl Report {
              other work",
             m.cpu, m.cores, m.load_start, m.load_end, m.busy_pct, m.others_pct
         );
-        let _ = writeln!(
-            out,
-            "\n  latency (us)             p50       p90       p99     p99.9    p99.99       max    samples"
-        );
         let s = &self.stages_us;
-        percentile_row(&mut out, "sensor -> estimator", &s.sensor_to_estimator);
-        percentile_row(&mut out, "estimator processing", &s.estimator_processing);
-        percentile_row(&mut out, "estimate -> probe", &s.estimate_to_probe);
-        percentile_row(&mut out, "end to end", &self.e2e_us);
+        out.push('\n');
+        out.push_str(&indented(&latency_table(&[
+            ("sensor -> estimator", &s.sensor_to_estimator),
+            ("estimator processing", &s.estimator_processing),
+            ("estimate -> probe", &s.estimate_to_probe),
+            ("end to end", &self.e2e_us),
+        ])));
         let _ = writeln!(
             out,
             "\n  samples: sent {}, received {}, lost {}, duplicates {}, reordered {}",
@@ -256,14 +300,13 @@ impl Report {
              fallbacks, {} timeouts",
             w.calls, w.ready_on_entry, w.event_wakeups, w.spin_hits, w.fallbacks, w.timeouts
         );
-        let _ = writeln!(
-            out,
-            "\n  process         pid   CPU avg %  CPU max %      CPU s  peak RSS MB   RSS growth"
-        );
         let p = &self.processes;
-        proc_row(&mut out, "publisher", &p.publisher);
-        proc_row(&mut out, "estimator", &p.estimator);
-        proc_row(&mut out, "probe", &p.probe);
+        out.push('\n');
+        out.push_str(&indented(&process_table(&[
+            ("publisher", &p.publisher),
+            ("estimator", &p.estimator),
+            ("probe", &p.probe),
+        ])));
         if let Some(e) = &p.estimator {
             let _ = writeln!(
                 out,

@@ -8,6 +8,7 @@ use anyhow::Context;
 use clap::Parser;
 use wec_config::{ConfigError, EstimatorConfig, FilterKind, WaitMode, WecConfig};
 use wec_estimator::daemon::{DaemonSettings, run};
+use wec_process::cli::{self, Failure};
 use wec_process::{LogFormat, init_logging};
 use wec_transport::Shutdown;
 
@@ -64,32 +65,19 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     init_logging(args.log_format == LogFormat::Json);
-    let settings = match settings(&args) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("wec-estimator: {e}");
-            return ExitCode::from(ConfigError::EXIT_CODE as u8);
-        }
-    };
-    if args.check {
-        match toml::to_string(&settings.estimator) {
-            Ok(text) => println!("{text}"),
-            Err(e) => eprintln!("wec-estimator: {e}"),
-        }
-        return ExitCode::SUCCESS;
-    }
-    match daemon(&settings) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    cli::exit_code(run_daemon(&args))
 }
 
-fn daemon(settings: &DaemonSettings) -> anyhow::Result<()> {
+/// A configuration error is a usage error (exit 2, one line, nothing started); a failure while
+/// serving exits 1.
+fn run_daemon(args: &Args) -> Result<(), Failure> {
+    let settings = settings(args)?;
+    if args.check {
+        println!("{}", toml::to_string(&settings.estimator)?);
+        return Ok(());
+    }
     let shutdown = Shutdown::install().context("installing the SIGINT/SIGTERM handler")?;
-    run(settings, &shutdown)?;
+    run(&settings, &shutdown)?;
     Ok(())
 }
 

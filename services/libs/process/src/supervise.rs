@@ -120,6 +120,9 @@ pub struct Child {
     out: PathBuf,
     log: PathBuf,
     status: Option<ExitStatus>,
+    /// SIGTERM or SIGINT was sent: [`Child::stop`] does not send it again (the project's
+    /// daemons take a second one as "exit at once").
+    terminating: bool,
 }
 
 /// How often [`Child::wait`] looks at the child (a sleep, never a spin).
@@ -167,6 +170,7 @@ impl Child {
             out,
             log,
             status: None,
+            terminating: false,
         })
     }
 
@@ -205,6 +209,9 @@ impl Child {
 
     /// Sends `signal` (`libc::SIGTERM`, `SIGINT`, `SIGKILL`, `SIGSTOP`, ...) if it still runs.
     pub fn signal(&mut self, signal: i32) {
+        if signal == libc::SIGTERM || signal == libc::SIGINT {
+            self.terminating = true;
+        }
         if self.poll().is_none() {
             // SAFETY: kill(2) on our own child, not yet reaped, so its pid is not reused.
             unsafe {
@@ -227,9 +234,12 @@ impl Child {
         }
     }
 
-    /// SIGTERM, then up to `grace` for it to exit; SIGKILL after that.
+    /// SIGTERM (unless one was sent already: a second one means "exit at once" to the
+    /// project's daemons), then up to `grace` for it to exit; SIGKILL after that.
     pub fn stop(&mut self, grace: Duration) -> Stopped {
-        self.signal(libc::SIGTERM);
+        if !self.terminating {
+            self.signal(libc::SIGTERM);
+        }
         if let Some(status) = self.wait(grace) {
             return Stopped {
                 status: Some(status),

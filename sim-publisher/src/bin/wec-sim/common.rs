@@ -1,9 +1,9 @@
 //! What every subcommand shares: logging, configuration loading, error reporting.
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use wec_config::{ConfigError, Scenario, WecConfig};
+use wec_process::cli::Failure;
 
 use wec_model::HydroTable;
 use wec_plant::{PlantError, RecordError};
@@ -43,29 +43,21 @@ pub fn scenario(name_or_path: &str) -> Result<Scenario, ConfigError> {
 #[error("{0}")]
 pub struct UsageError(pub String);
 
-/// Prints the error on one line; exit code 2 for configuration and usage errors, 1 otherwise.
-pub fn report(e: &anyhow::Error) -> ExitCode {
-    let config = e.chain().any(|c| {
+/// The project's exit-code convention (`wec_process::cli`): configuration and usage errors
+/// (a bad file, an unknown scenario, a plant that cannot be built from the parameters, a bad
+/// duration) exit 2 with one line; anything else 1.
+pub fn failure(e: anyhow::Error) -> Failure {
+    let usage = e.chain().any(|c| {
         c.is::<ConfigError>()
             || c.is::<PlantError>()
             || c.is::<UsageError>()
             || matches!(c.downcast_ref(), Some(RecordError::InvalidDuration(_)))
     });
-    let code = if config { ConfigError::EXIT_CODE } else { 1 };
-    // The chain on one line, skipping causes that a message already quotes (ConfigError::Read
-    // shows its io::Error, for instance).
-    let mut msg = String::new();
-    for cause in e.chain() {
-        let text = cause.to_string();
-        if !msg.contains(&text) {
-            if !msg.is_empty() {
-                msg.push_str(": ");
-            }
-            msg.push_str(&text);
-        }
+    if usage {
+        Failure::Usage(e)
+    } else {
+        Failure::Runtime(e)
     }
-    eprintln!("wec-sim: error: {}", msg.replace('\n', " "));
-    ExitCode::from(code as u8)
 }
 
 /// A path for messages.

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 /// The simulated wave energy converter: seeded JONSWAP seas, true excitation force, heave
-/// mechanics, PMLG with a linear or diode-bridge load, noisy sensors (SPEC section 4).
+/// mechanics, PMLG with a linear or diode-bridge load, noisy sensors (docs/model.md section 4).
 ///
 /// Logs go to stderr; set RUST_LOG (e.g. RUST_LOG=debug) to change their level. Configuration
 /// errors print one line and exit with code 2.
@@ -42,8 +42,5 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::CheckSea(args) => check_sea::run(&args),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => common::report(&e),
-    }
+    wec_process::cli::exit_code(result.map_err(common::failure))
 }
