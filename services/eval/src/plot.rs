@@ -108,7 +108,7 @@ fn panel(
     // Enough decimals to tell the tick labels apart.
     let precision = if hi - lo >= 20.0 { 0 } else { 1 };
     let mut chart = ChartBuilder::on(area)
-        .caption(caption, ("sans-serif", 22))
+        .caption(caption, (wec_figures::FONT, 22))
         .margin(12)
         .x_label_area_size(48)
         .y_label_area_size(80)
@@ -120,8 +120,8 @@ fn panel(
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_label_formatter(&|y| tick(*y, precision))
         .y_desc(y_desc)
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 18))
+        .label_style((wec_figures::FONT, 16))
+        .axis_desc_style((wec_figures::FONT, 18))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| e.to_string())?;
@@ -153,7 +153,7 @@ fn panel(
         .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .label_font(("sans-serif", 16))
+        .label_font((wec_figures::FONT, 16))
         .draw()
         .map_err(|e| e.to_string())?;
     Ok(())
@@ -168,10 +168,11 @@ pub fn figure(path: &Path, title: &str, trace: &Trace) -> Result<(), PlotError> 
 }
 
 fn draw(path: &Path, title: &str, trace: &Trace) -> Result<(), String> {
+    wec_figures::init().map_err(|e| e.to_string())?;
     let root = BitMapBackend::new(path, SIZE_PX).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root
-        .titled(title, ("sans-serif", 26))
+        .titled(title, (wec_figures::FONT, 26))
         .map_err(|e| e.to_string())?;
     let panels = root.split_evenly((2, 1));
     let f_ex: Vec<(Option<FilterKind>, &[f64])> = trace

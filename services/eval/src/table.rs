@@ -1,7 +1,9 @@
-//! The paper's results (Jama et al., section 4; SPEC section 6) and the table that puts our numbers
+//! The paper's results (Jama et al., section 4; docs/model.md section 6) and the table that puts our numbers
 //! beside them.
 
 pub use wec_filters::paper::{PaperScores, cell, label, paper};
+
+use comfy_table::{Cell, CellAlignment, ContentArrangement, Table};
 
 use crate::run::{FILTERS, ScenarioRun};
 use crate::score::Scores;
@@ -35,48 +37,48 @@ const COLUMNS: [&str; 6] = [
     "KF IED",
 ];
 
-/// The table as plain text for a terminal: one line per scenario.
-pub fn text_table(runs: &[ScenarioRun]) -> String {
-    let w = 14;
-    let mut out = String::new();
-    out.push_str("percent; ours (paper's)\n");
-    out.push_str(&format!("{:<9}", "scenario"));
-    for c in COLUMNS {
-        out.push_str(&format!(" | {c:<w$}"));
-    }
-    out.push('\n');
-    out.push_str(&"-".repeat(9 + 6 * (w + 3)));
-    out.push('\n');
-    for run in runs {
-        out.push_str(&format!("{:<9}", label(&run.scenario.name)));
-        for c in row_cells(run) {
-            out.push_str(&format!(" | {c:<w$}"));
+/// A table in the project's one text style: Markdown pipes (readable in a terminal, pasted as is
+/// into a README), numbers right-aligned.
+fn grid(header: &[&str], numeric_from: usize) -> Table {
+    let mut t = Table::new();
+    t.load_preset(comfy_table::presets::ASCII_MARKDOWN)
+        .set_content_arrangement(ContentArrangement::Disabled)
+        .set_header(header.iter().map(Cell::new));
+    for i in numeric_from..header.len() {
+        if let Some(c) = t.column_mut(i) {
+            c.set_cell_alignment(CellAlignment::Right);
         }
-        out.push('\n');
     }
-    out
+    t
+}
+
+/// The table as text for a terminal: one line per scenario.
+pub fn text_table(runs: &[ScenarioRun]) -> String {
+    let mut header = vec!["scenario"];
+    header.extend(COLUMNS);
+    let mut t = grid(&header, 1);
+    for run in runs {
+        let mut row = vec![label(&run.scenario.name)];
+        row.extend(row_cells(run).into_iter().map(|c| c.trim().to_string()));
+        t.add_row(row);
+    }
+    format!("percent; ours (paper's)\n{t}\n")
 }
 
 /// The table in Markdown, with each scenario's description.
 pub fn markdown_table(runs: &[ScenarioRun]) -> String {
-    let mut out = String::from("| scenario | sea, load, friction |");
-    for c in COLUMNS {
-        out.push_str(&format!(" {c} |"));
-    }
-    out.push_str("\n|---|---|");
-    out.push_str(&"---:|".repeat(COLUMNS.len()));
-    out.push('\n');
+    let mut header = vec!["scenario", "sea, load, friction"];
+    header.extend(COLUMNS);
+    let mut t = grid(&header, 2);
     for run in runs {
         let desc = run
             .scenario
             .description
             .split_once(": ")
             .map_or(run.scenario.description.as_str(), |(_, d)| d);
-        out.push_str(&format!("| {} | {desc} |", label(&run.scenario.name)));
-        for c in row_cells(run) {
-            out.push_str(&format!(" {} |", c.trim()));
-        }
-        out.push('\n');
+        let mut row = vec![label(&run.scenario.name), desc.to_string()];
+        row.extend(row_cells(run).into_iter().map(|c| c.trim().to_string()));
+        t.add_row(row);
     }
-    out
+    format!("{t}\n")
 }
