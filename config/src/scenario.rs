@@ -1,4 +1,4 @@
-//! Scenarios (SPEC section 6): sea state, electrical load, which nonlinear forces act, seeds and
+//! Scenarios (docs/model.md section 6): sea state, electrical load, which nonlinear forces act, seeds and
 //! duration. The shipped `config/scenarios/s0.toml` ..= `s4.toml` are compiled in, so
 //! `--scenario s1` works with no files on disk; any other value is read as a path.
 

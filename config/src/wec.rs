@@ -20,7 +20,7 @@ pub struct WecConfig {
     pub plant: PlantNumerics,
 }
 
-/// Rigid-body and hydrostatic parameters of the floater (SPEC section 2).
+/// Rigid-body and hydrostatic parameters of the floater (docs/model.md section 2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Floater {
@@ -58,7 +58,7 @@ pub struct Drag {
     pub coefficient: f64,
 }
 
-/// Coulomb + Stribeck + viscous friction of the power take-off (SPEC section 3).
+/// Coulomb + Stribeck + viscous friction of the power take-off (docs/model.md section 3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Friction {
@@ -90,7 +90,7 @@ pub struct Radiation {
     pub c: Vec<f64>,
 }
 
-/// Permanent-magnet linear generator (SPEC section 4).
+/// Permanent-magnet linear generator (docs/model.md section 4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Generator {

@@ -1,4 +1,4 @@
-//! Scoring an estimate against the truth (SPEC section 6) after an initial transient, the same
+//! Scoring an estimate against the truth (docs/model.md section 6) after an initial transient, the same
 //! way for the in-process evaluation and the batch tool: samples are collected from the first one
 //! whose time is at least `transient_s` after the first sample's, then scored with
 //! `wec_filters::metrics` (NMSE of f_ex, NMSE of v, IED, all in percent).

@@ -1,18 +1,18 @@
-//! The permanent-magnet linear generator (PMLG) and its electrical loads (SPEC section 4).
+//! The permanent-magnet linear generator (PMLG) and its electrical loads (docs/model.md section 4).
 //! Plant-only: the estimators see the generator only through the measured force f_em.
 //!
 //! # Conventions
-//! Phase currents are in the motor convention of SPEC's voltage equations (positive into the
+//! Phase currents are in the motor convention of the paper's voltage equations (positive into the
 //! machine): `v = R_s i + L_s di/dt + e`, with the PM flux linkage of phase a
 //! `psi_a = lambda_m cos(theta_e)`, `theta_e = pi z / tau`, so its back-emf is
 //! `e_a = d psi_a / dt = -(pi/tau) lambda_m v sin(theta_e)` (b, c: theta_e -/+ 2 pi/3).
 //! The force the generator puts on the buoy follows from the power balance
 //! `f_em v = sum_k e_k i_k` (motor convention), which in the amplitude-invariant dq frame is
 //! `f_em = (3/2)(pi/tau) lambda_m i_q`. When generating, i_q < 0 for v > 0, so f_em opposes the
-//! motion. (SPEC writes `f_em = -(3/2)(pi/tau) lambda_m i_q`, which is the same force with the
+//! motion. (the paper writes `f_em = -(3/2)(pi/tau) lambda_m i_q`, which is the same force with the
 //! current counted positive out of the machine; with its motor-convention voltage equations the
 //! minus sign would make the generator push the buoy along, so here the sign is the one that makes
-//! f_em oppose the motion, as SPEC requires.)
+//! f_em oppose the motion, as docs/model.md section 4 requires.)
 //!
 //! # Loads
 //! - [`LinearLoad`]: 3-phase resistor R_L per phase, simulated in dq, state `[i_d, i_q]`.

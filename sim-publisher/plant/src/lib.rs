@@ -1,6 +1,6 @@
 //! # wec-plant: the simulated WEC plant (wave to wire)
 //!
-//! The higher-fidelity system the estimators are scored against (SPEC section 4): a seeded
+//! The higher-fidelity system the estimators are scored against (docs/model.md section 4): a seeded
 //! JONSWAP sea ([`waves`]), the true excitation force from the floater's hydrodynamic table,
 //! the heave mechanics of [`wec_model::physics`] with the plant's sharp friction and
 //! relative-velocity drag, the PMLG with a linear or diode-bridge load ([`generator`]) and the

@@ -1,4 +1,4 @@
-//! The plant: the simulated WEC, wave to wire (SPEC section 4).
+//! The plant: the simulated WEC, wave to wire (docs/model.md section 4).
 //!
 //! Per sensor period Ts the plant
 //! 1. advances the wave synthesizer to the end of the period (eta, v_f, f_ex and their rates);

@@ -1,4 +1,4 @@
-//! The sensor model (SPEC section 4): z with white Gaussian noise, quantised; f_em with white
+//! The sensor model (docs/model.md section 4): z with white Gaussian noise, quantised; f_em with white
 //! Gaussian noise. The noise comes from its own seed (ChaCha8), independent of the waves, and is
 //! drawn in a fixed order (z, then f_em) once per sample, so records are reproducible.
 

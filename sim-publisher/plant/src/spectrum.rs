@@ -1,5 +1,5 @@
 //! Spectral estimation of a recorded elevation: a radix-2 FFT, Welch's averaged periodogram, and
-//! the sea-state statistics Hs = 4 sqrt(m0) and Tp = 1 / f_peak (SPEC section 4's check).
+//! the sea-state statistics Hs = 4 sqrt(m0) and Tp = 1 / f_peak (docs/model.md section 4's check).
 //!
 //! [`sea_statistics`] decimates the record to at least 8 Hz (the synthesised sea has no content
 //! above 5 f_p < 1 Hz, so taking every n-th sample does not alias), splits it into Hann-windowed

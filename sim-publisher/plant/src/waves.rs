@@ -1,6 +1,6 @@
 //! The sea: the JONSWAP spectrum (IEC TS 62600-2 form), its seeded random-phase synthesis, and
 //! the fast synthesizer that gives the plant the elevation eta, the surface velocity v_f and the
-//! true excitation force f_ex at every sensor sample (SPEC section 4).
+//! true excitation force f_ex at every sensor sample (docs/model.md section 4).
 //!
 //! # Synthesis
 //! `eta(t) = sum_i a_i cos(omega_i t + phi_i)` with `N` components, one per equal-width bin of

@@ -2,7 +2,7 @@
 //!
 //! Real-time estimators of the wave excitation force f_ex and the heave velocity v of a heaving
 //! point-absorber WEC, from the measured heave displacement z and generator force f_em
-//! (SPEC sections 3 and 5; Jama et al., sections 3.2 and 3.3, corrected by SPEC section 8).
+//! (docs/model.md sections 3 and 5; Jama et al., sections 3.2 and 3.3, corrected by docs/model.md section 8).
 //!
 //! Both filters run over the 7-state augmented model x = [z, v, q_r (4), f_ex] with f_ex a random
 //! walk (paper eq. 13) and share one predict/update core, [`Kalman`], generic over its
@@ -17,7 +17,7 @@
 //! Every filter implements [`StateEstimator`], the interface the offline evaluation and the
 //! real-time daemon share; [`Filter`] selects one at run time without a `Box`. One step
 //! ([`StateEstimator::predict`] then [`StateEstimator::update`]) is O(1) on static nalgebra
-//! matrices and allocates nothing. [`metrics`] scores a record (NMSE and IED, SPEC section 6);
+//! matrices and allocates nothing. [`metrics`] scores a record (NMSE and IED, docs/model.md section 6);
 //! [`paper`] holds the paper's scores to compare with. [`channel::Channel`] is the daemon's
 //! per-sample input handling (gaps, duplicates, rejected values, resets), here so that the
 //! daemon, `wec-eval batch` and the tests run exactly the same logic.
@@ -92,7 +92,7 @@ pub const F_EX: usize = 6;
 /// A scenario without friction (S2) is a device without friction, and an estimator built for
 /// that device does not model friction the device lacks (paper section 4: "the friction force
 /// was omitted"). The mismatches the estimator must live with are the unmeasurable ones: v_f = 0
-/// in the drag and the smooth tanh(alpha v) in place of the sharp friction (SPEC section 3).
+/// in the drag and the smooth tanh(alpha v) in place of the sharp friction (docs/model.md section 3).
 pub fn modelled_wec(wec: &WecConfig, scenario: &Scenario) -> WecConfig {
     let mut modelled = wec.clone();
     if !scenario.friction {

@@ -1,6 +1,6 @@
-//! Scores of an estimate against the plant's truth (SPEC section 6), both in percent.
+//! Scores of an estimate against the plant's truth (docs/model.md section 6), both in percent.
 //!
-//! The caller chooses the scored span (the SPEC scores after an initial transient, e.g. the
+//! The caller chooses the scored span (docs/model.md section 6 scores after an initial transient, e.g. the
 //! first 30 s) by slicing the records.
 
 /// Normalised mean square error as MATLAB's `goodnessOfFit(.., 'NMSE')` reports it, in percent

@@ -65,7 +65,7 @@ impl TransitionModel for LinearModel {
     }
 }
 
-/// The EKF's model (paper section 3.3, eq. 14 and 21, corrected by SPEC section 8): the heave
+/// The EKF's model (paper section 3.3, eq. 14 and 21, corrected by docs/model.md section 8): the heave
 /// model with the smooth tanh(alpha v) friction and the drag at v_f = 0, explicit Euler at Ts:
 ///
 /// ```text

@@ -42,7 +42,7 @@ const fn row(scenario: &'static str, ekf: [Option<f64>; 3], kf: [Option<f64>; 3]
     }
 }
 
-/// The paper's table: S2 has no NMSE of v, S3 and S4 none either, S4 no KF (SPEC section 6).
+/// The paper's table: S2 has no NMSE of v, S3 and S4 none either, S4 no KF (docs/model.md section 6).
 pub const PAPER: [PaperRow; 4] = [
     row(
         "s1",

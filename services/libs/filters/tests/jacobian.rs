@@ -80,7 +80,7 @@ proptest! {
 
 #[test]
 fn jacobian_has_the_papers_corrected_entries() {
-    // SPEC section 8: df2/dx1 = -Ts (S_b + S_rs) / M; the drag term -rho A_w C_d |v|.
+    // docs/model.md section 8: df2/dx1 = -Ts (S_b + S_rs) / M; the drag term -rho A_w C_d |v|.
     let cfg = WecConfig::default();
     let m = model();
     let mass = cfg.floater.mass_kg + cfg.floater.added_mass_inf_kg;

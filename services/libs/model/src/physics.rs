@@ -1,4 +1,4 @@
-//! The heave model of the floater (SPEC section 3, paper eq. 11 corrected): one definition of each
+//! The heave model of the floater (docs/model.md section 3, paper eq. 11 corrected): one definition of each
 //! force law, used by the plant (with its sharp friction and the real surface velocity) and by the
 //! estimators (with the smooth friction and v_f = 0) alike.
 //!
@@ -56,7 +56,7 @@ impl DragLaw {
         -self.gain_n_s2_per_m2 * v_rel_mps.abs() * v_rel_mps
     }
 
-    /// d f_d / d v = -rho A_w C_d |v - v_f| (SPEC section 8 corrects the paper's missing |.|).
+    /// d f_d / d v = -rho A_w C_d |v - v_f| (docs/model.md section 8 corrects the paper's missing |.|).
     #[inline]
     pub fn derivative(&self, v_rel_mps: f64) -> f64 {
         -2.0 * self.gain_n_s2_per_m2 * v_rel_mps.abs()
@@ -218,7 +218,7 @@ impl HeaveModel {
     }
 
     /// The continuous linear system (A, B) of the model without drag and friction, input u
-    /// (the KF's A and B of SPEC section 5; f_ex enters like u).
+    /// (the KF's A and B of docs/model.md section 5; f_ex enters like u).
     pub fn linear_system(&self) -> (HeaveMatrix, HeaveState) {
         let a = Self {
             drag: DragLaw::none(),

@@ -1,7 +1,7 @@
 //! Cooperative shutdown on SIGINT/SIGTERM.
 //!
 //! iceoryx2's own signal handling is disabled in every node and WaitSet this crate creates
-//! (SPEC §7); instead [`Shutdown::install`] registers one `ctrlc` handler (SIGINT and, with the
+//! (docs/model.md section 7); instead [`Shutdown::install`] registers one `ctrlc` handler (SIGINT and, with the
 //! `termination` feature, SIGTERM and SIGHUP) that raises a process-wide flag. Event loops poll
 //! [`Shutdown::requested`] (one relaxed atomic load) and return; the iceoryx2 resources are then
 //! released by the normal drops. A second signal while the first is still being handled exits

@@ -3,7 +3,7 @@
 //! Every topic of the system is a pair of iceoryx2 services with the same name (for example
 //! `wec/1/sensors`): a publish-subscribe service carrying the payload and an event service the
 //! publisher notifies after each send, so subscribers can sleep in a WaitSet instead of
-//! spinning (SPEC §7). [`TopicPublisher`] and [`TopicSubscriber`] open both with
+//! spinning (docs/model.md section 7). [`TopicPublisher`] and [`TopicSubscriber`] open both with
 //! `open_or_create` and the same [`TopicSpec`], so every process can start in any order.
 
 use core::fmt::Debug;

@@ -1,7 +1,7 @@
 //! A test-only stand-in for the wave-to-wire plant, for tuning and checking the filters before
 //! the real plant (`wec-sim`) exists; the estimator never depends on it.
 //!
-//! What it has of SPEC section 4: JONSWAP waves (IEC form, jittered bins, seeded phases), the
+//! What it has of the plant (docs/model.md section 4): JONSWAP waves (IEC form, jittered bins, seeded phases), the
 //! excitation force from the Capytaine table, v_f from the elevation, the mechanics of
 //! `wec_model::physics` with the plant's sharp friction and the drag on v - v_f, RK4 at Ts/10,
 //! and the sensor noise (z 1 mm quantised to 0.1 mm, f_em 500 N). What it lacks: the generator's
@@ -31,7 +31,7 @@ pub struct SeaOptions {
     pub components: usize,
     pub wave_seed: u64,
     pub noise_seed: u64,
-    /// Sensor noise and quantisation on (SPEC levels) or off.
+    /// Sensor noise and quantisation on (the plant's levels, docs/model.md section 4) or off.
     pub noise: bool,
     pub substeps: usize,
 }
