@@ -124,7 +124,7 @@ impl Scenario {
     /// The scenario as seen by buoy `index` of a farm: the same sea state, load and forces, but
     /// its own waves and sensor noise. Index 0 is the scenario itself; any other index derives
     /// distinct wave and sensor seeds from the scenario's (a SplitMix64 hash of seed and index),
-    /// so every buoy of `wec-sim run --wecs N` is reproducible and different from the others.
+    /// so every buoy of `wec-sim run --wec-count N` is reproducible and different from the others.
     pub fn for_wec(&self, index: u32) -> Scenario {
         let mut s = self.clone();
         if index != 0 {

@@ -132,9 +132,9 @@ typedef struct WecEstimatorStatus {
     uint64_t published;          /*  72: estimates published                                    */
     uint64_t last_seq;           /*  80: seq of the last sample received (0 if none)            */
     uint64_t last_sample_age_ns; /*  88: ns since the last sample's receipt (UINT64_MAX: none)  */
-    uint64_t proc_p50_ns;        /*  96: ns, median processing time (receipt -> estimate sent)  */
-    uint64_t proc_p99_ns;        /* 104: ns, 99th percentile processing time                    */
-    uint64_t proc_max_ns;        /* 112: ns, maximum processing time                            */
+    uint64_t proc_p50_ns;        /*  96: ns, median of Estimate send_time_ns - receive_time_ns  */
+    uint64_t proc_p99_ns;        /* 104: ns, 99th percentile of the same                        */
+    uint64_t proc_max_ns;        /* 112: ns, maximum of the same                                */
     double input_rate_hz;        /* 120: Hz, measured input sample rate                         */
     uint32_t wec_id;             /* 128: WEC id                                                 */
     uint32_t filter_kind;        /* 132: WEC_FILTER_KIND_EKF (1) or WEC_FILTER_KIND_KF (2)      */

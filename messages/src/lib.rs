@@ -357,12 +357,14 @@ pub struct EstimatorStatus {
     pub last_seq: u64,
     /// Nanoseconds between the last sample's receipt and this heartbeat (`u64::MAX` if none).
     pub last_sample_age_ns: u64,
-    /// Median processing time per sample (receipt to estimate sent) in nanoseconds, over the
-    /// last heartbeat interval.
+    /// Median over the last heartbeat interval of `Estimate::send_time_ns -
+    /// Estimate::receive_time_ns`, in nanoseconds: the same interval a client computes from the
+    /// estimates it receives (receipt of the sample to the estimate's send stamp; the publish and
+    /// the notification that follow the stamp are not in it).
     pub proc_p50_ns: u64,
-    /// 99th percentile of the processing time per sample in nanoseconds, over the last interval.
+    /// 99th percentile of the same interval in nanoseconds, over the last heartbeat interval.
     pub proc_p99_ns: u64,
-    /// Maximum processing time per sample in nanoseconds, over the last interval.
+    /// Maximum of the same interval in nanoseconds, over the last heartbeat interval.
     pub proc_max_ns: u64,
     /// Measured input sample rate in hertz over the last interval.
     pub input_rate_hz: f64,

@@ -119,7 +119,7 @@ fn rejects_invalid_config_and_unknown_scenario_with_exit_code_2() {
         "record",
         "--scenario",
         "s1",
-        "--config",
+        "--wec-config",
         bad.to_str().unwrap(),
         "--out",
         out_dir.to_str().unwrap(),
@@ -160,7 +160,7 @@ fn rejects_invalid_config_and_unknown_scenario_with_exit_code_2() {
     assert_config_error(&out, "`sea.hs_m` = -1: must be a finite number of m > 0");
 
     let missing = dir.join("missing.toml");
-    let out = wec_sim(&["check-sea", "--config", missing.to_str().unwrap()]);
+    let out = wec_sim(&["check-sea", "--wec-config", missing.to_str().unwrap()]);
     assert_config_error(&out, "cannot read");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -174,7 +174,7 @@ fn help_explains_every_flag() {
         "--scenario",
         "--duration",
         "--out",
-        "--config",
+        "--wec-config",
         "--hydro",
         "--wec-index",
     ] {

@@ -88,7 +88,7 @@ fn free_udp_port() -> u16 {
 #[test]
 fn crafted_datagrams_are_flagged_counted_and_never_crash_the_service() {
     let mut d = Deployment::new("badudp");
-    d.start("estimator", "wec-estimator", &["--wecs", "0"]);
+    d.start("estimator", "wec-estimator", &["--wec-ids", "0"]);
     assert!(d.wait_for_log("estimator", "estimator running", LONG));
     let port = free_udp_port();
     let addr = format!("127.0.0.1:{port}");
@@ -213,7 +213,7 @@ fn malformed_csv_rows_are_reported_and_never_published() {
         }
     }
     std::fs::write(&csv, text).unwrap();
-    d.start("estimator", "wec-estimator", &["--wecs", "0"]);
+    d.start("estimator", "wec-estimator", &["--wec-ids", "0"]);
     assert!(d.wait_for_log("estimator", "estimator running", LONG));
     let node = open_node(&d.prefix, "test-watch").unwrap();
     let mut w = Watch {

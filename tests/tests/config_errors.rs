@@ -15,7 +15,7 @@ fn rejected(d: &Deployment, estimator_toml: Option<&str>, wec_toml: Option<&str>
     if let Some(text) = estimator_toml {
         let p = d.path("estimator.toml");
         std::fs::write(&p, text).unwrap();
-        cmd.arg("--config").arg(p);
+        cmd.arg("--estimator-config").arg(p);
     }
     if let Some(text) = wec_toml {
         let p = d.path("wec.toml");
@@ -167,7 +167,7 @@ fn missing_file() {
         .args([
             "--prefix",
             &d.prefix,
-            "--config",
+            "--estimator-config",
             "/nonexistent/estimator.toml",
         ])
         .output()
@@ -183,7 +183,7 @@ fn bad_command_line_values() {
     let d = Deployment::new("cfgcli");
     let p = d.prefix.as_str();
     let cases: [(&[&str], &str); 3] = [
-        (&["--prefix", p, "--wecs", "0,x"], "--wecs"),
+        (&["--prefix", p, "--wec-ids", "0,x"], "--wec-ids"),
         (&["--prefix", p, "--wait", "spin"], "spin"),
         (&["--prefix", "a/b"], "`daemon.ipc_prefix` = \"a/b\""),
     ];
@@ -211,4 +211,27 @@ fn replace_first_array_entry(text: &str, key: &str, value: &str) -> String {
     let start = text.find(key).expect("key present") + key.len();
     let end = start + text[start..].find(',').unwrap();
     format!("{}{}{}", &text[..start], value, &text[end..])
+}
+
+#[test]
+fn old_flag_spellings_still_work_with_a_warning() {
+    let d = Deployment::new("cfgold");
+    let p = d.path("estimator.toml");
+    std::fs::write(&p, BUILTIN_ESTIMATOR_TOML).unwrap();
+    let out = Command::new(bin("wec-estimator"))
+        .args(["--prefix", &d.prefix, "--wecs", "0,3", "--check", "--config"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    contains_all(
+        &stderr,
+        &[
+            "`--config` is now `--estimator-config`",
+            "`--wecs` is now `--wec-ids`",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("wecs = [0, 3]"), "{stdout}");
 }

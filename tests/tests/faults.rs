@@ -22,7 +22,7 @@ fn cycles() -> usize {
 }
 
 fn start_estimator(d: &mut Deployment) {
-    d.start("estimator", "wec-estimator", &["--wecs", "0"]);
+    d.start("estimator", "wec-estimator", &["--wec-ids", "0"]);
     assert!(
         d.wait_for_log("estimator", "estimator running", LONG),
         "estimator did not start\n{}",

@@ -15,13 +15,13 @@ fn deployments_with_different_prefixes_are_isolated() {
     // Deployment A runs a plant and an estimator; deployment B only an estimator, for the same
     // WEC id. B must receive nothing from A's plant; A works as usual.
     let mut a = Deployment::new("isoa");
-    a.start("estimator", "wec-estimator", &["--wecs", "0"]);
+    a.start("estimator", "wec-estimator", &["--wec-ids", "0"]);
     assert!(a.wait_for_log("estimator", "estimator running", LONG));
     let prefix_b = format!("{}b_", a.prefix.trim_end_matches('_'));
     a.start_with(
         "estimator-b",
         "wec-estimator",
-        &["--wecs", "0", "--prefix", &prefix_b],
+        &["--wec-ids", "0", "--prefix", &prefix_b],
         false,
     );
     assert!(a.wait_for_log("estimator-b", "estimator running", LONG));

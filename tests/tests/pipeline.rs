@@ -76,7 +76,7 @@ fn assert_same_estimates(live: &Csv, offline: &Csv) {
 fn plant_estimator_recorder_one_estimate_per_sample_equal_to_batch() {
     let mut d = Deployment::new("pipeline");
     let (sensors, estimates) = (d.path("sensors.csv"), d.path("estimates.csv"));
-    start_estimator(&mut d, &["--wecs", "0"]);
+    start_estimator(&mut d, &["--wec-ids", "0"]);
     start_recorder(
         &mut d,
         "rec-sensors",
@@ -143,7 +143,7 @@ fn bridge_replay_of_a_csv_equals_batch() {
     assert!(status.success());
     let sensors = rec.join("sensors.csv");
     let estimates = d.path("estimates.csv");
-    start_estimator(&mut d, &["--wecs", "0"]);
+    start_estimator(&mut d, &["--wec-ids", "0"]);
     start_recorder(
         &mut d,
         "rec-estimates",
@@ -177,7 +177,7 @@ fn bridge_replay_of_a_csv_equals_batch() {
 fn ten_wecs_through_one_daemon_lose_nothing() {
     const WECS: u32 = 10;
     let mut d = Deployment::new("tenwecs");
-    start_estimator(&mut d, &["--wecs", "..10"]);
+    start_estimator(&mut d, &["--wec-ids", "..10"]);
     let node = open_node(&d.prefix, "test-probe").unwrap();
     let subs: Vec<TopicSubscriber<Estimate>> = (0..WECS)
         .map(|id| TopicSubscriber::open(&node, &estimate_service(id, FilterKind::Ekf)).unwrap())
@@ -189,7 +189,7 @@ fn ten_wecs_through_one_daemon_lose_nothing() {
             "run",
             "--scenario",
             "s3",
-            "--wecs",
+            "--wec-count",
             "10",
             "--duration",
             "10",
@@ -234,7 +234,7 @@ fn every_daemon_stops_on_sigterm_and_leaves_nothing_behind() {
     let mut d = Deployment::new("sigterm");
     let out = d.path("x.csv");
     let out = out.to_str().unwrap();
-    start_estimator(&mut d, &["--wecs", "0"]);
+    start_estimator(&mut d, &["--wec-ids", "0"]);
     d.start("plant", "wec-sim", &["run", "--duration", "0"]);
     start_recorder(&mut d, "recorder", &["--topic", "estimate", "--out", out]);
     d.start("controller", "wec-controller", &["--wec", "0"]);

@@ -39,7 +39,7 @@ fn soak_at_1khz_loses_nothing() {
             &duration,
             "--rate",
             "1000",
-            "--wecs",
+            "--wec-count",
             "1",
             "--out",
             &out_arg,

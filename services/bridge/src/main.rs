@@ -17,7 +17,7 @@ use wec_process::CommonArgs;
 use wec_process::cli::{self, Failure};
 use wec_transport::{Shutdown, TopicPublisher, duration_ns, monotonic_ns, open_node};
 
-/// The hardware bridge: publishes SensorSample on wec/{id}/sensors, from a data-acquisition box
+/// wec-bridge: the hardware bridge. Publishes SensorSample on wec/{id}/sensors, from a data-acquisition box
 /// over UDP or from a sensors CSV file.
 ///
 /// Exit codes: 0 done (end of file, or SIGINT/SIGTERM), 1 runtime failure, 2 bad arguments or

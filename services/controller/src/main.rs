@@ -15,7 +15,7 @@ use wec_process::CommonArgs;
 use wec_process::cli::{self, Failure};
 use wec_transport::{Shutdown, WaitConfig, WaitMode, open_node};
 
-/// Example controller: subscribes to one WEC's estimates, computes the impedance-matching
+/// wec-controller: the example downstream controller to copy. Subscribes to one WEC's estimates, computes the impedance-matching
 /// reference velocity v_ref = f_ex / (2 B(omega_p)) with omega_p = 2 pi / Tp and B the
 /// radiation damping of the hydrodynamic table, and measures the end-to-end latency of every
 /// estimate (receipt minus the sensor's send time).

@@ -29,7 +29,7 @@ use wec_transport::{
     IpcNode, Shutdown, TopicSubscriber, WaitConfig, Waitable, Waiter, monotonic_ns, open_node,
 };
 
-/// The demo: plant, estimator and controller as processes, a live readout, a final score.
+/// wec-demo: the quick-start demo. Plant, estimator and controller as processes, a live readout, a final score.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
@@ -223,7 +223,7 @@ fn start(plan: &Plan, shutdown: &Shutdown) -> Result<Running, Failure> {
         &[
             "--prefix",
             &plan.prefix,
-            "--wecs",
+            "--wec-ids",
             "0",
             "--filter",
             "both",

@@ -57,123 +57,46 @@ struct Output {
 /// The outputs of one WEC (one per filter); `sensors[i]` feeds `wecs[i]`.
 type WecOutputs = Vec<Output>;
 
-/// Runs the daemon until `shutdown` is requested.
+/// Runs the daemon until `shutdown` is requested: real-time setup, open every topic, tell
+/// systemd it serves, then the event loop ([`serve`]), then a last heartbeat per channel.
 pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<RunSummary> {
-    let est = &settings.estimator;
-    let d = &est.daemon;
-    let period_s = settings.wec.sensors.period_s;
-    let mut rt_degraded = false;
-    if let Some(cpu) = settings.cpu
-        && let Err(e) = wec_process::pin_to_cpu(cpu)
-    {
-        tracing::warn!("cannot pin to CPU {cpu}: {e}; running unpinned");
-        rt_degraded = true;
-    }
-    if let Some(prio) = settings.fifo_priority
-        && let Err(e) = wec_process::set_sched_fifo(prio)
-    {
-        tracing::warn!("cannot use SCHED_FIFO priority {prio}: {e}; running SCHED_OTHER");
-        rt_degraded = true;
-    }
-
+    let rt_degraded = realtime_setup(settings);
+    let d = &settings.estimator.daemon;
     let node = open_node(&d.ipc_prefix, "wec-estimator")?;
-    let mut sensors = Vec::with_capacity(d.wecs.len());
-    let mut wecs: Vec<WecOutputs> = Vec::with_capacity(d.wecs.len());
-    for &id in &d.wecs {
-        sensors.push(TopicSubscriber::<SensorSample>::open(
-            &node,
-            &sensors_service(id),
-        )?);
-        let mut outputs = Vec::with_capacity(d.filters.len());
-        for &choice in &d.filters {
-            let kind = choice;
-            let filter = Filter::new(choice, &settings.wec, est.tuning(choice), period_s)?;
-            outputs.push(Output {
-                channel: Channel::new(id, filter, est.input.clone()),
-                estimates: TopicPublisher::open(&node, &estimate_service(id, kind))?,
-                status: TopicPublisher::open(&node, &status_service(id, kind))?,
-                processing_ns: wec_process::latency::latency_histogram(),
-                received_at_last_status: 0,
-                reported_stale: false,
-            });
-        }
-        wecs.push(outputs);
-    }
-    let mode = d.wait;
-    let period = Duration::from_secs_f64(period_s);
-    // Wake at least once per stale limit even without input, so a silent publisher is reported
-    // stale within `stale_after_periods` sensor periods, not at the next 1 s heartbeat.
-    let stale_after = period.mul_f64(est.input.stale_after_periods);
-    let mut wait_cfg = WaitConfig::new(mode)
-        .with_sample_period(period)
-        .with_timeout(stale_after.clamp(Duration::from_millis(1), Duration::from_millis(100)));
-    if mode == WaitMode::Predictive {
-        let margin = Duration::from_secs_f64(d.predictive_margin_s);
-        wait_cfg = wait_cfg.with_window(margin, margin.max(period / 4));
-    }
-    let mut waiter = Waiter::new(wait_cfg)?;
+    let (sensors, mut wecs) = open_channels(settings, &node)?;
+    let mut waiter = Waiter::new(wait_config(settings))?;
     // Listeners attached once for the whole run, not per blocking wait (with many WECs the
     // per-wait attach and detach cost more than the wake-up).
     let mut waiter = waiter.attach(&sensors)?;
     tracing::info!(
         wecs = ?d.wecs,
         filters = ?d.filters,
-        wait = mode.as_str(),
+        wait = d.wait.as_str(),
         prefix = %d.ipc_prefix,
-        period_s,
+        period_s = settings.wec.sensors.period_s,
         "estimator running"
     );
-
-    let start_ns = monotonic_ns();
-    let status_period_ns = (d.status_period_s * 1e9) as u64;
-    let log_period_ns = (d.log_period_s * 1e9) as u64;
-    let mut next_status_ns = start_ns + status_period_ns;
-    let mut last_status_ns = start_ns;
-    let mut next_log_ns = start_ns + log_period_ns;
+    // Every service is open: tell systemd (Type=notify) that the daemon serves; the loop feeds
+    // its watchdog from now on (it wakes at least every 100 ms).
+    wec_process::systemd::ready(&format!(
+        "serving {} WEC(s), {} filter(s) each, prefix {}",
+        d.wecs.len(),
+        d.filters.len(),
+        d.ipc_prefix
+    ));
     let status_flags = if rt_degraded { STATUS_RT_DEGRADED } else { 0 };
+    let start_ns = monotonic_ns();
+    let last_status_ns = serve(
+        settings,
+        &sensors,
+        &mut wecs,
+        &mut waiter,
+        shutdown,
+        start_ns,
+        status_flags,
+    )?;
 
-    loop {
-        if waiter.wait(shutdown)? == WaitOutcome::Shutdown {
-            break;
-        }
-        for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
-            while let Some(sample) = sub.try_recv()? {
-                let receive_ns = monotonic_ns();
-                for out in outputs.iter_mut() {
-                    if let Some(estimate) = out.channel.on_sample(&sample, receive_ns) {
-                        out.estimates.send_with(|slot| {
-                            *slot = estimate;
-                            slot.send_time_ns = monotonic_ns();
-                        })?;
-                        let done = monotonic_ns();
-                        out.processing_ns
-                            .saturating_record(done.saturating_sub(receive_ns).max(1));
-                    }
-                }
-            }
-        }
-        let now = monotonic_ns();
-        // A channel whose input just went stale reports it at once, between heartbeats.
-        let mut stale_now = false;
-        for out in wecs.iter_mut().flatten() {
-            let stale = out.channel.is_stale(now);
-            stale_now |= stale && !out.reported_stale;
-            out.reported_stale = stale;
-        }
-        if now >= next_status_ns || stale_now {
-            let elapsed_s = now.saturating_sub(last_status_ns) as f64 * 1e-9;
-            for out in wecs.iter_mut().flatten() {
-                publish_status(out, now, start_ns, elapsed_s, mode, status_flags)?;
-            }
-            last_status_ns = now;
-            next_status_ns = now + status_period_ns;
-        }
-        if now >= next_log_ns {
-            log_summary(&wecs, now);
-            next_log_ns = now + log_period_ns;
-        }
-    }
-
+    wec_process::systemd::stopping();
     let now = monotonic_ns();
     for out in wecs.iter_mut().flatten() {
         publish_status(
@@ -181,7 +104,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
             now,
             start_ns,
             now.saturating_sub(last_status_ns) as f64 * 1e-9,
-            mode,
+            d.wait,
             status_flags | STATUS_SHUTTING_DOWN,
         )?;
     }
@@ -195,6 +118,145 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
             .map(|o| (o.channel.wec_id(), o.channel.kind(), *o.channel.counters()))
             .collect(),
     })
+}
+
+/// CPU pinning and SCHED_FIFO where asked for; true if either was refused (the daemon runs on,
+/// degraded, and says so in its heartbeat).
+fn realtime_setup(settings: &DaemonSettings) -> bool {
+    let mut rt_degraded = false;
+    if let Some(cpu) = settings.cpu
+        && let Err(e) = wec_process::pin_to_cpu(cpu)
+    {
+        tracing::warn!("cannot pin to CPU {cpu}: {e}; running unpinned");
+        rt_degraded = true;
+    }
+    if let Some(prio) = settings.fifo_priority
+        && let Err(e) = wec_process::set_sched_fifo(prio)
+    {
+        tracing::warn!("cannot use SCHED_FIFO priority {prio}: {e}; running SCHED_OTHER");
+        rt_degraded = true;
+    }
+    rt_degraded
+}
+
+/// One sensor subscriber per WEC and, per WEC and filter, the channel and its estimate and
+/// status publishers; `sensors[i]` feeds `wecs[i]`.
+fn open_channels(
+    settings: &DaemonSettings,
+    node: &wec_transport::IpcNode,
+) -> anyhow::Result<(Vec<TopicSubscriber<SensorSample>>, Vec<WecOutputs>)> {
+    let est = &settings.estimator;
+    let d = &est.daemon;
+    let period_s = settings.wec.sensors.period_s;
+    let mut sensors = Vec::with_capacity(d.wecs.len());
+    let mut wecs: Vec<WecOutputs> = Vec::with_capacity(d.wecs.len());
+    for &id in &d.wecs {
+        sensors.push(TopicSubscriber::<SensorSample>::open(
+            node,
+            &sensors_service(id),
+        )?);
+        let mut outputs = Vec::with_capacity(d.filters.len());
+        for &kind in &d.filters {
+            let filter = Filter::new(kind, &settings.wec, est.tuning(kind), period_s)?;
+            outputs.push(Output {
+                channel: Channel::new(id, filter, est.input.clone()),
+                estimates: TopicPublisher::open(node, &estimate_service(id, kind))?,
+                status: TopicPublisher::open(node, &status_service(id, kind))?,
+                processing_ns: wec_process::latency::latency_histogram(),
+                received_at_last_status: 0,
+                reported_stale: false,
+            });
+        }
+        wecs.push(outputs);
+    }
+    Ok((sensors, wecs))
+}
+
+/// The wait: the configured mode at the sensor period, waking at least once per stale limit
+/// even without input, so a silent publisher is reported stale within `stale_after_periods`
+/// sensor periods, not at the next 1 s heartbeat.
+fn wait_config(settings: &DaemonSettings) -> WaitConfig {
+    let est = &settings.estimator;
+    let d = &est.daemon;
+    let period = Duration::from_secs_f64(settings.wec.sensors.period_s);
+    let stale_after = period.mul_f64(est.input.stale_after_periods);
+    let mut wait_cfg = WaitConfig::new(d.wait)
+        .with_sample_period(period)
+        .with_timeout(stale_after.clamp(Duration::from_millis(1), Duration::from_millis(100)));
+    if d.wait == WaitMode::Predictive {
+        let margin = Duration::from_secs_f64(d.predictive_margin_s);
+        wait_cfg = wait_cfg.with_window(margin, margin.max(period / 4));
+    }
+    wait_cfg
+}
+
+/// The event loop: wait, drain every WEC's sensors through its channels and publish the
+/// estimates; heartbeats every status period (and at once when an input goes stale), a summary
+/// log line every log period, the systemd watchdog. Returns when `shutdown` is requested, with
+/// the time of the last heartbeat.
+#[allow(clippy::too_many_arguments)]
+fn serve(
+    settings: &DaemonSettings,
+    sensors: &[TopicSubscriber<SensorSample>],
+    wecs: &mut [WecOutputs],
+    waiter: &mut wec_transport::AttachedWaiter<'_, TopicSubscriber<SensorSample>>,
+    shutdown: &Shutdown,
+    start_ns: u64,
+    status_flags: u32,
+) -> anyhow::Result<u64> {
+    let d = &settings.estimator.daemon;
+    let mut watchdog = wec_process::systemd::Watchdog::from_env(start_ns);
+    let status_period_ns = (d.status_period_s * 1e9) as u64;
+    let log_period_ns = (d.log_period_s * 1e9) as u64;
+    let mut next_status_ns = start_ns + status_period_ns;
+    let mut last_status_ns = start_ns;
+    let mut next_log_ns = start_ns + log_period_ns;
+    loop {
+        if waiter.wait(shutdown)? == WaitOutcome::Shutdown {
+            return Ok(last_status_ns);
+        }
+        for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
+            while let Some(sample) = sub.try_recv()? {
+                let receive_ns = monotonic_ns();
+                for out in outputs.iter_mut() {
+                    if let Some(estimate) = out.channel.on_sample(&sample, receive_ns) {
+                        // The heartbeat's processing percentiles are of exactly what a client
+                        // reads on each estimate: send_time_ns - receive_time_ns (not the
+                        // publish and the notification after the stamp).
+                        let mut send_ns = receive_ns;
+                        out.estimates.send_with(|slot| {
+                            *slot = estimate;
+                            send_ns = monotonic_ns();
+                            slot.send_time_ns = send_ns;
+                        })?;
+                        out.processing_ns
+                            .saturating_record(send_ns.saturating_sub(receive_ns).max(1));
+                    }
+                }
+            }
+        }
+        let now = monotonic_ns();
+        watchdog.feed(now);
+        // A channel whose input just went stale reports it at once, between heartbeats.
+        let mut stale_now = false;
+        for out in wecs.iter_mut().flatten() {
+            let stale = out.channel.is_stale(now);
+            stale_now |= stale && !out.reported_stale;
+            out.reported_stale = stale;
+        }
+        if now >= next_status_ns || stale_now {
+            let elapsed_s = now.saturating_sub(last_status_ns) as f64 * 1e-9;
+            for out in wecs.iter_mut().flatten() {
+                publish_status(out, now, start_ns, elapsed_s, d.wait, status_flags)?;
+            }
+            last_status_ns = now;
+            next_status_ns = now + status_period_ns;
+        }
+        if now >= next_log_ns {
+            log_summary(wecs, now);
+            next_log_ns = now + log_period_ns;
+        }
+    }
 }
 
 fn publish_status(

@@ -14,7 +14,7 @@ use wec_model::HydroTable;
 use wec_plant::PlantError;
 use wec_process::cli::{self, Failure};
 
-/// Offline evaluation of the WEC estimators (docs/model.md sections 5 and 6).
+/// wec-eval: offline evaluation of the WEC estimators (docs/model.md sections 5 and 6).
 ///
 /// Without a subcommand: run the simulated plant and both filters (EKF and KF) over the
 /// scenarios, print the paper's table with our numbers beside the paper's and the target checks,
@@ -47,8 +47,8 @@ enum Command {
 struct ConfigArgs {
     /// WEC parameters (floater, friction, radiation, generator, sensors, plant); default: the
     /// built-in config/wec.toml.
-    #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
+    #[arg(long, value_name = "FILE", alias = "config")]
+    wec_config: Option<PathBuf>,
     /// Estimator configuration (filter tuning, input rules); default: the built-in
     /// config/estimator.toml.
     #[arg(long, value_name = "FILE")]
@@ -58,7 +58,7 @@ struct ConfigArgs {
 impl ConfigArgs {
     fn load(&self) -> Result<(WecConfig, EstimatorConfig), ConfigError> {
         Ok((
-            WecConfig::load_or_default(self.config.as_deref())?,
+            WecConfig::load_or_default(self.wec_config.as_deref())?,
             EstimatorConfig::load_or_default(self.estimator_config.as_deref())?,
         ))
     }
@@ -135,7 +135,7 @@ struct BatchArgs {
     transient: Option<f64>,
     /// Model the device as in this scenario (a built-in name or a file): the filter drops the
     /// forces the scenario switches off (S2: no friction), as `wec-eval` does. Default: the
-    /// device of --config as it is.
+    /// device of --wec-config as it is.
     #[arg(long, value_name = "NAME|FILE")]
     scenario: Option<String>,
     #[command(flatten)]
@@ -220,7 +220,7 @@ fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
         )
     };
     let sources = Sources {
-        wec: show(&args.config.config, "config/wec.toml"),
+        wec: show(&args.config.wec_config, "config/wec.toml"),
         estimator: show(&args.config.estimator_config, "config/estimator.toml"),
         hydro: show(&args.hydro, "config/hydro/cylinder_r2.5_t1.5_capytaine.csv"),
         command: std::env::args().collect::<Vec<_>>().join(" "),
@@ -320,6 +320,7 @@ fn failure(e: anyhow::Error) -> Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     wec_process::init_logging(cli.log_format == wec_process::LogFormat::Json);
+    cli::warn_renamed_flags(&[("--config", "--wec-config")]);
     let result = match &cli.command {
         None => evaluate(&cli.evaluate),
         Some(Command::Evaluate(args)) => evaluate(args),

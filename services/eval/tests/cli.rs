@@ -27,7 +27,7 @@ fn stderr(o: &Output) -> String {
 
 #[test]
 fn a_config_error_exits_2_with_one_line() {
-    let o = wec_eval(&["--config", "/nonexistent/wec.toml", "--duration", "40"]);
+    let o = wec_eval(&["--wec-config", "/nonexistent/wec.toml", "--duration", "40"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let err = stderr(&o);
     assert_eq!(err.lines().count(), 1, "{err}");

@@ -8,8 +8,8 @@ use anyhow::Context;
 use clap::{Parser, ValueEnum};
 use wec_formats::CsvRecord;
 use wec_messages::{
-    Estimate, FilterKind, PlantTruth, SensorSample, estimate_service, sensors_service,
-    truth_service,
+    Estimate, EstimatorStatus, FilterKind, PlantTruth, SensorSample, estimate_service,
+    sensors_service, status_service, truth_service,
 };
 use wec_process::CommonArgs;
 use wec_process::cli::{self, Failure};
@@ -18,7 +18,7 @@ use wec_transport::{
     IpcNode, Shutdown, Topic, TopicSubscriber, WaitConfig, WaitMode, Waiter, open_node,
 };
 
-/// Record one topic of one WEC to CSV, every sample, until --duration has passed or
+/// wec-record: records one topic of one WEC to CSV, every sample, until --duration has passed or
 /// SIGINT/SIGTERM; then flush and print the number of rows and the sequence gaps seen.
 ///
 /// Formats (those of wec-formats, the same as `wec-sim record`'s; one row per sample, f64 in
@@ -27,6 +27,9 @@ use wec_transport::{
 ///   truth     t_s,eta_m,f_ex_n,z_m,v_mps,f_em_n,power_w,v_f_mps,seq (v_f_mps empty: the
 ///             truth topic does not carry it)
 ///   estimate  t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq
+///   status    send_time_ns,uptime_ns,received,used,rejected,dropped,gap_filled,gated,resets,
+///             published,last_seq,last_sample_age_ns,proc_p50_ns,proc_p99_ns,proc_max_ns,
+///             input_rate_hz,wec_id,filter_kind,flags,wait_mode (one row per heartbeat)
 ///
 /// Only samples published after the recorder subscribed are recorded (no history). Exit codes:
 /// 0 done, 1 runtime failure, 2 bad arguments or output file.
@@ -40,7 +43,7 @@ struct Args {
     #[arg(long, value_enum)]
     topic: TopicArg,
 
-    /// Estimator whose estimates are recorded with --topic estimate: `ekf` or `kf`.
+    /// Estimator whose estimates (or status) are recorded with --topic estimate|status.
     #[arg(long, default_value = "ekf", value_name = "ekf|kf")]
     filter: FilterKind,
 
@@ -76,6 +79,8 @@ enum TopicArg {
     Truth,
     /// Estimates, wec/{id}/estimate/{filter}.
     Estimate,
+    /// The estimator's status heartbeat, wec/{id}/status/{filter} (1 Hz).
+    Status,
 }
 
 fn main() -> ExitCode {
@@ -114,6 +119,14 @@ fn run(args: &Args) -> Result<(), Failure> {
         TopicArg::Estimate => record_topic::<Estimate>(
             &node,
             &estimate_service(args.wec, args.filter),
+            args,
+            waiter,
+            out,
+            &shutdown,
+        ),
+        TopicArg::Status => record_topic::<EstimatorStatus>(
+            &node,
+            &status_service(args.wec, args.filter),
             args,
             waiter,
             out,

@@ -101,7 +101,9 @@ where
 
     let mut drain = |rows: &mut u64, seq: &mut SeqTracker| -> Result<(), RecordError> {
         while let Some(sample) = subscriber.try_recv()? {
-            seq.observe(sample.seq());
+            if let Some(n) = sample.seq() {
+                seq.observe(n);
+            }
             csv.write(&sample).map_err(write_error)?;
             *rows += 1;
         }

@@ -12,7 +12,7 @@ use wec_soak::probe::{self, ProbeArgs};
 use wec_soak::publish::{self, PublishArgs};
 use wec_transport::Shutdown;
 
-/// Soak-test the real-time pipeline: a sensor publisher, the estimator daemon and a latency
+/// wec-soak: soak-tests the real-time pipeline: a sensor publisher, the estimator daemon and a latency
 /// probe as separate processes, for `--duration` seconds. Prints per-stage latency percentiles,
 /// lost samples, CPU and peak memory per process; writes soak.json and soak.png to `--out`.
 /// Exits 0 only if no sample was lost and every process ran to the end.
@@ -41,6 +41,7 @@ enum Role {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.log_format == LogFormat::Json);
+    cli::warn_renamed_flags(&[("--wecs", "--wec-count")]);
     cli::exit_code(match &cli.role {
         Some(Role::Publish(args)) => publish::main(args).map_err(Failure::Runtime),
         Some(Role::Probe(args)) => probe::main(args).map_err(Failure::Runtime),

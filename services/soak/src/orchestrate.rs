@@ -63,7 +63,8 @@ pub struct SoakArgs {
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(100..=10_000))]
     pub rate: u32,
     /// WECs served by the one estimator daemon, 1 ..= 256 (ids 0..N-1).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=MAX_WAIT_SUBSCRIBERS as i64))]
+    /// (Formerly `--wecs`.)
+    #[arg(long = "wec-count", alias = "wecs", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=MAX_WAIT_SUBSCRIBERS as i64))]
     pub wecs: u32,
     /// Seconds to publish (the run takes about 3 s more for start-up and drain).
     #[arg(long, default_value_t = 60.0)]
@@ -367,7 +368,7 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     let mut est_args = vec![
         s("--prefix"),
         plan.prefix.clone(),
-        s("--wecs"),
+        s("--wec-ids"),
         format!("..{}", a.wecs),
         s("--filter"),
         s("ekf"),
@@ -383,7 +384,7 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
         s("probe"),
         s("--prefix"),
         plan.prefix.clone(),
-        s("--wecs"),
+        s("--wec-count"),
         a.wecs.to_string(),
         s("--rate"),
         a.rate.to_string(),
@@ -407,7 +408,7 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
                 plan.prefix.clone(),
                 s("--rate"),
                 a.rate.to_string(),
-                s("--wecs"),
+                s("--wec-count"),
                 a.wecs.to_string(),
                 s("--duration"),
                 duration,
@@ -425,14 +426,14 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
                 plan.prefix.clone(),
                 s("--scenario"),
                 a.scenario.clone(),
-                s("--wecs"),
+                s("--wec-count"),
                 a.wecs.to_string(),
                 s("--duration"),
                 duration,
                 s("--speed"),
                 s("1"),
                 s("--no-truth"),
-                s("--config"),
+                s("--wec-config"),
                 plan.wec_toml.display().to_string(),
                 s("--json-summary"),
                 plan.publisher_json.display().to_string(),

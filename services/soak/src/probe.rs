@@ -46,7 +46,7 @@ pub struct ProbeArgs {
     #[arg(long)]
     pub prefix: String,
     /// Number of WECs; ids 0..N-1.
-    #[arg(long)]
+    #[arg(long = "wec-count")]
     pub wecs: u32,
     /// Samples per second per WEC (the predictive wait's period).
     #[arg(long)]
@@ -376,7 +376,7 @@ pub fn wait_config(mode: WaitMode, rate_hz: u32) -> WaitConfig {
 pub fn run(args: &ProbeArgs, shutdown: &Shutdown) -> anyhow::Result<ProbeReport> {
     anyhow::ensure!(
         args.wecs > 0 && args.wecs as usize <= MAX_WAIT_SUBSCRIBERS,
-        "--wecs {}: must be within 1 ..= {MAX_WAIT_SUBSCRIBERS}",
+        "--wec-count {}: must be within 1 ..= {MAX_WAIT_SUBSCRIBERS}",
         args.wecs
     );
     let rt_degraded = apply_realtime("probe", args.cpu, args.fifo);

@@ -38,7 +38,7 @@ pub struct PublishArgs {
     #[arg(long)]
     pub rate: u32,
     /// Number of WECs; ids 0..N-1.
-    #[arg(long)]
+    #[arg(long = "wec-count")]
     pub wecs: u32,
     /// Seconds to publish (rate x duration ticks).
     #[arg(long)]
@@ -99,7 +99,7 @@ fn synthetic(wec_id: u32, seq: u64, period_ns: u64) -> SensorSample {
 /// Publishes until the planned ticks are sent or `shutdown` is requested.
 pub fn run(args: &PublishArgs, shutdown: &Shutdown) -> anyhow::Result<PublishSummary> {
     anyhow::ensure!(args.rate > 0, "--rate must be > 0");
-    anyhow::ensure!(args.wecs > 0, "--wecs must be > 0");
+    anyhow::ensure!(args.wecs > 0, "--wec-count must be > 0");
     let rt_degraded = apply_realtime("publisher", args.cpu, args.fifo);
     if let Err(e) = set_timer_slack_ns(1_000) {
         tracing::warn!("keeping the default timer slack (pacing is coarser): {e}");

@@ -23,22 +23,24 @@ enum FilterArg {
     Both,
 }
 
-/// The estimator daemon: subscribes to wec/{id}/sensors, runs the EKF (or KF) per WEC and
-/// publishes wec/{id}/estimate/{ekf,kf} per sample and wec/{id}/status/{ekf,kf} each second.
+/// wec-estimator: the estimator daemon. Subscribes to wec/{id}/sensors, runs the EKF (or KF)
+/// per WEC and publishes wec/{id}/estimate/{ekf,kf} per sample and wec/{id}/status/{ekf,kf}
+/// each second. Runs in the foreground; SIGINT/SIGTERM stop it cleanly.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Args {
     /// Estimator configuration (WECs, filters, wait mode, input rules, tuning).
-    /// Default: the built-in config/estimator.toml.
-    #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
+    /// Default: the built-in config/estimator.toml. (Formerly `--config`.)
+    #[arg(long, value_name = "FILE", alias = "config")]
+    estimator_config: Option<PathBuf>,
     /// WEC configuration (floater, sensors: the sensor period comes from here).
     /// Default: the built-in config/wec.toml.
     #[arg(long, value_name = "FILE")]
     wec_config: Option<PathBuf>,
-    /// WEC ids to serve, overriding `daemon.wecs`: a list (`0,1,5`) or a count (`..N` = 0..N-1).
-    #[arg(long, value_name = "IDS")]
-    wecs: Option<String>,
+    /// WEC ids to serve, overriding `daemon.wecs`: a list (`0,1,5`) or a range (`..N` = ids
+    /// 0..N-1). (Formerly `--wecs`.)
+    #[arg(long, value_name = "IDS", alias = "wecs")]
+    wec_ids: Option<String>,
     /// Filters per WEC, overriding `daemon.filters`.
     #[arg(long, value_enum)]
     filter: Option<FilterArg>,
@@ -65,6 +67,7 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     init_logging(args.log_format == LogFormat::Json);
+    cli::warn_renamed_flags(&[("--config", "--estimator-config"), ("--wecs", "--wec-ids")]);
     cli::exit_code(run_daemon(&args))
 }
 
@@ -85,12 +88,12 @@ fn run_daemon(args: &Args) -> Result<(), Failure> {
 /// so an override breaks the same rules a file would.
 fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
     let wec = WecConfig::load_or_default(args.wec_config.as_deref())?;
-    let mut estimator = EstimatorConfig::load_or_default(args.config.as_deref())?;
+    let mut estimator = EstimatorConfig::load_or_default(args.estimator_config.as_deref())?;
     let cli = wec_config::Origin::Builtin("command line");
-    if let Some(ids) = &args.wecs {
+    if let Some(ids) = &args.wec_ids {
         estimator.daemon.wecs = parse_wecs(ids).map_err(|rule| ConfigError::Invalid {
             origin: cli.clone(),
-            key: "--wecs".into(),
+            key: "--wec-ids".into(),
             value: ids.clone(),
             rule,
         })?;

@@ -8,6 +8,7 @@
 //! |-----------|------------|------------------------|------------------|
 //! | sensors   | `wec-sim record`, `wec-record --topic sensors` | `t_s` s, `z_m` m, `f_em_n` N, `seq` | all but `seq` (without it, the data row index is the seq) |
 //! | truth     | `wec-sim record`, `wec-record --topic truth` | `t_s` s, `eta_m` m, `f_ex_n` N, `z_m` m, `v_mps` m/s, `f_em_n` N, `power_w` W, `v_f_mps` m/s, `seq` | `t_s`, `f_ex_n`, `v_mps` |
+//! | status    | `wec-record --topic status` | every field of `EstimatorStatus` in order ([`STATUS_HEADER`]) | (written only) |
 //! | estimates | `wec-record --topic estimate`, `wec-eval batch`, `wec-controller --record` (+ `v_ref_mps,latency_ns`) | `t_s` s, `f_ex_n` N, `v_mps` m/s, `z_m` m, `var_f_ex` N², `var_v` m²/s², `nis`, `flags`, `seq` | all |
 //!
 //! Conventions ([`csv::text`]):
@@ -38,7 +39,7 @@ pub mod csv;
 
 pub use crate::csv::{
     CsvError, CsvReader, CsvRecord, CsvWriter, ESTIMATES_HEADER, EstimateRow, EstimatesCsvReader,
-    MAX_LINE_BYTES, SENSORS_HEADER, SensorRow, SensorsCsvReader, TRUTH_HEADER, TruthCsvReader,
+    MAX_LINE_BYTES, SENSORS_HEADER, STATUS_HEADER, SensorRow, SensorsCsvReader, TRUTH_HEADER, TruthCsvReader,
     TruthRow, ValueRule, parse_sensors_csv, parse_t_s, read_estimates_csv, read_sensors_csv,
     read_table, read_truth_csv, sample_time_ns_from_t_s, t_s, t_s_text,
 };

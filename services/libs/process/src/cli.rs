@@ -117,6 +117,21 @@ pub fn wait_mode_parser() -> impl clap::builder::TypedValueParser<Value = wec_me
         .map(|name| name.parse().unwrap_or_default())
 }
 
+/// Warns once for each renamed flag (`(old, new)`) the command line still uses. The old spelling
+/// keeps working (a clap alias) for one release; call this after logging is set up.
+pub fn warn_renamed_flags(renamed: &[(&str, &str)]) {
+    let args: Vec<String> = std::env::args_os()
+        .skip(1)
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    for (old, new) in renamed {
+        let prefix = format!("{old}=");
+        if args.iter().any(|a| a == old || a.starts_with(&prefix)) {
+            tracing::warn!("`{old}` is now `{new}`; the old spelling works for this release only");
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

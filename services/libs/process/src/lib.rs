@@ -12,6 +12,7 @@
 //! - [`supervise`]: starting, watching and stopping the project's binaries as child processes
 //!   (the demo, the soak harness and the multi-process tests);
 //! - [`latency`]: the latency histogram and the summaries every report prints;
+//! - [`systemd`]: readiness and watchdog notifications for `Type=notify` units;
 //! - [`machine`]: what machine a measurement was made on.
 
 #![warn(missing_docs)]
@@ -22,6 +23,7 @@ mod logging;
 pub mod machine;
 pub mod rt;
 pub mod supervise;
+pub mod systemd;
 
 pub use logging::{CommonArgs, LogFormat, init_logging};
 pub use rt::{lock_memory, pin_to_cpu, set_sched_fifo, set_timer_slack_ns};

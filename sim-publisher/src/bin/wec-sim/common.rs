@@ -12,9 +12,9 @@ use wec_plant::{PlantError, RecordError};
 #[derive(Debug, Clone, clap::Args)]
 pub struct ConfigArgs {
     /// WEC parameters file (floater, friction, radiation, generator, sensors, plant);
-    /// default: the built-in config/wec.toml.
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
+    /// default: the built-in config/wec.toml. (Formerly `--config`.)
+    #[arg(long, value_name = "FILE", alias = "config")]
+    pub wec_config: Option<PathBuf>,
     /// Hydrodynamic table (Capytaine CSV); default: the built-in
     /// config/hydro/cylinder_r2.5_t1.5_capytaine.csv.
     #[arg(long, value_name = "FILE")]
@@ -24,7 +24,7 @@ pub struct ConfigArgs {
 impl ConfigArgs {
     /// The WEC configuration and the hydrodynamic table.
     pub fn load(&self) -> Result<(WecConfig, HydroTable), ConfigError> {
-        let wec = WecConfig::load_or_default(self.config.as_deref())?;
+        let wec = WecConfig::load_or_default(self.wec_config.as_deref())?;
         let hydro = match &self.hydro {
             Some(p) => HydroTable::load(p)?,
             None => HydroTable::default(),

@@ -11,7 +11,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-/// The simulated wave energy converter: seeded JONSWAP seas, true excitation force, heave
+/// wec-sim: the simulated wave energy converter, live on iceoryx2 (`run`), recorded to CSV
+/// (`record`), or its sea checked (`check-sea`). Seeded JONSWAP seas, true excitation force, heave
 /// mechanics, PMLG with a linear or diode-bridge load, noisy sensors (docs/model.md section 4).
 ///
 /// Logs go to stderr; set RUST_LOG (e.g. RUST_LOG=debug) to change their level. Configuration
@@ -37,6 +38,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     wec_process::init_logging(cli.log_format == wec_process::LogFormat::Json);
+    wec_process::cli::warn_renamed_flags(&[("--config", "--wec-config"), ("--wecs", "--wec-count")]);
     let result = match cli.command {
         Command::Record(args) => record::run(&args),
         Command::Run(args) => run::run(&args),

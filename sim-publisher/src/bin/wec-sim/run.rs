@@ -21,8 +21,9 @@ pub struct Args {
     #[arg(long, value_name = "NAME|FILE", default_value = "s1")]
     pub scenario: String,
     /// Number of buoys; buoy i has WEC id first-id + i and its own waves and sensor noise.
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub wecs: u32,
+    /// (Formerly `--wecs`.)
+    #[arg(long, value_name = "N", default_value_t = 1, alias = "wecs")]
+    pub wec_count: u32,
     /// WEC id of the first buoy.
     #[arg(long, value_name = "ID", default_value_t = 0)]
     pub first_id: u32,
@@ -49,8 +50,8 @@ pub struct Args {
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let (wec, hydro) = args.config.load()?;
     let scenario = common::scenario(&args.scenario)?;
-    if args.wecs == 0 || args.wecs > 1000 {
-        return Err(UsageError(format!("--wecs {}: must be within 1 ..= 1000", args.wecs)).into());
+    if args.wec_count == 0 || args.wec_count > 1000 {
+        return Err(UsageError(format!("--wec-count {}: must be within 1 ..= 1000", args.wec_count)).into());
     }
     let duration_s = match args.duration.unwrap_or(scenario.duration_s) {
         0.0 => None,
@@ -66,7 +67,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         wec,
         scenario,
         hydro,
-        wecs: args.wecs,
+        wecs: args.wec_count,
         first_id: args.first_id,
         duration_s,
         speed: args.speed,

@@ -4,10 +4,10 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
-use wec_messages::{Estimate, PlantTruth, SensorSample};
+use wec_messages::{Estimate, EstimatorStatus, PlantTruth, SensorSample};
 
 use super::text::{F64Text, TimeText};
-use super::{CsvError, ESTIMATES_HEADER, SENSORS_HEADER, TRUTH_HEADER};
+use super::{CsvError, ESTIMATES_HEADER, SENSORS_HEADER, STATUS_HEADER, TRUTH_HEADER};
 
 /// Bytes `csv::Writer` buffers before it writes to the output.
 const CSV_BUFFER_BYTES: usize = 1 << 16;
@@ -186,16 +186,17 @@ impl<W: Write> CsvWriter<W> {
 pub trait CsvRecord {
     /// The header line (without the newline).
     const HEADER: &'static str;
-    /// The sequence number of the sample (for gap detection).
-    fn seq(&self) -> u64;
+    /// The sequence number of the sample, for gap detection (`None`: the payload has none, as
+    /// the status heartbeat).
+    fn seq(&self) -> Option<u64>;
     /// Writes the fields of the row (not its end).
     fn write_fields<W: Write>(&self, w: &mut CsvWriter<W>) -> io::Result<()>;
 }
 
 impl CsvRecord for SensorSample {
     const HEADER: &'static str = SENSORS_HEADER;
-    fn seq(&self) -> u64 {
-        self.seq
+    fn seq(&self) -> Option<u64> {
+        Some(self.seq)
     }
     fn write_fields<W: Write>(&self, w: &mut CsvWriter<W>) -> io::Result<()> {
         w.write_sensor_fields(self)
@@ -205,8 +206,8 @@ impl CsvRecord for SensorSample {
 /// The truth topic carries no `v_f_mps`: the column is written empty.
 impl CsvRecord for PlantTruth {
     const HEADER: &'static str = TRUTH_HEADER;
-    fn seq(&self) -> u64 {
-        self.seq
+    fn seq(&self) -> Option<u64> {
+        Some(self.seq)
     }
     fn write_fields<W: Write>(&self, w: &mut CsvWriter<W>) -> io::Result<()> {
         w.write_truth_fields(self, None)
@@ -215,10 +216,45 @@ impl CsvRecord for PlantTruth {
 
 impl CsvRecord for Estimate {
     const HEADER: &'static str = ESTIMATES_HEADER;
-    fn seq(&self) -> u64 {
-        self.seq
+    fn seq(&self) -> Option<u64> {
+        Some(self.seq)
     }
     fn write_fields<W: Write>(&self, w: &mut CsvWriter<W>) -> io::Result<()> {
         w.estimate_fields(self)
+    }
+}
+
+/// The status heartbeat, one row per heartbeat: every field of `EstimatorStatus`, in order
+/// ([`STATUS_HEADER`]); times in integer nanoseconds, `input_rate_hz` a float.
+impl CsvRecord for EstimatorStatus {
+    const HEADER: &'static str = STATUS_HEADER;
+    fn seq(&self) -> Option<u64> {
+        None
+    }
+    fn write_fields<W: Write>(&self, w: &mut CsvWriter<W>) -> io::Result<()> {
+        for n in [
+            self.send_time_ns,
+            self.uptime_ns,
+            self.received,
+            self.used,
+            self.rejected,
+            self.dropped,
+            self.gap_filled,
+            self.gated,
+            self.resets,
+            self.published,
+            self.last_seq,
+            self.last_sample_age_ns,
+            self.proc_p50_ns,
+            self.proc_p99_ns,
+            self.proc_max_ns,
+        ] {
+            w.u64(n)?;
+        }
+        w.f64(self.input_rate_hz)?;
+        for n in [self.wec_id, self.filter_kind, self.flags, self.wait_mode] {
+            w.u64(u64::from(n))?;
+        }
+        Ok(())
     }
 }
