@@ -56,15 +56,26 @@ pub struct InputRules {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilterTuning {
-    /// Diagonal of the process noise intensity: continuous white noise on each state, in units of
-    /// the state squared per second (m^2/s, m^2/s^3, .., N^2/s). The filter's discrete Q_k is
-    /// Ts times this, so one tuning holds at every sensor rate.
-    pub q_diag: [f64; 7],
+    /// Process noise intensity on z (continuous white noise), m^2/s. The filter's discrete Q_k
+    /// is Ts times each intensity, so one tuning holds at every sensor rate.
+    pub q_z_m2_per_s: f64,
+    /// Process noise intensity on v (a white force per unit mass), m^2/s^3.
+    pub q_v_m2_per_s3: f64,
+    /// Process noise intensity on each of the four radiation states, (their unit)^2/s.
+    pub q_qr_per_s: f64,
+    /// Process noise intensity of the f_ex random walk, N^2/s: the one that sets the filters'
+    /// bandwidth.
+    pub q_f_n2_per_s: f64,
     /// Variance of the z measurement noise R, m^2.
     pub r_z_m2: f64,
-    /// Diagonal of the initial covariance P0 (units of the states squared); the first
-    /// measurement replaces the z entry by R.
-    pub p0_diag: [f64; 7],
+    /// Initial variance of z, m^2 (the first measurement replaces it by R).
+    pub p0_z_m2: f64,
+    /// Initial variance of v, m^2/s^2.
+    pub p0_v_m2_per_s2: f64,
+    /// Initial variance of each radiation state, (their unit)^2.
+    pub p0_qr: f64,
+    /// Initial variance of f_ex, N^2.
+    pub p0_f_n2: f64,
     /// The estimate reports "converging" until sqrt(P[f_ex]) is below this and has settled.
     pub converged_std_f_ex_n: f64,
     /// Settled means: sqrt(P[f_ex]) changed by at most `settle_relative_change` of itself over
@@ -72,6 +83,67 @@ pub struct FilterTuning {
     pub settle_window_s: f64,
     /// See `settle_window_s` (a fraction, e.g. 0.01).
     pub settle_relative_change: f64,
+}
+
+impl FilterTuning {
+    /// The names of the process noise intensities, in the state order [z, v, q_r1..q_r4, f_ex].
+    pub const Q_KEYS: [&'static str; 7] = [
+        "q_z_m2_per_s",
+        "q_v_m2_per_s3",
+        "q_qr_per_s",
+        "q_qr_per_s",
+        "q_qr_per_s",
+        "q_qr_per_s",
+        "q_f_n2_per_s",
+    ];
+    /// The names of the initial variances, in the state order.
+    pub const P0_KEYS: [&'static str; 7] = [
+        "p0_z_m2",
+        "p0_v_m2_per_s2",
+        "p0_qr",
+        "p0_qr",
+        "p0_qr",
+        "p0_qr",
+        "p0_f_n2",
+    ];
+
+    /// The process noise intensities in the state order [z, v, q_r1..q_r4, f_ex].
+    pub fn q_diag(&self) -> [f64; 7] {
+        let r = self.q_qr_per_s;
+        [
+            self.q_z_m2_per_s,
+            self.q_v_m2_per_s3,
+            r,
+            r,
+            r,
+            r,
+            self.q_f_n2_per_s,
+        ]
+    }
+
+    /// The initial variances in the state order.
+    pub fn p0_diag(&self) -> [f64; 7] {
+        let r = self.p0_qr;
+        [self.p0_z_m2, self.p0_v_m2_per_s2, r, r, r, r, self.p0_f_n2]
+    }
+
+    fn named_q(&self) -> [(&'static str, f64); 4] {
+        [
+            ("q_z_m2_per_s", self.q_z_m2_per_s),
+            ("q_v_m2_per_s3", self.q_v_m2_per_s3),
+            ("q_qr_per_s", self.q_qr_per_s),
+            ("q_f_n2_per_s", self.q_f_n2_per_s),
+        ]
+    }
+
+    fn named_p0(&self) -> [(&'static str, f64); 4] {
+        [
+            ("p0_z_m2", self.p0_z_m2),
+            ("p0_v_m2_per_s2", self.p0_v_m2_per_s2),
+            ("p0_qr", self.p0_qr),
+            ("p0_f_n2", self.p0_f_n2),
+        ]
+    }
 }
 
 /// The shipped `config/estimator.toml`.
@@ -183,10 +255,10 @@ impl EstimatorConfig {
         )?;
 
         for (name, t) in [("ekf", &self.ekf), ("kf", &self.kf)] {
-            for (i, q) in t.q_diag.iter().enumerate() {
+            for (key, q) in t.named_q() {
                 v.check(
-                    q.is_finite() && *q > 0.0,
-                    &format!("{name}.q_diag[{i}]"),
+                    q.is_finite() && q > 0.0,
+                    &format!("{name}.{key}"),
                     q,
                     "must be a finite number > 0 (Q must be positive definite)",
                 )?;
@@ -197,10 +269,10 @@ impl EstimatorConfig {
                 t.r_z_m2,
                 "must be a finite number of m^2 > 0 (R must be positive definite)",
             )?;
-            for (i, p) in t.p0_diag.iter().enumerate() {
+            for (key, p) in t.named_p0() {
                 v.check(
-                    p.is_finite() && *p > 0.0,
-                    &format!("{name}.p0_diag[{i}]"),
+                    p.is_finite() && p > 0.0,
+                    &format!("{name}.{key}"),
                     p,
                     "must be a finite number > 0 (P0 must be positive definite)",
                 )?;
@@ -270,13 +342,17 @@ mod tests {
 
     #[test]
     fn rejects_q_and_r_not_positive_definite() {
+        let e = with(|t| t.replacen("q_f_n2_per_s = ", "q_f_n2_per_s = -", 1)).unwrap_err();
+        assert!(e.to_string().contains("`ekf.q_f_n2_per_s` = -4"), "{e}");
         let e = with(|t| {
-            t.replacen("q_diag = [", "q_diag = [-1.0, ", 1)
-                .replacen(", 1e-8]", "]", 0)
+            t.replacen("q_diag", "q_diag", 1)
+                .replacen("[ekf]\n", "[ekf]\nq_diag = [1.0]\n", 1)
         })
         .unwrap_err();
-        // Either the wrong length or the negative entry is reported, naming the key.
-        assert!(e.to_string().contains("q_diag"), "{e}");
+        assert!(
+            e.to_string().contains("q_diag"),
+            "the old array key is an unknown key: {e}"
+        );
         let e = with(|t| t.replacen("r_z_m2 = ", "r_z_m2 = -", 1)).unwrap_err();
         assert!(e.to_string().contains("`ekf.r_z_m2` = -"), "{e}");
         assert!(e.to_string().contains("R must be positive definite"), "{e}");

@@ -119,13 +119,13 @@ fn unstable_radiation_matrix() {
 #[test]
 fn q_not_positive_definite() {
     let d = Deployment::new("cfgq");
-    let text = replace_first_array_entry(BUILTIN_ESTIMATOR_TOML, "q_diag = [", "-1.0");
+    let text = BUILTIN_ESTIMATOR_TOML.replacen("q_z_m2_per_s = 1.0e-10", "q_z_m2_per_s = -1.0", 1);
     let e = rejected(&d, Some(&text), None);
     contains_all(
         &e,
         &[
             "estimator.toml",
-            "`ekf.q_diag[0]` = -1",
+            "`ekf.q_z_m2_per_s` = -1",
             "Q must be positive definite",
         ],
     );
@@ -206,20 +206,15 @@ fn replace_value(text: &str, key: &str, value: &str) -> String {
     format!("{}{}{}", &text[..start], value, &text[end..])
 }
 
-/// Replaces the first entry of the array that starts after `key` in its first occurrence.
-fn replace_first_array_entry(text: &str, key: &str, value: &str) -> String {
-    let start = text.find(key).expect("key present") + key.len();
-    let end = start + text[start..].find(',').unwrap();
-    format!("{}{}{}", &text[..start], value, &text[end..])
-}
-
 #[test]
 fn old_flag_spellings_still_work_with_a_warning() {
     let d = Deployment::new("cfgold");
     let p = d.path("estimator.toml");
     std::fs::write(&p, BUILTIN_ESTIMATOR_TOML).unwrap();
     let out = Command::new(bin("wec-estimator"))
-        .args(["--prefix", &d.prefix, "--wecs", "0,3", "--check", "--config"])
+        .args([
+            "--prefix", &d.prefix, "--wecs", "0,3", "--check", "--config",
+        ])
         .arg(&p)
         .output()
         .unwrap();

@@ -175,9 +175,9 @@ fn tuning_rows(out: &mut String, name: &str, t: &FilterTuning) {
     let _ = writeln!(
         out,
         "| {name} | `{}` | {:e} | `{}` | {} |",
-        list(&t.q_diag),
+        list(&t.q_diag()),
         t.r_z_m2,
-        list(&t.p0_diag),
+        list(&t.p0_diag()),
         t.converged_std_f_ex_n
     );
 }
@@ -347,8 +347,9 @@ fn settings_section(
 fn tuning_section(o: &mut String, settings: &EvalSettings) {
     let _ = writeln!(
         o,
-        "Filter tuning (states x = [z, v, q_r1..q_r4, f_ex]; Q_k = Ts q_diag):\n\n\
-         | filter | q_diag (units^2/s) | r_z (m^2) | p0_diag | converged below sqrt(P_f_ex) (N) |\n|---|---|---|---|---:|"
+        "Filter tuning (states x = [z, v, q_r1..q_r4, f_ex]; Q_k = Ts q, q from the named keys \
+         q_z_m2_per_s, q_v_m2_per_s3, q_qr_per_s (each radiation state), q_f_n2_per_s):\n\n\
+         | filter | q (units^2/s, state order) | r_z (m^2) | p0 (state order) | converged below sqrt(P_f_ex) (N) |\n|---|---|---|---|---:|"
     );
     tuning_rows(o, "EKF", &settings.estimator.ekf);
     tuning_rows(o, "KF", &settings.estimator.kf);

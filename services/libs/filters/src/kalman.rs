@@ -1,9 +1,9 @@
 //! The predict/update core shared by both filters, generic over the transition model.
 //!
 //! Measurement: y_k = z_k + sigma_k, H = [1 0 0 0 0 0 0], R = `r_z_m2` (paper eq. 14-15, both
-//! filters). Process noise: Q_k = Ts diag(`q_diag`): `q_diag` is the intensity of continuous white
+//! filters). Process noise: Q_k = Ts diag(q), q the intensities of continuous white
 //! noise on each state (units^2 per second), so the tuning holds at any sensor rate. This is the
-//! paper's W Q W^T with W = Ts I (eq. 22) and Q = diag(`q_diag`) / Ts, the covariance of white
+//! paper's W Q W^T with W = Ts I (eq. 22) and Q = diag(q) / Ts, the covariance of white
 //! noise of that intensity sampled at Ts.
 
 use wec_config::wec::SENSOR_PERIOD_RANGE_S;
@@ -229,7 +229,7 @@ impl Settling {
 pub struct Kalman<M> {
     model: M,
     ts_s: f64,
-    /// Diagonal of the discrete process noise Q_k = Ts diag(q_diag).
+    /// Diagonal of the discrete process noise Q_k = Ts diag(q).
     q: StateVector,
     r_m2: f64,
     p0: StateMatrix,
@@ -245,14 +245,14 @@ pub struct Kalman<M> {
 fn check_tuning(t: &FilterTuning) -> Result<(), BuildError> {
     let bad = |key: String, value: f64, rule| Err(BuildError::Tuning { key, value, rule });
     const POSITIVE: &str = "must be a finite number > 0";
-    for (i, &q) in t.q_diag.iter().enumerate() {
+    for (i, q) in t.q_diag().into_iter().enumerate() {
         if !(q.is_finite() && q > 0.0) {
-            return bad(format!("q_diag[{i}]"), q, POSITIVE);
+            return bad(FilterTuning::Q_KEYS[i].to_string(), q, POSITIVE);
         }
     }
-    for (i, &p) in t.p0_diag.iter().enumerate() {
+    for (i, p) in t.p0_diag().into_iter().enumerate() {
         if !(p.is_finite() && p > 0.0) {
-            return bad(format!("p0_diag[{i}]"), p, POSITIVE);
+            return bad(FilterTuning::P0_KEYS[i].to_string(), p, POSITIVE);
         }
     }
     for (key, value) in [
@@ -282,10 +282,10 @@ impl<M: TransitionModel> Kalman<M> {
         if !(probe.iter().all(|x| x.is_finite()) && f.iter().all(|x| x.is_finite())) {
             return Err(BuildError::NonFiniteModel);
         }
-        let p0 = StateMatrix::from_diagonal(&StateVector::from(tuning.p0_diag));
+        let p0 = StateMatrix::from_diagonal(&StateVector::from(tuning.p0_diag()));
         Ok(Self {
             ts_s,
-            q: StateVector::from(tuning.q_diag) * ts_s,
+            q: StateVector::from(tuning.q_diag()) * ts_s,
             r_m2: tuning.r_z_m2,
             p0,
             x: StateVector::zeros(),

@@ -85,12 +85,12 @@ fn gain_converges_to_the_steady_state_riccati_solution() {
     let model = LinearModel::from_config(&cfg, ts);
     let a = *model.transition_matrix();
     let b = *model.input_vector();
-    let q = StateMatrix::from_diagonal(&(SVector::<f64, STATE_DIM>::from(tuning.q_diag) * ts));
+    let q = StateMatrix::from_diagonal(&(SVector::<f64, STATE_DIM>::from(tuning.q_diag()) * ts));
     let r = tuning.r_z_m2;
 
     // The DARE by plain iteration of the prior covariance (standard form, independent of the filter code):
     // P <- A (P - P c (c' P c + r)^-1 c' P) A' + Q, c = e_z.
-    let mut p = StateMatrix::from_diagonal(&SVector::from(tuning.p0_diag));
+    let mut p = StateMatrix::from_diagonal(&SVector::from(tuning.p0_diag()));
     let c = SVector::<f64, STATE_DIM>::from([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     for _ in 0..200_000 {
         let pc = p * c;

@@ -168,7 +168,7 @@ fn converging_flag_until_f_ex_variance_settles_and_again_after_reset() {
         );
         f.reset();
         assert!(f.estimate().converging);
-        assert_eq!(f.covariance()[(F_EX, F_EX)], tuning.p0_diag[F_EX]);
+        assert_eq!(f.covariance()[(F_EX, F_EX)], tuning.p0_diag()[F_EX]);
     }
 }
 
@@ -180,10 +180,10 @@ fn construction_rejects_bad_period_and_tuning() {
         let e = Filter::new(FilterKind::Ekf, &wec, &t, ts).unwrap_err();
         assert!(matches!(e, BuildError::SamplePeriod { .. }), "{e}");
     }
-    t.q_diag[3] = -1.0;
+    t.q_qr_per_s = -1.0;
     let e = Filter::new(FilterKind::Kf, &wec, &t, 1e-3).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "filter tuning: `q_diag[3]` = -1: must be a finite number > 0"
+        "filter tuning: `q_qr_per_s` = -1: must be a finite number > 0"
     );
 }
