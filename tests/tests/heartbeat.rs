@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use wec_messages::{Estimate, EstimatorStatus, FilterKind, estimate_service, status_service};
 use wec_tests::Deployment;
-use wec_transport::{Shutdown, TopicSubscriber, Waitable, WaitConfig, Waiter, open_node};
+use wec_transport::{Shutdown, TopicSubscriber, WaitConfig, Waitable, Waiter, open_node};
 
 const LONG: Duration = Duration::from_secs(60);
 
@@ -35,7 +35,11 @@ fn heartbeat_processing_percentiles_are_those_of_the_estimates() {
     let status =
         TopicSubscriber::<EstimatorStatus>::open(&node, &status_service(0, FilterKind::Ekf))
             .unwrap();
-    d.start("plant", "wec-sim", &["run", "--duration", "6", "--no-truth"]);
+    d.start(
+        "plant",
+        "wec-sim",
+        &["run", "--duration", "6", "--no-truth"],
+    );
 
     let mut est: Vec<(u64, u64)> = Vec::new(); // (send_time_ns, send - receive)
     let mut beats: Vec<EstimatorStatus> = Vec::new();
@@ -46,7 +50,10 @@ fn heartbeat_processing_percentiles_are_those_of_the_estimates() {
         let subs: [&dyn Waitable; 2] = [&estimates, &status];
         waiter.wait(&subs, &shutdown).unwrap();
         while let Some(e) = estimates.try_recv().unwrap() {
-            est.push((e.send_time_ns, e.send_time_ns.saturating_sub(e.receive_time_ns)));
+            est.push((
+                e.send_time_ns,
+                e.send_time_ns.saturating_sub(e.receive_time_ns),
+            ));
         }
         while let Some(s) = status.try_recv().unwrap() {
             beats.push(s);
@@ -58,7 +65,10 @@ fn heartbeat_processing_percentiles_are_those_of_the_estimates() {
         beats.push(s);
     }
     while let Some(e) = estimates.try_recv().unwrap() {
-        est.push((e.send_time_ns, e.send_time_ns.saturating_sub(e.receive_time_ns)));
+        est.push((
+            e.send_time_ns,
+            e.send_time_ns.saturating_sub(e.receive_time_ns),
+        ));
     }
     assert!(est.len() > 3000, "{} estimates", est.len());
 
@@ -91,5 +101,8 @@ fn heartbeat_processing_percentiles_are_those_of_the_estimates() {
         assert!(hb.proc_max_ns + tol(window[window.len() - 1]) >= window[window.len() - 1]);
         checked += 1;
     }
-    assert!(checked >= 3, "only {checked} heartbeat periods had estimates");
+    assert!(
+        checked >= 3,
+        "only {checked} heartbeat periods had estimates"
+    );
 }

@@ -14,7 +14,9 @@ fn read_until(sock: &UnixDatagram, want: &str, times: usize, timeout: Duration) 
     let deadline = Instant::now() + timeout;
     let mut seen = Vec::new();
     let mut buf = [0u8; 4096];
-    while Instant::now() < deadline && seen.iter().filter(|m: &&String| m.contains(want)).count() < times {
+    while Instant::now() < deadline
+        && seen.iter().filter(|m: &&String| m.contains(want)).count() < times
+    {
         if let Ok(n) = sock.recv(&mut buf) {
             seen.push(String::from_utf8_lossy(&buf[..n]).into_owned());
         }
@@ -38,14 +40,22 @@ fn the_estimator_notifies_ready_feeds_the_watchdog_and_says_stopping() {
 
     let first = read_until(&sock, "READY=1", 1, Duration::from_secs(30));
     let ready = first.iter().find(|m| m.contains("READY=1"));
-    assert!(ready.is_some(), "no READY=1: {first:?}\n{}", d.log("estimator"));
+    assert!(
+        ready.is_some(),
+        "no READY=1: {first:?}\n{}",
+        d.log("estimator")
+    );
     assert!(
         ready.unwrap().contains("STATUS=serving 1 WEC(s)"),
         "{first:?}"
     );
     let pings = read_until(&sock, "WATCHDOG=1", 3, Duration::from_secs(30));
     let n = pings.iter().filter(|m| m.contains("WATCHDOG=1")).count();
-    assert!(n >= 3, "{n} watchdog pings: {pings:?}\n{}", d.log("estimator"));
+    assert!(
+        n >= 3,
+        "{n} watchdog pings: {pings:?}\n{}",
+        d.log("estimator")
+    );
 
     d.signal("estimator", libc::SIGTERM);
     let last = read_until(&sock, "STOPPING=1", 1, Duration::from_secs(30));

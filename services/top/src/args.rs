@@ -194,8 +194,15 @@ mod tests {
     fn command_line() {
         use clap::CommandFactory;
         Args::command().debug_assert();
-        let a = Args::try_parse_from(["wec-top", "--snapshot", "--wec-ids", "0,1", "--filter", "ekf"])
-            .unwrap();
+        let a = Args::try_parse_from([
+            "wec-top",
+            "--snapshot",
+            "--wec-ids",
+            "0,1",
+            "--filter",
+            "ekf",
+        ])
+        .unwrap();
         assert!(a.snapshot);
         assert_eq!(a.filter.kinds(), vec![FilterKind::Ekf]);
         assert_eq!(a.refresh_ms, 250);

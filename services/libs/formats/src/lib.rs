@@ -39,7 +39,7 @@ pub mod csv;
 
 pub use crate::csv::{
     CsvError, CsvReader, CsvRecord, CsvWriter, ESTIMATES_HEADER, EstimateRow, EstimatesCsvReader,
-    MAX_LINE_BYTES, SENSORS_HEADER, STATUS_HEADER, SensorRow, SensorsCsvReader, TRUTH_HEADER, TruthCsvReader,
-    TruthRow, ValueRule, parse_sensors_csv, parse_t_s, read_estimates_csv, read_sensors_csv,
-    read_table, read_truth_csv, sample_time_ns_from_t_s, t_s, t_s_text,
+    MAX_LINE_BYTES, SENSORS_HEADER, STATUS_HEADER, SensorRow, SensorsCsvReader, TRUTH_HEADER,
+    TruthCsvReader, TruthRow, ValueRule, parse_sensors_csv, parse_t_s, read_estimates_csv,
+    read_sensors_csv, read_table, read_truth_csv, sample_time_ns_from_t_s, t_s, t_s_text,
 };

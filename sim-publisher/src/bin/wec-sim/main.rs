@@ -38,7 +38,10 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     wec_process::init_logging(cli.log_format == wec_process::LogFormat::Json);
-    wec_process::cli::warn_renamed_flags(&[("--config", "--wec-config"), ("--wecs", "--wec-count")]);
+    wec_process::cli::warn_renamed_flags(&[
+        ("--config", "--wec-config"),
+        ("--wecs", "--wec-count"),
+    ]);
     let result = match cli.command {
         Command::Record(args) => record::run(&args),
         Command::Run(args) => run::run(&args),

@@ -51,7 +51,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let (wec, hydro) = args.config.load()?;
     let scenario = common::scenario(&args.scenario)?;
     if args.wec_count == 0 || args.wec_count > 1000 {
-        return Err(UsageError(format!("--wec-count {}: must be within 1 ..= 1000", args.wec_count)).into());
+        return Err(UsageError(format!(
+            "--wec-count {}: must be within 1 ..= 1000",
+            args.wec_count
+        ))
+        .into());
     }
     let duration_s = match args.duration.unwrap_or(scenario.duration_s) {
         0.0 => None,
