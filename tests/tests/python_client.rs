@@ -1,8 +1,9 @@
-//! The Python controller example (`examples/python/controller.py`) against the Rust side.
+//! The Python client package (`examples/python/wec_client`) and its controller example
+//! (`examples/python/controller.py`) against the Rust side.
 //!
-//! * `python_structs_match_rust_layout`: the ctypes structures of `examples/python/
-//!   wec_messages.py` have the size, alignment, type name and field offsets of the Rust types,
-//!   and its constants (flags, QoS) are the Rust ones.
+//! * `python_structs_match_rust_layout`: the ctypes structures of `wec_client.messages` and the
+//!   numpy dtypes of `wec_client.arrays` have the size, alignment, type name and field offsets
+//!   of the Rust types, and the package's constants (flags, QoS) are the Rust ones.
 //! * `python_client_receives_rust_publisher_bit_for_bit`: the client, started first (so it
 //!   creates the services), receives what a Rust `TopicPublisher<Estimate>` (opening them with
 //!   `TopicSpec::STREAM`) sends, and records it textually identical to Rust's `{}` formatting,
@@ -11,9 +12,14 @@
 //!   `wec-record` and the Python client subscribed to WEC 0's EKF estimates, then `wec-sim run`
 //!   for 5 s at 1 kHz; the two recordings agree bit for bit over their common sequence numbers,
 //!   which cover the run without a gap.
+//! * `python_package_tests_pass_against_the_daemon`: the package's own pytest suite
+//!   (`examples/python/tests`), which starts `wec-estimator` and `wec-sim` from this build and
+//!   publishes sensor samples from Python, passes.
 //!
 //! The Python interpreter is `$WEC_PYTHON` (scripts/test and .ci/run set it to a virtual
-//! environment with `iceoryx2==0.10.0`), else `target/venv/bin/python` if it exists.
+//! environment made from `examples/python/requirements.txt`: `iceoryx2==0.10.0`, numpy,
+//! pytest), else `target/venv/bin/python` if it exists. The package is used from the source
+//! tree (`examples/python` on `sys.path` / `PYTHONPATH`), not installed.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -275,8 +281,13 @@ fn python_structs_match_rust_layout() {
     ];
     // The same script for every constant: `print(<expression>)`, with the QoS dicts flattened.
     let mut script = String::from(
-        "import sys\nsys.path.insert(0, sys.argv[1])\nimport wec_messages as w\n\
+        "import sys\nsys.path.insert(0, sys.argv[1])\nimport wec_client.messages as w\n\
+         import wec_client.arrays as a\n\
          print(w.layout())\n\
+         kinds = {'<u8': 'u64', '<u4': 'u32', '<f8': 'f64'}\n\
+         for t in w.PAYLOADS:\n    d = a.DTYPES[t]\n    print('dtypesize', t.__name__, d.itemsize)\n    \
+         for f in d.names:\n        ft, off = d.fields[f][:2]\n        \
+         print('dtype', t.__name__ + '.' + f, off, ft.itemsize, kinds.get(ft.str, ft.str))\n\
          def qos(d):\n    return ' '.join(str(d[k]) for k in ('max_publishers', \
          'max_subscribers', 'max_nodes', 'subscriber_max_buffer_size', \
          'subscriber_max_borrowed_samples', 'history_size', 'enable_safe_overflow'))\n",
@@ -337,20 +348,34 @@ fn python_structs_match_rust_layout() {
                 "Python {}.{f}: offset, size, type",
                 t.name
             );
+            assert_eq!(
+                get(&format!("dtype {}.{f}", t.name)),
+                format!("{offset} {size} {ty}"),
+                "numpy dtype of {}: {f}: offset, size, type",
+                t.name
+            );
             fields += 1;
         }
         assert_eq!(end, t.size, "Rust {}: padding at the end", t.name);
-        // Python has no field that Rust lacks.
-        let python_fields = lines
-            .keys()
-            .filter(|k| k.starts_with(&format!("field {}.", t.name)))
-            .count();
         assert_eq!(
-            python_fields,
-            t.fields.len(),
-            "Python {}: number of fields",
+            get(&format!("dtypesize {}", t.name)),
+            t.size.to_string(),
+            "numpy dtype of {}: item size",
             t.name
         );
+        // Python has no field that Rust lacks (neither in ctypes nor in numpy).
+        for kind in ["field", "dtype"] {
+            let python_fields = lines
+                .keys()
+                .filter(|k| k.starts_with(&format!("{kind} {}.", t.name)))
+                .count();
+            assert_eq!(
+                python_fields,
+                t.fields.len(),
+                "Python {}: number of fields ({kind})",
+                t.name
+            );
+        }
     }
     for (name, value) in &constants {
         assert_eq!(
@@ -367,7 +392,7 @@ fn python_structs_match_rust_layout() {
         "Python DEFAULT_PREFIX {prefix:?} differs from the C header's WEC_DEFAULT_PREFIX"
     );
     eprintln!(
-        "Python: {} payloads, {fields} fields, {} constants match Rust",
+        "Python: {} payloads, {fields} fields (ctypes and numpy), {} constants match Rust",
         rust.len(),
         constants.len()
     );
@@ -642,5 +667,83 @@ fn python_client_matches_wec_record() {
             .lines()
             .any(|l| l.contains("f_ex=") && l.contains("latency")),
         "no per-second line with f_ex and latency:\n{stdout}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn python_package_tests_pass_against_the_daemon() {
+    // Holds this binary's serial lock (the suite starts its own daemons); its prefix starts every
+    // prefix the Python tests use (WEC_PREFIX_BASE), so dropping it also removes what they left.
+    let d = Deployment::new("pytest");
+    let bin_dir = wec_tests::bin("wec-estimator")
+        .parent()
+        .expect("a binary has a directory")
+        .to_path_buf();
+    wec_tests::bin("wec-sim");
+    let tests = examples_dir().join("tests");
+    let (out_path, err_path) = (d.path("pytest.out"), d.path("pytest.err"));
+    let mut child = Command::new(python())
+        .args([
+            "-m",
+            "pytest",
+            "-q",
+            "-rfE",
+            "-p",
+            "no:cacheprovider",
+            "--basetemp",
+        ])
+        .arg(d.path("pytest-tmp"))
+        .arg(&tests)
+        .current_dir(workspace_dir())
+        .env("WEC_BIN_DIR", &bin_dir)
+        .env("WEC_PREFIX_BASE", &d.prefix)
+        // the package from the source tree, not an installed copy
+        .env("PYTHONPATH", examples_dir())
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .env("PYTHONUNBUFFERED", "1")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::fs::File::create(&out_path).expect("pytest.out"))
+        .stderr(std::fs::File::create(&err_path).expect("pytest.err"))
+        .spawn()
+        .expect("run python -m pytest");
+    // Every wait in the suite is bounded; this bounds the whole run on a stalled machine.
+    let deadline = std::time::Instant::now() + Duration::from_secs(900);
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait for pytest") {
+            break status;
+        }
+        if std::time::Instant::now() >= deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "pytest did not finish within 900 s\n{}\n{}",
+                std::fs::read_to_string(&out_path).unwrap_or_default(),
+                std::fs::read_to_string(&err_path).unwrap_or_default()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let stdout = std::fs::read_to_string(&out_path).unwrap_or_default();
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    assert!(
+        !stderr.contains("No module named pytest"),
+        "{} has no pytest: pip install -r examples/python/requirements.txt (scripts/test makes \
+         target/venv from it)\n{stderr}",
+        python().display()
+    );
+    assert!(
+        status.success(),
+        "`{} -m pytest -q {}` (WEC_BIN_DIR={}) failed with {status}\n--- stdout\n{stdout}\n--- \
+         stderr\n{stderr}",
+        python().display(),
+        tests.display(),
+        bin_dir.display()
+    );
+    let summary = stdout.lines().rev().find(|l| l.contains("passed"));
+    eprintln!(
+        "examples/python/tests: {}",
+        summary.unwrap_or("(no summary line)").trim()
     );
 }
