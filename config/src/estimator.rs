@@ -344,11 +344,7 @@ mod tests {
     fn rejects_q_and_r_not_positive_definite() {
         let e = with(|t| t.replacen("q_f_n2_per_s = ", "q_f_n2_per_s = -", 1)).unwrap_err();
         assert!(e.to_string().contains("`ekf.q_f_n2_per_s` = -4"), "{e}");
-        let e = with(|t| {
-            t.replacen("q_diag", "q_diag", 1)
-                .replacen("[ekf]\n", "[ekf]\nq_diag = [1.0]\n", 1)
-        })
-        .unwrap_err();
+        let e = with(|t| t.replacen("[ekf]\n", "[ekf]\nq_diag = [1.0]\n", 1)).unwrap_err();
         assert!(
             e.to_string().contains("q_diag"),
             "the old array key is an unknown key: {e}"
