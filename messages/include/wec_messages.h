@@ -40,7 +40,7 @@ extern "C" {
 #define WEC_SENSOR_SAMPLE_TYPE_NAME "wec::SensorSample.v1"
 #define WEC_ESTIMATE_TYPE_NAME "wec::Estimate.v1"
 #define WEC_PLANT_TRUTH_TYPE_NAME "wec::PlantTruth.v1"
-#define WEC_ESTIMATOR_STATUS_TYPE_NAME "wec::EstimatorStatus.v1"
+#define WEC_ESTIMATOR_STATUS_TYPE_NAME "wec::EstimatorStatus.v2"
 /* The user header of every service: none (Rust `()`). */
 #define WEC_USER_HEADER_TYPE_NAME "()"
 
@@ -117,7 +117,7 @@ typedef struct WecPlantTruth {
 /*
  * Estimator heartbeat, once per second per WEC and filter kind, on "wec/{id}/status/ekf" or
  * ".../kf". Counters are totals since the estimator started; proc_* and input_rate_hz cover the
- * last heartbeat interval. Type name "wec::EstimatorStatus.v1", 144 bytes, alignment 8.
+ * last heartbeat interval. Type name "wec::EstimatorStatus.v2", 152 bytes, alignment 8.
  */
 typedef struct WecEstimatorStatus {
     uint64_t send_time_ns;       /*   0: ns, CLOCK_MONOTONIC at send                            */
@@ -140,6 +140,7 @@ typedef struct WecEstimatorStatus {
     uint32_t filter_kind;        /* 132: WEC_FILTER_KIND_EKF (1) or WEC_FILTER_KIND_KF (2)      */
     uint32_t flags;              /* 136: WEC_STATUS_* bits                                      */
     uint32_t wait_mode;          /* 140: WEC_WAIT_MODE_*                                        */
+    uint64_t sample_period_ns;   /* 144: ns, the sensor period the filters are made for         */
     WEC_CXX_TYPE_NAME(WEC_ESTIMATOR_STATUS_TYPE_NAME)
 } WecEstimatorStatus;
 
@@ -266,7 +267,7 @@ WEC_STATIC_ASSERT(offsetof(WecEstimate, wec_id) == 104, "WecEstimate layout");
 WEC_STATIC_ASSERT(sizeof(WecPlantTruth) == 80, "WecPlantTruth must be 80 bytes");
 WEC_STATIC_ASSERT(WEC_ALIGNOF(WecPlantTruth) == 8, "WecPlantTruth must be 8-aligned");
 WEC_STATIC_ASSERT(offsetof(WecPlantTruth, wec_id) == 72, "WecPlantTruth layout");
-WEC_STATIC_ASSERT(sizeof(WecEstimatorStatus) == 144, "WecEstimatorStatus must be 144 bytes");
+WEC_STATIC_ASSERT(sizeof(WecEstimatorStatus) == 152, "WecEstimatorStatus must be 152 bytes");
 WEC_STATIC_ASSERT(WEC_ALIGNOF(WecEstimatorStatus) == 8, "WecEstimatorStatus must be 8-aligned");
 WEC_STATIC_ASSERT(offsetof(WecEstimatorStatus, input_rate_hz) == 120, "WecEstimatorStatus layout");
 

@@ -327,11 +327,12 @@ pub struct PlantTruth {
 /// Heartbeat of one estimator (one WEC, one filter kind), published once per second on
 /// [`status_service`]. Counters are totals since the estimator started.
 ///
-/// 144 bytes, alignment 8, iceoryx2 type name [`EstimatorStatus::TYPE_NAME`].
+/// 152 bytes, alignment 8, iceoryx2 type name [`EstimatorStatus::TYPE_NAME`] (v2: v1 plus
+/// `sample_period_ns`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[cfg_attr(feature = "iceoryx2", type_name("wec::EstimatorStatus.v1"))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::EstimatorStatus.v2"))]
 pub struct EstimatorStatus {
     /// `CLOCK_MONOTONIC` nanoseconds at which this heartbeat was sent.
     pub send_time_ns: u64,
@@ -378,6 +379,9 @@ pub struct EstimatorStatus {
     /// How the estimator waits for input: [`WAIT_MODE_EVENT`], [`WAIT_MODE_BUSY_POLL`] or
     /// [`WAIT_MODE_PREDICTIVE`].
     pub wait_mode: u32,
+    /// The sensor period the deployment's filters are discretised for (`sensors.period_s` of
+    /// its `wec.toml`), in nanoseconds: the rate publishers must send at (1,000,000 = 1 kHz).
+    pub sample_period_ns: u64,
 }
 
 impl SensorSample {
@@ -419,7 +423,7 @@ impl PlantTruth {
 
 impl EstimatorStatus {
     /// The iceoryx2 type name; must equal the `#[type_name]` attribute.
-    pub const TYPE_NAME: &'static str = "wec::EstimatorStatus.v1";
+    pub const TYPE_NAME: &'static str = "wec::EstimatorStatus.v2";
 
     /// The filter kind of this status, `None` for an unknown wire value.
     pub const fn filter_kind(&self) -> Option<FilterKind> {
@@ -433,7 +437,7 @@ const _: () = assert!(size_of::<Estimate>() == 120);
 const _: () = assert!(align_of::<Estimate>() == 8);
 const _: () = assert!(size_of::<PlantTruth>() == 80);
 const _: () = assert!(align_of::<PlantTruth>() == 8);
-const _: () = assert!(size_of::<EstimatorStatus>() == 144);
+const _: () = assert!(size_of::<EstimatorStatus>() == 152);
 const _: () = assert!(align_of::<EstimatorStatus>() == 8);
 
 /// Service name of the sensor samples of WEC `wec_id`: `wec/{wec_id}/sensors`
@@ -559,7 +563,7 @@ mod tests {
 
     #[test]
     fn estimator_status_layout_matches_readme() {
-        assert_eq!(size_of::<EstimatorStatus>(), 144);
+        assert_eq!(size_of::<EstimatorStatus>(), 152);
         assert_eq!(align_of::<EstimatorStatus>(), 8);
         assert_eq!(offset_of!(EstimatorStatus, send_time_ns), 0);
         assert_eq!(offset_of!(EstimatorStatus, uptime_ns), 8);
@@ -581,11 +585,12 @@ mod tests {
         assert_eq!(offset_of!(EstimatorStatus, filter_kind), 132);
         assert_eq!(offset_of!(EstimatorStatus, flags), 136);
         assert_eq!(offset_of!(EstimatorStatus, wait_mode), 140);
+        assert_eq!(offset_of!(EstimatorStatus, sample_period_ns), 144);
         assert_eq!(
             type_name_of::<EstimatorStatus>(),
             EstimatorStatus::TYPE_NAME
         );
-        assert_eq!(EstimatorStatus::TYPE_NAME, "wec::EstimatorStatus.v1");
+        assert_eq!(EstimatorStatus::TYPE_NAME, "wec::EstimatorStatus.v2");
     }
 
     #[test]

@@ -92,7 +92,7 @@ fn payloads() -> Vec<Payload> {
         payload!(EstimatorStatus => "WecEstimatorStatus", "WEC_ESTIMATOR_STATUS_TYPE_NAME" {
             send_time_ns, uptime_ns, received, used, rejected, dropped, gap_filled, gated,
             resets, published, last_seq, last_sample_age_ns, proc_p50_ns, proc_p99_ns,
-            proc_max_ns, input_rate_hz, wec_id, filter_kind, flags, wait_mode,
+            proc_max_ns, input_rate_hz, wec_id, filter_kind, flags, wait_mode, sample_period_ns,
         }),
     ]
 }

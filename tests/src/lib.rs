@@ -254,3 +254,44 @@ impl Csv {
 
 /// What `wec-record` logs once it has subscribed (tests wait for it before starting a publisher).
 pub const RECORDER_READY: &str = "recording";
+
+// ----- comparing a client's estimates CSV with wec-record's ------------------------------------
+
+/// The CSV columns of `wec-record --topic estimate`, which the C and Python clients write too.
+pub const ESTIMATE_COLUMNS: [&str; 9] = [
+    "t_s", "f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis", "flags", "seq",
+];
+
+/// Two f64 fields are the same value bit for bit (NaN equals NaN: the text carries no payload).
+pub fn same_f64(a: &str, b: &str) -> bool {
+    match (a.parse::<f64>(), b.parse::<f64>()) {
+        (Ok(x), Ok(y)) => x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
+        _ => false,
+    }
+}
+
+/// Rows of an estimates CSV by `seq`, checking the header and that no seq comes twice.
+pub fn by_seq(csv: &Csv, what: &str) -> std::collections::BTreeMap<u64, Vec<String>> {
+    assert_eq!(csv.header, ESTIMATE_COLUMNS, "{what}: CSV columns");
+    let seq = csv.col("seq");
+    let mut rows = std::collections::BTreeMap::new();
+    for row in &csv.rows {
+        assert_eq!(row.len(), ESTIMATE_COLUMNS.len(), "{what}: row {row:?}");
+        let s: u64 = row[seq]
+            .parse()
+            .unwrap_or_else(|_| panic!("{what}: seq in {row:?}"));
+        assert!(
+            rows.insert(s, row.clone()).is_none(),
+            "{what}: seq {s} twice"
+        );
+    }
+    rows
+}
+
+/// Sequence numbers missing between the first and the last row.
+pub fn gaps(rows: &std::collections::BTreeMap<u64, Vec<String>>) -> u64 {
+    match (rows.keys().next(), rows.keys().next_back()) {
+        (Some(first), Some(last)) => last - first + 1 - rows.len() as u64,
+        _ => 0,
+    }
+}

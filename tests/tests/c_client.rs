@@ -14,18 +14,13 @@
 //! libraries from `pkgconfig/wec_client.pc`), which `cargo build --release -p wec-client`
 //! makes (as does `cargo test --release -p wec-client` or `--workspace`).
 
-use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use wec_tests::{Csv, Deployment, RECORDER_READY};
+use wec_tests::{Csv, Deployment, ESTIMATE_COLUMNS, RECORDER_READY, by_seq, gaps, same_f64};
 
-/// The CSV columns of `wec-record --topic estimate`, which the C example writes too.
-const ESTIMATE_COLUMNS: [&str; 9] = [
-    "t_s", "f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis", "flags", "seq",
-];
 /// Columns holding an f64 (the others are integers; t_s is exact decimal text).
 const FLOAT_COLUMNS: [&str; 6] = ["f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis"];
 
@@ -108,40 +103,6 @@ fn build_controller(dir: &Path) -> PathBuf {
         String::from_utf8_lossy(&out.stderr)
     );
     exe
-}
-
-/// Two f64 fields are the same value bit for bit (NaN equals NaN: the text carries no payload).
-fn same_f64(a: &str, b: &str) -> bool {
-    match (a.parse::<f64>(), b.parse::<f64>()) {
-        (Ok(x), Ok(y)) => x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
-        _ => false,
-    }
-}
-
-/// Rows of an estimate CSV by `seq`, checking the header.
-fn by_seq(csv: &Csv, what: &str) -> BTreeMap<u64, Vec<String>> {
-    assert_eq!(csv.header, ESTIMATE_COLUMNS, "{what}: CSV columns");
-    let seq = csv.col("seq");
-    let mut rows = BTreeMap::new();
-    for row in &csv.rows {
-        assert_eq!(row.len(), ESTIMATE_COLUMNS.len(), "{what}: row {row:?}");
-        let s: u64 = row[seq]
-            .parse()
-            .unwrap_or_else(|_| panic!("{what}: seq in {row:?}"));
-        assert!(
-            rows.insert(s, row.clone()).is_none(),
-            "{what}: seq {s} twice"
-        );
-    }
-    rows
-}
-
-/// Sequence numbers missing between the first and the last row.
-fn gaps(rows: &BTreeMap<u64, Vec<String>>) -> u64 {
-    match (rows.keys().next(), rows.keys().next_back()) {
-        (Some(first), Some(last)) => last - first + 1 - rows.len() as u64,
-        _ => 0,
-    }
 }
 
 // ---------------------------------------------------------------------------------------------

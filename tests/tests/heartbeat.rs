@@ -1,6 +1,6 @@
 //! The heartbeat says what a client can check: `proc_p50_ns`/`proc_p99_ns` of each status
 //! message are percentiles of exactly `send_time_ns - receive_time_ns` of the estimates the
-//! daemon sent since the previous heartbeat.
+//! daemon sent since the previous heartbeat; `sample_period_ns` states the deployment's rate.
 
 use std::time::{Duration, Instant};
 
@@ -71,6 +71,12 @@ fn heartbeat_processing_percentiles_are_those_of_the_estimates() {
         ));
     }
     assert!(est.len() > 3000, "{} estimates", est.len());
+    // The heartbeat states the deployment's sample rate (the shipped wec.toml: 1 kHz).
+    assert!(
+        beats.iter().all(|b| b.sample_period_ns == 1_000_000),
+        "{:?}",
+        beats.iter().map(|b| b.sample_period_ns).collect::<Vec<_>>()
+    );
 
     // Every heartbeat covers the estimates sent after the previous one and before its own send.
     let mut checked = 0;

@@ -27,13 +27,9 @@ use std::process::Command;
 use std::time::Duration;
 
 use wec_messages::*;
-use wec_tests::{Csv, Deployment};
+use wec_tests::{Csv, Deployment, ESTIMATE_COLUMNS, by_seq, gaps, same_f64};
 use wec_transport::{TopicPublisher, TopicSpec, monotonic_ns, open_node, sleep_until_monotonic_ns};
 
-/// The CSV columns of `wec-record --topic estimate`, which the Python client writes too.
-const ESTIMATE_COLUMNS: [&str; 9] = [
-    "t_s", "f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis", "flags", "seq",
-];
 /// Columns holding an f64 (the others are integers).
 const FLOAT_COLUMNS: [&str; 7] = ["t_s", "f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis"];
 
@@ -93,40 +89,6 @@ fn summary(d: &Deployment, label: &str) -> String {
         .find(|l| l.starts_with("summary:"))
         .unwrap_or_else(|| panic!("no summary line\n{}", d.log(label)))
         .to_string()
-}
-
-/// Two f64 fields are the same value bit for bit (NaN equals NaN: the text carries no payload).
-fn same_f64(a: &str, b: &str) -> bool {
-    match (a.parse::<f64>(), b.parse::<f64>()) {
-        (Ok(x), Ok(y)) => x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
-        _ => false,
-    }
-}
-
-/// Rows of an estimate CSV by `seq`, checking the header.
-fn by_seq(csv: &Csv, what: &str) -> BTreeMap<u64, Vec<String>> {
-    assert_eq!(csv.header, ESTIMATE_COLUMNS, "{what}: CSV columns");
-    let seq = csv.col("seq");
-    let mut rows = BTreeMap::new();
-    for row in &csv.rows {
-        assert_eq!(row.len(), ESTIMATE_COLUMNS.len(), "{what}: row {row:?}");
-        let s: u64 = row[seq]
-            .parse()
-            .unwrap_or_else(|_| panic!("{what}: seq in {row:?}"));
-        assert!(
-            rows.insert(s, row.clone()).is_none(),
-            "{what}: seq {s} twice"
-        );
-    }
-    rows
-}
-
-/// Sequence numbers missing between the first and the last row.
-fn gaps(rows: &BTreeMap<u64, Vec<String>>) -> u64 {
-    match (rows.keys().next(), rows.keys().next_back()) {
-        (Some(first), Some(last)) => last - first + 1 - rows.len() as u64,
-        _ => 0,
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -228,7 +190,8 @@ fn python_structs_match_rust_layout() {
             wec_id,
             filter_kind,
             flags,
-            wait_mode
+            wait_mode,
+            sample_period_ns
         }),
     ];
     let stream = TopicSpec::STREAM;

@@ -51,7 +51,7 @@ ESTIMATE_DTYPE: np.dtype = dtype_of(Estimate)
 SENSOR_SAMPLE_DTYPE: np.dtype = dtype_of(SensorSample)
 #: ``PlantTruth`` (``wec::PlantTruth.v1``, 80 bytes).
 PLANT_TRUTH_DTYPE: np.dtype = dtype_of(PlantTruth)
-#: ``EstimatorStatus`` (``wec::EstimatorStatus.v1``, 144 bytes).
+#: ``EstimatorStatus`` (``wec::EstimatorStatus.v2``, 152 bytes).
 ESTIMATOR_STATUS_DTYPE: np.dtype = dtype_of(EstimatorStatus)
 #: The dtype of every payload structure.
 DTYPES: Dict[Type[ctypes.Structure], np.dtype] = {t: dtype_of(t) for t in PAYLOADS}

@@ -141,7 +141,10 @@ class PlantTruth(ctypes.Structure):
 
 
 class EstimatorStatus(ctypes.Structure):
-    """Estimator heartbeat (1 Hz), on ``wec/{id}/status/{ekf,kf}``. 144 bytes, alignment 8."""
+    """Estimator heartbeat (1 Hz), on ``wec/{id}/status/{ekf,kf}``. 152 bytes, alignment 8.
+
+    ``sample_period_ns`` is the sensor period the deployment's filters are made for: the rate a
+    sensor publisher must send at."""
 
     _fields_ = [
         ("send_time_ns", _u64),
@@ -164,12 +167,13 @@ class EstimatorStatus(ctypes.Structure):
         ("filter_kind", _u32),
         ("flags", _u32),  # STATUS_* bits
         ("wait_mode", _u32),  # WAIT_MODE_*
+        ("sample_period_ns", _u64),
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name (the Rust ``#[type_name]``)."""
-        return "wec::EstimatorStatus.v1"
+        return "wec::EstimatorStatus.v2"
 
 
 #: Every payload of the wire contract.

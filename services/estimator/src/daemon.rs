@@ -19,8 +19,8 @@ use wec_transport::{
     monotonic_ns, open_node,
 };
 
-use wec_filters::Filter;
 use wec_filters::channel::{Channel, Counters};
+use wec_filters::{Filter, StateEstimator};
 
 /// Everything the daemon needs, resolved from the files and the command line.
 #[derive(Debug, Clone)]
@@ -305,6 +305,7 @@ fn publish_status(
         filter_kind: ch.kind().as_u32(),
         flags,
         wait_mode: mode.as_u32(),
+        sample_period_ns: (out.channel.filter().sample_period_s() * 1e9).round() as u64,
     };
     out.status.send_with(|slot| {
         *slot = status;

@@ -29,7 +29,8 @@ use wec_transport::{
 ///   estimate  t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq
 ///   status    send_time_ns,uptime_ns,received,used,rejected,dropped,gap_filled,gated,resets,
 ///             published,last_seq,last_sample_age_ns,proc_p50_ns,proc_p99_ns,proc_max_ns,
-///             input_rate_hz,wec_id,filter_kind,flags,wait_mode (one row per heartbeat)
+///             input_rate_hz,wec_id,filter_kind,flags,wait_mode,sample_period_ns (one row
+///             per heartbeat)
 ///
 /// Only samples published after the recorder subscribed are recorded (no history). Exit codes:
 /// 0 done, 1 runtime failure, 2 bad arguments or output file.

@@ -92,7 +92,8 @@ fn layout_program() -> (String, Vec<String>) {
         wec_id,
         filter_kind,
         flags,
-        wait_mode
+        wait_mode,
+        sample_period_ns
     });
     let mut c = String::from(
         "#include <stdio.h>\n#include <stddef.h>\n#include \"wec_client.h\"\n\

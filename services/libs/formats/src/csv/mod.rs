@@ -30,7 +30,7 @@ pub const TRUTH_HEADER: &str = "t_s,eta_m,f_ex_n,z_m,v_mps,f_em_n,power_w,v_f_mp
 pub const ESTIMATES_HEADER: &str = "t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq";
 /// Header of a status CSV (`wec-record --topic status`): every field of the heartbeat, in
 /// order; times are integer nanoseconds.
-pub const STATUS_HEADER: &str = "send_time_ns,uptime_ns,received,used,rejected,dropped,gap_filled,gated,resets,published,last_seq,last_sample_age_ns,proc_p50_ns,proc_p99_ns,proc_max_ns,input_rate_hz,wec_id,filter_kind,flags,wait_mode";
+pub const STATUS_HEADER: &str = "send_time_ns,uptime_ns,received,used,rejected,dropped,gap_filled,gated,resets,published,last_seq,last_sample_age_ns,proc_p50_ns,proc_p99_ns,proc_max_ns,input_rate_hz,wec_id,filter_kind,flags,wait_mode,sample_period_ns";
 
 /// Longest line a reader accepts, in bytes (a sensors row is < 100 bytes); longer lines are
 /// reported as [`CsvError::LineTooLong`] and skipped.

@@ -255,6 +255,6 @@ impl CsvRecord for EstimatorStatus {
         for n in [self.wec_id, self.filter_kind, self.flags, self.wait_mode] {
             w.u64(u64::from(n))?;
         }
-        Ok(())
+        w.u64(self.sample_period_ns)
     }
 }
