@@ -45,10 +45,25 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
     );
     let root = root.titled(&title, (wec_figures::FONT, 18))?;
     let panels = root.split_evenly((3, 1));
+    latency_panel(&panels[0], report)?;
+    histogram_panel(&panels[1], report)?;
+    memory_panel(&panels[2], report)?;
+    root.present()?;
+    Ok(())
+}
 
-    // 1. latency over time
+/// A panel of the figure.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// The run's time axis: to the last latency point, at least 1 s.
+fn time_span(report: &Report) -> f64 {
+    report.series.last().map_or(1.0, |p| p.t_s).max(1.0)
+}
+
+/// The end-to-end latency per second: p50, p99 and max over time.
+fn latency_panel(area: &Area, report: &Report) -> Result<(), Box<dyn std::error::Error>> {
     let series = &report.series;
-    let t_max = series.last().map_or(1.0, |p| p.t_s).max(1.0);
+    let t_max = time_span(report);
     let y_lo = series
         .iter()
         .filter(|p| p.count > 0)
@@ -56,7 +71,7 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
         .fold(f64::INFINITY, f64::min);
     let y_hi = series.iter().map(|p| p.max_us).fold(0.0, f64::max);
     let (y_lo, y_hi) = log_range(if y_lo.is_finite() { y_lo } else { 1.0 }, y_hi);
-    let mut chart = ChartBuilder::on(&panels[0])
+    let mut chart = ChartBuilder::on(area)
         .caption(
             "end-to-end latency per second (sensor send to probe receipt)",
             (wec_figures::FONT, 16),
@@ -93,13 +108,17 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
         .border_style(BLACK)
         .draw()?;
 
-    // 2. histogram
+    Ok(())
+}
+
+/// The end-to-end latency histogram, with p50, p99.9 and max marked.
+fn histogram_panel(area: &Area, report: &Report) -> Result<(), Box<dyn std::error::Error>> {
     let buckets = &report.e2e_histogram;
     let x_lo = buckets.first().map_or(1.0, |b| b.from_us);
     let x_hi = buckets.last().map_or(10.0, |b| b.to_us);
     let (x_lo, x_hi) = log_range(x_lo, x_hi);
     let c_max = buckets.iter().map(|b| b.count).max().unwrap_or(1).max(1) as f64;
-    let mut chart = ChartBuilder::on(&panels[1])
+    let mut chart = ChartBuilder::on(area)
         .caption(
             format!(
                 "end-to-end latency histogram ({} estimates)",
@@ -143,13 +162,18 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
         .border_style(BLACK)
         .draw()?;
 
-    // 3. resident memory per process
+    Ok(())
+}
+
+/// Resident memory per process over time.
+fn memory_panel(area: &Area, report: &Report) -> Result<(), Box<dyn std::error::Error>> {
+    let t_max = time_span(report);
     let rss_max = report
         .process_series
         .iter()
         .flat_map(|(_, pts)| pts.iter().map(|p| p.rss_kb as f64 / 1024.0))
         .fold(1.0, f64::max);
-    let mut chart = ChartBuilder::on(&panels[2])
+    let mut chart = ChartBuilder::on(area)
         .caption(
             "resident memory (VmRSS) per process",
             (wec_figures::FONT, 16),
@@ -177,6 +201,5 @@ fn draw_inner(report: &Report, path: &Path) -> Result<(), Box<dyn std::error::Er
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()?;
-    root.present()?;
     Ok(())
 }
