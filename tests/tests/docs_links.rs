@@ -134,23 +134,24 @@ fn every_relative_link_and_named_path_exists() {
     );
 }
 
+/// How the team's brief outside the repository used to be cited (spelt in two halves, so that
+/// this file does not cite it itself).
+const EXTERNAL_CITATIONS: [&str; 2] = [concat!("SP", "EC.md"), concat!("SP", "EC section")];
+
 #[test]
 fn nothing_cites_a_document_outside_the_repository() {
     let mut citing = Vec::new();
     for pattern in ["*.md", "*.rs", "*.toml", "*.py", "*.h", "*.service"] {
         for file in tracked(pattern) {
-            if file.ends_with("tests/tests/docs_links.rs") {
-                continue;
-            }
             let text = std::fs::read_to_string(&file).unwrap_or_default();
-            if text.contains("SPEC.md") || text.contains("SPEC section") {
+            if EXTERNAL_CITATIONS.iter().any(|c| text.contains(c)) {
                 citing.push(file.display().to_string());
             }
         }
     }
     assert!(
         citing.is_empty(),
-        "these cite the external SPEC instead of docs/model.md: {citing:?}"
+        "these cite the team's external brief instead of docs/model.md: {citing:?}"
     );
 }
 

@@ -76,20 +76,20 @@ impl TopicSpec {
 /// A payload type with its topic QoS. Implemented for every message of `wec-messages`.
 pub trait Topic: Debug + Copy + ZeroCopySend + 'static {
     /// The QoS used for every service carrying this payload.
-    const SPEC: TopicSpec;
+    const QOS: TopicSpec;
 }
 
 impl Topic for SensorSample {
-    const SPEC: TopicSpec = TopicSpec::STREAM;
+    const QOS: TopicSpec = TopicSpec::STREAM;
 }
 impl Topic for PlantTruth {
-    const SPEC: TopicSpec = TopicSpec::STREAM;
+    const QOS: TopicSpec = TopicSpec::STREAM;
 }
 impl Topic for Estimate {
-    const SPEC: TopicSpec = TopicSpec::STREAM;
+    const QOS: TopicSpec = TopicSpec::STREAM;
 }
 impl Topic for EstimatorStatus {
-    const SPEC: TopicSpec = TopicSpec::HEARTBEAT;
+    const QOS: TopicSpec = TopicSpec::HEARTBEAT;
 }
 
 fn service_name(name: &str) -> Result<ServiceName> {
@@ -158,9 +158,9 @@ impl<T: Topic> Debug for TopicPublisher<T> {
 }
 
 impl<T: Topic> TopicPublisher<T> {
-    /// Opens (or creates) topic `service` with the payload's [`Topic::SPEC`].
+    /// Opens (or creates) topic `service` with the payload's [`Topic::QOS`].
     pub fn open(node: &Node<ipc::Service>, service: &str) -> Result<Self> {
-        Self::open_with_spec(node, service, &T::SPEC)
+        Self::open_with_spec(node, service, &T::QOS)
     }
 
     /// Opens (or creates) topic `service` with an explicit QoS (all sides must agree).
@@ -285,10 +285,10 @@ impl<T: Topic> Debug for TopicSubscriber<T> {
 }
 
 impl<T: Topic> TopicSubscriber<T> {
-    /// Opens (or creates) topic `service` with the payload's [`Topic::SPEC`]; the subscriber
+    /// Opens (or creates) topic `service` with the payload's [`Topic::QOS`]; the subscriber
     /// queue has the spec's full `subscriber_max_buffer_size`.
     pub fn open(node: &Node<ipc::Service>, service: &str) -> Result<Self> {
-        Self::open_with_spec(node, service, &T::SPEC)
+        Self::open_with_spec(node, service, &T::QOS)
     }
 
     /// Opens (or creates) topic `service` with an explicit QoS (all sides must agree).
