@@ -295,3 +295,76 @@ pub fn gaps(rows: &std::collections::BTreeMap<u64, Vec<String>>) -> u64 {
         _ => 0,
     }
 }
+
+/// Columns of [`ESTIMATE_COLUMNS`] holding an f64 other than `t_s` (which is exact decimal text).
+pub const FLOAT_COLUMNS: [&str; 6] = ["f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis"];
+
+/// Compares a client's estimate rows with `wec-record`'s for the sequence numbers `seqs`: every
+/// float bit for bit, `t_s`, `flags` and `seq` as the same text. Panics naming the first field
+/// that differs; returns how many fields are also textually identical.
+pub fn compare_with_record<'a>(
+    record: &std::collections::BTreeMap<u64, Vec<String>>,
+    client: &std::collections::BTreeMap<u64, Vec<String>>,
+    seqs: impl IntoIterator<Item = &'a u64>,
+    client_name: &str,
+) -> usize {
+    let mut textual = 0usize;
+    for seq in seqs {
+        let (r, c) = (&record[seq], &client[seq]);
+        for (i, col) in ESTIMATE_COLUMNS.iter().enumerate() {
+            if FLOAT_COLUMNS.contains(col) {
+                assert!(
+                    same_f64(&r[i], &c[i]),
+                    "seq {seq}: {col} differs: wec-record {} vs {client_name} {}",
+                    r[i],
+                    c[i]
+                );
+            } else {
+                assert_eq!(
+                    r[i], c[i],
+                    "seq {seq}: {col} differs: wec-record {} vs {client_name} {}",
+                    r[i], c[i]
+                );
+            }
+            textual += usize::from(r[i] == c[i]);
+        }
+    }
+    textual
+}
+
+/// Starts `wec-estimator` (WEC 0, EKF) and, once it runs, `wec-record` of its estimates into
+/// `out`, labelled `estimator` and `record`; waits until the recorder has subscribed.
+pub fn start_estimator_and_recorder(d: &mut Deployment, out: &Path) {
+    d.start(
+        "estimator",
+        "wec-estimator",
+        &["--wec-ids", "0", "--filter", "ekf"],
+    );
+    assert!(
+        d.wait_for_log("estimator", "estimator running", Duration::from_secs(60)),
+        "wec-estimator did not log `estimator running`\n{}",
+        d.log("estimator")
+    );
+    let out = out.to_str().expect("a UTF-8 path");
+    d.start(
+        "record",
+        "wec-record",
+        &[
+            "--topic",
+            "estimate",
+            "--wec",
+            "0",
+            "--filter",
+            "ekf",
+            "--out",
+            out,
+            "--duration",
+            "300",
+        ],
+    );
+    assert!(
+        d.wait_for_log("record", RECORDER_READY, Duration::from_secs(60)),
+        "wec-record did not subscribe within 60 s\n{}",
+        d.log("record")
+    );
+}

@@ -19,10 +19,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use wec_tests::{Csv, Deployment, ESTIMATE_COLUMNS, RECORDER_READY, by_seq, gaps, same_f64};
-
-/// Columns holding an f64 (the others are integers; t_s is exact decimal text).
-const FLOAT_COLUMNS: [&str; 6] = ["f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis"];
+use wec_tests::{
+    Csv, Deployment, ESTIMATE_COLUMNS, by_seq, compare_with_record, gaps, same_f64,
+    start_estimator_and_recorder,
+};
 
 fn workspace_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -229,42 +229,12 @@ fn c_client_matches_wec_record() {
     let rust_csv = d.path("rust.csv");
     let c_csv = d.path("c.csv");
 
-    d.start(
-        "estimator",
-        "wec-estimator",
-        &["--wec-ids", "0", "--filter", "ekf"],
-    );
-    assert!(
-        d.wait_for_log("estimator", "estimator running", Duration::from_secs(60)),
-        "wec-estimator did not log `estimator running`\n{}",
-        d.log("estimator")
-    );
-    d.start(
-        "record",
-        "wec-record",
-        &[
-            "--topic",
-            "estimate",
-            "--wec",
-            "0",
-            "--filter",
-            "ekf",
-            "--out",
-            rust_csv.to_str().unwrap(),
-            "--duration",
-            "300",
-        ],
-    );
+    start_estimator_and_recorder(&mut d, &rust_csv);
     let mut cmd = Command::new(&exe);
     cmd.args(["--prefix", &d.prefix, "--wec", "0", "--filter", "ekf"])
         .args(["--duration", "300", "--record"])
         .arg(&c_csv);
     d.spawn("c", cmd);
-    assert!(
-        d.wait_for_log("record", RECORDER_READY, Duration::from_secs(60)),
-        "wec-record did not subscribe within 60 s\n{}",
-        d.log("record")
-    );
     assert!(
         d.wait_for_log("c", "ready:", Duration::from_secs(60)),
         "the C example did not subscribe within 60 s\n{}",
@@ -302,24 +272,7 @@ fn c_client_matches_wec_record() {
         &missing[..missing.len().min(10)],
         c.len()
     );
-    let mut textual = 0usize;
-    for (seq, r) in &rust {
-        let row = &c[seq];
-        for (i, col) in ESTIMATE_COLUMNS.iter().enumerate() {
-            if FLOAT_COLUMNS.contains(col) {
-                assert!(
-                    same_f64(&r[i], &row[i]),
-                    "seq {seq}: {col} differs: wec-record {} vs C {}",
-                    r[i],
-                    row[i]
-                );
-            } else {
-                // t_s (exact decimal text of the ns), flags and seq: the same text
-                assert_eq!(r[i], row[i], "seq {seq}: {col} differs");
-            }
-            textual += usize::from(r[i] == row[i]);
-        }
-    }
+    let textual = compare_with_record(&rust, &c, rust.keys(), "C");
     let fields = rust.len() * ESTIMATE_COLUMNS.len();
     assert_eq!(
         textual, fields,

@@ -27,11 +27,11 @@ use std::process::Command;
 use std::time::Duration;
 
 use wec_messages::*;
-use wec_tests::{Csv, Deployment, ESTIMATE_COLUMNS, by_seq, gaps, same_f64};
+use wec_tests::{
+    Csv, Deployment, ESTIMATE_COLUMNS, FLOAT_COLUMNS, by_seq, compare_with_record, gaps, same_f64,
+    start_estimator_and_recorder,
+};
 use wec_transport::{TopicPublisher, TopicSpec, monotonic_ns, open_node, sleep_until_monotonic_ns};
-
-/// Columns holding an f64 (the others are integers).
-const FLOAT_COLUMNS: [&str; 7] = ["t_s", "f_ex_n", "v_mps", "z_m", "var_f_ex", "var_v", "nis"];
 
 fn workspace_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -520,35 +520,8 @@ fn python_client_matches_wec_record() {
     let rust_csv = d.path("rust.csv");
     let python_csv = d.path("python.csv");
 
-    d.start("estimator", "wec-estimator", &["--wecs", "0"]);
-    assert!(
-        d.wait_for_log("estimator", "estimator running", Duration::from_secs(30)),
-        "wec-estimator did not log `estimator running`\n{}",
-        d.log("estimator")
-    );
-    d.start(
-        "record",
-        "wec-record",
-        &[
-            "--topic",
-            "estimate",
-            "--wec",
-            "0",
-            "--filter",
-            "ekf",
-            "--out",
-            rust_csv.to_str().unwrap(),
-            "--duration",
-            "120",
-        ],
-    );
+    start_estimator_and_recorder(&mut d, &rust_csv);
     start_controller(&mut d, &python_csv);
-    // wec-record logs `recording` once subscribed.
-    assert!(
-        d.wait_for_log("record", "recording", Duration::from_secs(30)),
-        "wec-record did not subscribe within 30 s\n{}",
-        d.log("record")
-    );
 
     d.start(
         "sim",
@@ -557,7 +530,7 @@ fn python_client_matches_wec_record() {
             "run",
             "--scenario",
             "s1",
-            "--wecs",
+            "--wec-count",
             "1",
             "--duration",
             "5",
@@ -589,30 +562,7 @@ fn python_client_matches_wec_record() {
         rust.len(),
         python.len()
     );
-    let mut textual = 0usize;
-    for seq in &common {
-        let (r, p) = (&rust[seq], &python[seq]);
-        for (i, col) in ESTIMATE_COLUMNS.iter().enumerate() {
-            if *col == "t_s" {
-                // Both write the sample time as exact decimal seconds (`0.009`): the same text.
-                assert_eq!(
-                    r[i], p[i],
-                    "seq {seq}: t_s differs: wec-record {} vs Python {}",
-                    r[i], p[i]
-                );
-            } else if FLOAT_COLUMNS.contains(col) {
-                assert!(
-                    same_f64(&r[i], &p[i]),
-                    "seq {seq}: {col} differs: wec-record {} vs Python {}",
-                    r[i],
-                    p[i]
-                );
-            } else {
-                assert_eq!(r[i], p[i], "seq {seq}: {col} differs");
-            }
-            textual += usize::from(r[i] == p[i]);
-        }
-    }
+    let textual = compare_with_record(&rust, &python, &common, "Python");
     let s = summary(&d, "python");
     eprintln!(
         "common seq {}..={} ({} rows) equal bit for bit; {textual} of {} fields also textually \
