@@ -52,7 +52,8 @@ pub struct InputRules {
     pub stale_after_periods: f64,
 }
 
-/// Tuning of one filter over the 7-state augmented model [z, v, q_r (4), f_ex].
+/// Tuning of one filter: process and measurement noise, initial variances, the settling rule,
+/// the model of the excitation force and (EKF) the nonlinear forces' options.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilterTuning {
@@ -63,9 +64,6 @@ pub struct FilterTuning {
     pub q_v_m2_per_s3: f64,
     /// Process noise intensity on each of the four radiation states, (their unit)^2/s.
     pub q_qr_per_s: f64,
-    /// Process noise intensity of the f_ex random walk, N^2/s: the one that sets the filters'
-    /// bandwidth.
-    pub q_f_n2_per_s: f64,
     /// Variance of the z measurement noise R, m^2.
     pub r_z_m2: f64,
     /// Initial variance of z, m^2 (the first measurement replaces it by R).
@@ -74,8 +72,6 @@ pub struct FilterTuning {
     pub p0_v_m2_per_s2: f64,
     /// Initial variance of each radiation state, (their unit)^2.
     pub p0_qr: f64,
-    /// Initial variance of f_ex, N^2.
-    pub p0_f_n2: f64,
     /// The estimate reports "converging" until sqrt(P[f_ex]) is below this and has settled.
     pub converged_std_f_ex_n: f64,
     /// Settled means: sqrt(P[f_ex]) changed by at most `settle_relative_change` of itself over
@@ -83,71 +79,244 @@ pub struct FilterTuning {
     pub settle_window_s: f64,
     /// See `settle_window_s` (a fraction, e.g. 0.01).
     pub settle_relative_change: f64,
+    /// How the filter models f_ex over time (`[ekf.excitation]`).
+    pub excitation: Excitation,
+    /// The EKF's options for the nonlinear forces (`[ekf.nonlinear]`): required for the EKF,
+    /// rejected for the KF, whose model is linear.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nonlinear: Option<NonlinearOptions>,
+}
+
+/// The filter's model of the excitation force (docs/model.md section 5). In TOML a table with
+/// `model = "random-walk"` or `model = "harmonic"` and that model's keys, and no other.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RawExcitation", into = "RawExcitation")]
+pub enum Excitation {
+    /// f_ex a random walk, one state (the paper's eq. 13).
+    RandomWalk(RandomWalkTuning),
+    /// f_ex the sum of N oscillators at fixed frequencies over the wave band, two states each.
+    Harmonic(HarmonicTuning),
+}
+
+/// The excitation table as written: the model's name and every model's keys, so that an
+/// unknown key is rejected (serde's tagged enums would let it through) and a key of the other
+/// model is named.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawExcitation {
+    model: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    q_f_n2_per_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    p0_f_n2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    components: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    band_rad_per_s: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    damping_ratio: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    q_n2_per_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    p0_n2: Option<f64>,
+}
+
+impl TryFrom<RawExcitation> for Excitation {
+    type Error = String;
+
+    fn try_from(r: RawExcitation) -> Result<Self, String> {
+        let need = |v: Option<f64>, key: &str| {
+            v.ok_or_else(|| format!("model = \"{}\" needs the key `{key}`", r.model))
+        };
+        let forbid = |present: bool, key: &str| {
+            if present {
+                Err(format!("`{key}` is not a key of model = \"{}\"", r.model))
+            } else {
+                Ok(())
+            }
+        };
+        match r.model.as_str() {
+            "random-walk" => {
+                forbid(r.components.is_some(), "components")?;
+                forbid(r.band_rad_per_s.is_some(), "band_rad_per_s")?;
+                forbid(r.damping_ratio.is_some(), "damping_ratio")?;
+                forbid(r.q_n2_per_s.is_some(), "q_n2_per_s")?;
+                forbid(r.p0_n2.is_some(), "p0_n2")?;
+                Ok(Excitation::RandomWalk(RandomWalkTuning {
+                    q_f_n2_per_s: need(r.q_f_n2_per_s, "q_f_n2_per_s")?,
+                    p0_f_n2: need(r.p0_f_n2, "p0_f_n2")?,
+                }))
+            }
+            "harmonic" => {
+                forbid(r.q_f_n2_per_s.is_some(), "q_f_n2_per_s")?;
+                forbid(r.p0_f_n2.is_some(), "p0_f_n2")?;
+                Ok(Excitation::Harmonic(HarmonicTuning {
+                    components: r
+                        .components
+                        .ok_or("model = \"harmonic\" needs the key `components`")?,
+                    band_rad_per_s: r
+                        .band_rad_per_s
+                        .ok_or("model = \"harmonic\" needs the key `band_rad_per_s`")?,
+                    damping_ratio: need(r.damping_ratio, "damping_ratio")?,
+                    q_n2_per_s: need(r.q_n2_per_s, "q_n2_per_s")?,
+                    p0_n2: need(r.p0_n2, "p0_n2")?,
+                }))
+            }
+            other => Err(format!(
+                "model = \"{other}\": must be \"harmonic\" or \"random-walk\""
+            )),
+        }
+    }
+}
+
+impl From<Excitation> for RawExcitation {
+    fn from(e: Excitation) -> Self {
+        let mut r = RawExcitation {
+            model: String::new(),
+            q_f_n2_per_s: None,
+            p0_f_n2: None,
+            components: None,
+            band_rad_per_s: None,
+            damping_ratio: None,
+            q_n2_per_s: None,
+            p0_n2: None,
+        };
+        match e {
+            Excitation::RandomWalk(rw) => {
+                r.model = "random-walk".into();
+                r.q_f_n2_per_s = Some(rw.q_f_n2_per_s);
+                r.p0_f_n2 = Some(rw.p0_f_n2);
+            }
+            Excitation::Harmonic(h) => {
+                r.model = "harmonic".into();
+                r.components = Some(h.components);
+                r.band_rad_per_s = Some(h.band_rad_per_s);
+                r.damping_ratio = Some(h.damping_ratio);
+                r.q_n2_per_s = Some(h.q_n2_per_s);
+                r.p0_n2 = Some(h.p0_n2);
+            }
+        }
+        r
+    }
+}
+
+/// The random walk f_ex_k = f_ex_{k-1} + w_k.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomWalkTuning {
+    /// Intensity of the random walk, N^2/s: the one that sets the filter's bandwidth.
+    pub q_f_n2_per_s: f64,
+    /// Initial variance of f_ex, N^2.
+    pub p0_f_n2: f64,
+}
+
+/// The harmonic model: f_ex = sum of c_i, each [c_i, s_i] rotating at w_i and decaying by
+/// exp(-zeta w_i Ts) per step, with white noise of intensity `q_n2_per_s` on both states.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HarmonicTuning {
+    /// Number of oscillators N, one of [`HARMONIC_COMPONENTS`].
+    pub components: usize,
+    /// [w_lo, w_hi], rad/s: the oscillators sit at the centres of N equal bins of this band.
+    pub band_rad_per_s: [f64; 2],
+    /// zeta of every oscillator (0 = undamped; a little damping forgets old amplitude).
+    pub damping_ratio: f64,
+    /// Process noise intensity on each c_i and s_i, N^2/s.
+    pub q_n2_per_s: f64,
+    /// Initial variance of each c_i and s_i, N^2.
+    pub p0_n2: f64,
+}
+
+/// The numbers of oscillators the filters are built for (static matrix sizes).
+pub const HARMONIC_COMPONENTS: [usize; 5] = [4, 6, 8, 10, 12];
+
+impl HarmonicTuning {
+    /// The oscillators' frequencies: the centres of `components` equal bins of the band, rad/s.
+    pub fn frequencies_rad_per_s(&self) -> impl Iterator<Item = f64> + '_ {
+        let [lo, hi] = self.band_rad_per_s;
+        let n = self.components;
+        let width = (hi - lo) / n as f64;
+        (0..n).map(move |i| lo + (i as f64 + 0.5) * width)
+    }
+}
+
+/// The friction law the EKF models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionModel {
+    /// The device's Coulomb + Stribeck + viscous law (`config/wec.toml`) with sign(v) replaced by
+    /// tanh(k v), k = `friction_sharpness_s_per_m`.
+    Smooth,
+    /// No friction in the filter's model.
+    None,
+}
+
+/// The velocity the EKF's drag acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DragVelocity {
+    /// v - v_f, with the water's heave velocity v_f rebuilt from the harmonic model's states
+    /// (as the plant and the sea do). Needs `excitation.model = "harmonic"`.
+    Relative,
+    /// v alone (v_f = 0: the paper's approximation).
+    Absolute,
+}
+
+/// The EKF's options for the nonlinear forces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NonlinearOptions {
+    /// Which friction law the filter models.
+    pub friction: FrictionModel,
+    /// k in tanh(k v), s/m (the paper's alpha; the plant's is sharper still).
+    pub friction_sharpness_s_per_m: f64,
+    /// The velocity the drag acts on.
+    pub drag_velocity: DragVelocity,
 }
 
 impl FilterTuning {
-    /// The names of the process noise intensities, in the state order [z, v, q_r1..q_r4, f_ex].
-    pub const Q_KEYS: [&'static str; 7] = [
-        "q_z_m2_per_s",
-        "q_v_m2_per_s3",
-        "q_qr_per_s",
-        "q_qr_per_s",
-        "q_qr_per_s",
-        "q_qr_per_s",
-        "q_f_n2_per_s",
-    ];
-    /// The names of the initial variances, in the state order.
-    pub const P0_KEYS: [&'static str; 7] = [
-        "p0_z_m2",
-        "p0_v_m2_per_s2",
-        "p0_qr",
-        "p0_qr",
-        "p0_qr",
-        "p0_qr",
-        "p0_f_n2",
-    ];
-
-    /// The process noise intensities in the state order [z, v, q_r1..q_r4, f_ex].
-    pub fn q_diag(&self) -> [f64; 7] {
-        let r = self.q_qr_per_s;
-        [
-            self.q_z_m2_per_s,
-            self.q_v_m2_per_s3,
-            r,
-            r,
-            r,
-            r,
-            self.q_f_n2_per_s,
-        ]
-    }
-
-    /// The initial variances in the state order.
-    pub fn p0_diag(&self) -> [f64; 7] {
-        let r = self.p0_qr;
-        [self.p0_z_m2, self.p0_v_m2_per_s2, r, r, r, r, self.p0_f_n2]
-    }
-
-    fn named_q(&self) -> [(&'static str, f64); 4] {
-        [
+    /// Every noise intensity with its key, for checks and reports.
+    pub fn named_q(&self) -> Vec<(&'static str, f64)> {
+        let mut q = vec![
             ("q_z_m2_per_s", self.q_z_m2_per_s),
             ("q_v_m2_per_s3", self.q_v_m2_per_s3),
             ("q_qr_per_s", self.q_qr_per_s),
-            ("q_f_n2_per_s", self.q_f_n2_per_s),
-        ]
+        ];
+        match &self.excitation {
+            Excitation::RandomWalk(rw) => q.push(("excitation.q_f_n2_per_s", rw.q_f_n2_per_s)),
+            Excitation::Harmonic(h) => q.push(("excitation.q_n2_per_s", h.q_n2_per_s)),
+        }
+        q
     }
 
-    fn named_p0(&self) -> [(&'static str, f64); 4] {
-        [
+    /// Every initial variance with its key.
+    pub fn named_p0(&self) -> Vec<(&'static str, f64)> {
+        let mut p = vec![
             ("p0_z_m2", self.p0_z_m2),
             ("p0_v_m2_per_s2", self.p0_v_m2_per_s2),
             ("p0_qr", self.p0_qr),
-            ("p0_f_n2", self.p0_f_n2),
-        ]
+        ];
+        match &self.excitation {
+            Excitation::RandomWalk(rw) => p.push(("excitation.p0_f_n2", rw.p0_f_n2)),
+            Excitation::Harmonic(h) => p.push(("excitation.p0_n2", h.p0_n2)),
+        }
+        p
+    }
+
+    /// The excitation model's name as configured ("random-walk", "harmonic").
+    pub fn excitation_name(&self) -> &'static str {
+        match self.excitation {
+            Excitation::RandomWalk(_) => "random-walk",
+            Excitation::Harmonic(_) => "harmonic",
+        }
     }
 }
 
 /// The shipped `config/estimator.toml`.
 pub const BUILTIN_ESTIMATOR_TOML: &str = include_str!("../estimator.toml");
+/// The shipped `config/estimator-random-walk.toml`: the paper's random-walk excitation model,
+/// the baseline the harmonic default is compared with.
+pub const RANDOM_WALK_ESTIMATOR_TOML: &str = include_str!("../estimator-random-walk.toml");
 
 impl Default for EstimatorConfig {
     fn default() -> Self {
@@ -156,6 +325,17 @@ impl Default for EstimatorConfig {
             &Origin::Builtin("config/estimator.toml"),
         )
         .expect("the shipped config/estimator.toml is valid (tested)")
+    }
+}
+
+impl EstimatorConfig {
+    /// The shipped random-walk configuration (`config/estimator-random-walk.toml`).
+    pub fn random_walk() -> Self {
+        Self::from_toml(
+            RANDOM_WALK_ESTIMATOR_TOML,
+            &Origin::Builtin("config/estimator-random-walk.toml"),
+        )
+        .expect("the shipped config/estimator-random-walk.toml is valid (tested)")
     }
 }
 
@@ -255,50 +435,107 @@ impl EstimatorConfig {
         )?;
 
         for (name, t) in [("ekf", &self.ekf), ("kf", &self.kf)] {
-            for (key, q) in t.named_q() {
-                v.check(
-                    q.is_finite() && q > 0.0,
-                    &format!("{name}.{key}"),
-                    q,
-                    "must be a finite number > 0 (Q must be positive definite)",
-                )?;
-            }
-            v.check(
-                t.r_z_m2.is_finite() && t.r_z_m2 > 0.0,
-                &format!("{name}.r_z_m2"),
-                t.r_z_m2,
-                "must be a finite number of m^2 > 0 (R must be positive definite)",
-            )?;
-            for (key, p) in t.named_p0() {
-                v.check(
-                    p.is_finite() && p > 0.0,
-                    &format!("{name}.{key}"),
-                    p,
-                    "must be a finite number > 0 (P0 must be positive definite)",
-                )?;
-            }
-            v.positive(
-                &format!("{name}.converged_std_f_ex_n"),
-                t.converged_std_f_ex_n,
-                "N",
-            )?;
-            v.within(
-                &format!("{name}.settle_window_s"),
-                t.settle_window_s,
-                0.001,
-                60.0,
-                "s",
-            )?;
-            v.within(
-                &format!("{name}.settle_relative_change"),
-                t.settle_relative_change,
-                1e-9,
-                1.0,
-                "(fraction)",
-            )?;
+            validate_tuning(&v, name, t)?;
         }
         Ok(())
     }
+}
+
+/// The rules of one filter's tuning (`name` is "ekf" or "kf").
+fn validate_tuning(v: &Validator<'_>, name: &str, t: &FilterTuning) -> Result<(), ConfigError> {
+    for (key, q) in t.named_q() {
+        v.check(
+            q.is_finite() && q > 0.0,
+            &format!("{name}.{key}"),
+            q,
+            "must be a finite number > 0 (Q must be positive definite)",
+        )?;
+    }
+    v.check(
+        t.r_z_m2.is_finite() && t.r_z_m2 > 0.0,
+        &format!("{name}.r_z_m2"),
+        t.r_z_m2,
+        "must be a finite number of m^2 > 0 (R must be positive definite)",
+    )?;
+    for (key, p) in t.named_p0() {
+        v.check(
+            p.is_finite() && p > 0.0,
+            &format!("{name}.{key}"),
+            p,
+            "must be a finite number > 0 (P0 must be positive definite)",
+        )?;
+    }
+    v.positive(
+        &format!("{name}.converged_std_f_ex_n"),
+        t.converged_std_f_ex_n,
+        "N",
+    )?;
+    v.within(
+        &format!("{name}.settle_window_s"),
+        t.settle_window_s,
+        0.001,
+        60.0,
+        "s",
+    )?;
+    v.within(
+        &format!("{name}.settle_relative_change"),
+        t.settle_relative_change,
+        1e-9,
+        1.0,
+        "(fraction)",
+    )?;
+    if let Excitation::Harmonic(h) = &t.excitation {
+        v.check(
+            HARMONIC_COMPONENTS.contains(&h.components),
+            &format!("{name}.excitation.components"),
+            h.components,
+            &format!("must be one of {HARMONIC_COMPONENTS:?}"),
+        )?;
+        let [lo, hi] = h.band_rad_per_s;
+        v.check(
+            lo.is_finite() && hi.is_finite() && 0.0 < lo && lo < hi && hi <= 20.0,
+            &format!("{name}.excitation.band_rad_per_s"),
+            format!("[{lo}, {hi}]"),
+            "must be [w_lo, w_hi] with 0 < w_lo < w_hi <= 20 rad/s",
+        )?;
+        v.within(
+            &format!("{name}.excitation.damping_ratio"),
+            h.damping_ratio,
+            0.0,
+            0.5,
+            "",
+        )?;
+    }
+    match (name, &t.nonlinear) {
+        ("kf", Some(_)) => v.check(
+            false,
+            "kf.nonlinear",
+            "{ ... }",
+            "the KF's model is linear (no drag, no friction): remove [kf.nonlinear]",
+        )?,
+        ("ekf", None) => v.check(
+            false,
+            "ekf.nonlinear",
+            "(missing)",
+            "is required: friction, friction_sharpness_s_per_m, drag_velocity",
+        )?,
+        (_, Some(n)) => {
+            v.positive(
+                &format!("{name}.nonlinear.friction_sharpness_s_per_m"),
+                n.friction_sharpness_s_per_m,
+                "s/m",
+            )?;
+            v.check(
+                n.drag_velocity == DragVelocity::Absolute
+                    || matches!(t.excitation, Excitation::Harmonic(_)),
+                &format!("{name}.nonlinear.drag_velocity"),
+                "\"relative\"",
+                "needs excitation.model = \"harmonic\" (a random walk has no wave to take v_f from)",
+            )?;
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 /// The iceoryx2 prefix: a short file-name-safe word.
@@ -342,8 +579,12 @@ mod tests {
 
     #[test]
     fn rejects_q_and_r_not_positive_definite() {
-        let e = with(|t| t.replacen("q_f_n2_per_s = ", "q_f_n2_per_s = -", 1)).unwrap_err();
-        assert!(e.to_string().contains("`ekf.q_f_n2_per_s` = -4"), "{e}");
+        let e = with(|t| t.replacen("q_n2_per_s = ", "q_n2_per_s = -", 1)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`ekf.excitation.q_n2_per_s` = -14800000"),
+            "{e}"
+        );
         let e = with(|t| t.replacen("[ekf]\n", "[ekf]\nq_diag = [1.0]\n", 1)).unwrap_err();
         assert!(
             e.to_string().contains("q_diag"),
@@ -352,6 +593,64 @@ mod tests {
         let e = with(|t| t.replacen("r_z_m2 = ", "r_z_m2 = -", 1)).unwrap_err();
         assert!(e.to_string().contains("`ekf.r_z_m2` = -"), "{e}");
         assert!(e.to_string().contains("R must be positive definite"), "{e}");
+    }
+
+    #[test]
+    fn excitation_models_and_their_rules() {
+        let rw = EstimatorConfig::random_walk();
+        assert_eq!(rw.ekf.excitation_name(), "random-walk");
+        assert_eq!(EstimatorConfig::default().ekf.excitation_name(), "harmonic");
+        let e = with(|t| t.replacen("components = 12", "components = 7", 1)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`ekf.excitation.components` = 7: must be one of [4, 6, 8, 10, 12]"),
+            "{e}"
+        );
+        let e = with(|t| {
+            t.replacen(
+                "band_rad_per_s = [0.4, 2.0]",
+                "band_rad_per_s = [2.0, 0.4]",
+                1,
+            )
+        })
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("ekf.excitation.band_rad_per_s"),
+            "{e}"
+        );
+        let e = with(|t| {
+            t.replacen(
+                "model = \"harmonic\"\ncomponents",
+                "model = \"ar\"\ncomponents",
+                1,
+            )
+        })
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("ar"),
+            "an unknown model is named: {e}"
+        );
+        let e = with(|t| t.replacen("p0_n2 = ", "p0_n = 1.0\np0_n2 = ", 1)).unwrap_err();
+        assert!(
+            e.to_string().contains("p0_n"),
+            "an unknown key is named: {e}"
+        );
+        let e = with(|t| format!("{t}\n[kf.nonlinear]\nfriction = \"none\"\nfriction_sharpness_s_per_m = 1.0\ndrag_velocity = \"absolute\"\n"))
+            .unwrap_err();
+        assert!(e.to_string().contains("`kf.nonlinear`"), "{e}");
+        let e = EstimatorConfig::from_toml(
+            &RANDOM_WALK_ESTIMATOR_TOML.replace(
+                "drag_velocity = \"absolute\"",
+                "drag_velocity = \"relative\"",
+            ),
+            &Origin::File("e.toml".into()),
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("`ekf.nonlinear.drag_velocity`")
+                && e.to_string().contains("harmonic"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -72,8 +72,6 @@ pub struct Friction {
     pub viscous_n_s_per_m: f64,
     /// v_s: Stribeck velocity.
     pub stribeck_velocity_mps: f64,
-    /// alpha: the estimator's smooth sign, tanh(alpha v).
-    pub estimator_sharpness_s_per_m: f64,
     /// The plant's sharp sign, tanh(k v) with k large: regularised only for the integrator.
     pub plant_sharpness_s_per_m: f64,
 }
@@ -198,11 +196,6 @@ impl WecConfig {
             "friction.stribeck_velocity_mps",
             fr.stribeck_velocity_mps,
             "m/s",
-        )?;
-        v.positive(
-            "friction.estimator_sharpness_s_per_m",
-            fr.estimator_sharpness_s_per_m,
-            "s/m",
         )?;
         v.positive(
             "friction.plant_sharpness_s_per_m",

@@ -57,6 +57,7 @@ fn warm_channel() -> (Channel, u64) {
     let filter = Filter::new(
         FilterKind::Ekf,
         &wec,
+        &wec_model::HydroTable::default(),
         est.tuning(FilterKind::Ekf),
         wec.sensors.period_s,
     )

@@ -148,6 +148,8 @@ fn open_channels(
     let est = &settings.estimator;
     let d = &est.daemon;
     let period_s = settings.wec.sensors.period_s;
+    // The shipped floater's hydrodynamic table: the harmonic models' excitation coefficients.
+    let hydro = wec_model::HydroTable::default();
     let mut sensors = Vec::with_capacity(d.wecs.len());
     let mut wecs: Vec<WecOutputs> = Vec::with_capacity(d.wecs.len());
     for &id in &d.wecs {
@@ -157,7 +159,7 @@ fn open_channels(
         )?);
         let mut outputs = Vec::with_capacity(d.filters.len());
         for &kind in &d.filters {
-            let filter = Filter::new(kind, &settings.wec, est.tuning(kind), period_s)?;
+            let filter = Filter::new(kind, &settings.wec, &hydro, est.tuning(kind), period_s)?;
             outputs.push(Output {
                 channel: Channel::new(id, filter, est.input.clone()),
                 estimates: TopicPublisher::open(node, &estimate_service(id, kind))?,

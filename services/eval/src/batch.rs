@@ -26,6 +26,7 @@ use wec_formats::csv::{
     CsvError, CsvWriter, ESTIMATES_HEADER, SensorsCsvReader, TruthCsvReader, ValueRule,
 };
 use wec_messages::{ESTIMATE_CONVERGING, Estimate};
+use wec_model::HydroTable;
 
 use crate::feed;
 use crate::score::{Scorer, Scores};
@@ -90,6 +91,8 @@ pub struct BatchOptions {
     pub transient_s: Option<f64>,
     /// The WEC (its `sensors.period_s` is replaced by the file's).
     pub wec: WecConfig,
+    /// The floater's hydrodynamic table (the harmonic models' excitation coefficients).
+    pub hydro: HydroTable,
     /// Tuning and input rules.
     pub estimator: EstimatorConfig,
 }
@@ -375,10 +378,11 @@ pub fn run_filter<E: From<BatchError>>(
     rec: &SensorRecord,
     filter: FilterKind,
     wec: &WecConfig,
+    hydro: &HydroTable,
     estimator: &EstimatorConfig,
     mut sink: impl FnMut(usize, &Estimate) -> Result<(), E>,
 ) -> Result<Counters, E> {
-    let mut channel = feed::channel(filter, wec, estimator).map_err(BatchError::from)?;
+    let mut channel = feed::channel(filter, wec, hydro, estimator).map_err(BatchError::from)?;
     for i in 0..rec.len() {
         let s =
             feed::sensor_sample_ns(rec.seq[i], rec.sample_time_ns[i], rec.z_m[i], rec.f_em_n[i]);
@@ -481,19 +485,26 @@ pub fn run(opts: &BatchOptions) -> Result<BatchOutcome, BatchError> {
     let mut out = CsvWriter::create(&opts.out, ESTIMATES_HEADER)?;
     let mut converged_at_s = None;
     let mut estimates = 0;
-    let counters = run_filter(&rec, opts.filter, &wec, &opts.estimator, |i, e| {
-        out.write_estimate(e).map_err(write_error)?;
-        estimates += 1;
-        if converged_at_s.is_none() && e.flags & ESTIMATE_CONVERGING == 0 {
-            converged_at_s = Some(rec.t_s[i]);
-        }
-        if let (Some(s), Some((t, map))) = (scorer.as_mut(), truth.as_ref())
-            && let Some(j) = map[i]
-        {
-            s.push(rec.t_s[i], t.f_ex_n[j], t.v_mps[j], e.f_ex_n, e.v_mps);
-        }
-        Ok::<(), BatchError>(())
-    })?;
+    let counters = run_filter(
+        &rec,
+        opts.filter,
+        &wec,
+        &opts.hydro,
+        &opts.estimator,
+        |i, e| {
+            out.write_estimate(e).map_err(write_error)?;
+            estimates += 1;
+            if converged_at_s.is_none() && e.flags & ESTIMATE_CONVERGING == 0 {
+                converged_at_s = Some(rec.t_s[i]);
+            }
+            if let (Some(s), Some((t, map))) = (scorer.as_mut(), truth.as_ref())
+                && let Some(j) = map[i]
+            {
+                s.push(rec.t_s[i], t.f_ex_n[j], t.v_mps[j], e.f_ex_n, e.v_mps);
+            }
+            Ok::<(), BatchError>(())
+        },
+    )?;
     out.flush().map_err(write_error)?;
     let scores = match scorer {
         Some(s) => Some((

@@ -9,6 +9,7 @@ use wec_config::{EstimatorConfig, FilterKind, WecConfig};
 use wec_filters::channel::Channel;
 use wec_filters::{BuildError, Filter};
 use wec_messages::{Estimate, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample};
+use wec_model::HydroTable;
 
 /// The WEC id of every offline sample.
 pub const OFFLINE_WEC_ID: u32 = 0;
@@ -43,9 +44,16 @@ pub fn sensor_sample_ns(seq: u64, sample_time_ns: u64, z_m: f64, f_em_n: f64) ->
 pub fn channel(
     choice: FilterKind,
     wec: &WecConfig,
+    hydro: &HydroTable,
     estimator: &EstimatorConfig,
 ) -> Result<Channel, BuildError> {
-    let filter = Filter::new(choice, wec, estimator.tuning(choice), wec.sensors.period_s)?;
+    let filter = Filter::new(
+        choice,
+        wec,
+        hydro,
+        estimator.tuning(choice),
+        wec.sensors.period_s,
+    )?;
     Ok(Channel::new(
         OFFLINE_WEC_ID,
         filter,

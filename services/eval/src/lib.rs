@@ -31,9 +31,11 @@
 pub mod batch;
 pub mod csv;
 pub mod feed;
+pub mod generalise;
 pub mod plot;
 pub mod report;
 pub mod run;
 pub mod score;
 pub mod table;
 pub mod targets;
+pub mod tune;

@@ -9,7 +9,7 @@ use wec_config::{ConfigError, EstimatorConfig, FilterKind, Scenario, WecConfig};
 use wec_eval::batch::{self, BatchError, BatchOptions};
 use wec_eval::report::{self, Sources};
 use wec_eval::run::{self, EvalError, EvalSettings};
-use wec_eval::{feed, table, targets};
+use wec_eval::{feed, table, targets, tune};
 use wec_model::HydroTable;
 use wec_plant::PlantError;
 use wec_process::cli::{self, Failure};
@@ -40,6 +40,178 @@ enum Command {
     /// The default command (the same as giving no subcommand).
     Evaluate(EvalArgs),
     Batch(BatchArgs),
+    Tune(TuneArgs),
+    Seeds(SeedsArgs),
+    Mismatch(MismatchArgs),
+}
+
+/// Score both filters on fresh seeds, several per scenario (mean [min, max]): the buoy indices
+/// from --first-seed on, which tuned nothing (the shipped tuning came from index 1001's
+/// records). Writes seeds.md and seeds.json into --out.
+#[derive(Debug, Clone, clap::Args)]
+struct SeedsArgs {
+    /// Scenarios, as for the default command.
+    #[arg(long, value_name = "NAME|FILE|all", default_value = "all")]
+    scenario: String,
+    /// Seeds per scenario.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    seeds: u32,
+    /// The first buoy index scored.
+    #[arg(long, value_name = "INDEX", default_value_t = wec_eval::generalise::FIRST_SCORING_SEED_INDEX)]
+    first_seed: u32,
+    #[command(flatten)]
+    common: RunArgs,
+}
+
+/// Score both filters on a plant that differs from the filter's model: mass +-10 %, drag
+/// coefficient +-50 %, friction force +-50 %, radiation output +-20 %, sensor noise x4, and
+/// (with S2) friction modelled on the frictionless device. Writes mismatch.md and
+/// mismatch.json into --out.
+#[derive(Debug, Clone, clap::Args)]
+struct MismatchArgs {
+    /// Scenarios, as for the default command.
+    #[arg(long, value_name = "NAME|FILE|all", default_value = "all")]
+    scenario: String,
+    /// The buoy index (seeds) scored.
+    #[arg(long, value_name = "INDEX", default_value_t = wec_eval::generalise::FIRST_SCORING_SEED_INDEX)]
+    seed: u32,
+    #[command(flatten)]
+    common: RunArgs,
+}
+
+/// What the generalisation commands share.
+#[derive(Debug, Clone, clap::Args)]
+struct RunArgs {
+    /// Simulated duration per run, s.
+    #[arg(long, value_name = "SECONDS", default_value_t = run::DEFAULT_DURATION_S)]
+    duration: f64,
+    /// Initial transient not scored, s.
+    #[arg(long, value_name = "SECONDS", default_value_t = run::DEFAULT_TRANSIENT_S)]
+    transient: f64,
+    /// Output directory.
+    #[arg(long, value_name = "DIR", default_value = "report")]
+    out: PathBuf,
+    /// Runs in parallel; default: the available cores.
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+    #[command(flatten)]
+    config: ConfigArgs,
+}
+
+impl RunArgs {
+    fn settings(&self) -> anyhow::Result<(EvalSettings, usize)> {
+        let (wec, estimator) = self.config.load()?;
+        let settings = EvalSettings {
+            wec,
+            estimator,
+            hydro: self.config.hydro()?,
+            duration_s: self.duration,
+            transient_s: self.transient,
+            window_start_s: None,
+            plant_wec: None,
+            filter_wec: None,
+        };
+        settings.validate()?;
+        let jobs = self.jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+        });
+        if jobs == 0 {
+            return Err(UsageError("--jobs 0: must be at least 1".into()).into());
+        }
+        std::fs::create_dir_all(&self.out)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", self.out.display()))?;
+        Ok((settings, jobs))
+    }
+
+    fn write(&self, name: &str, markdown: &str, json: String) -> anyhow::Result<()> {
+        for (file, text) in [
+            (format!("{name}.md"), markdown.to_string()),
+            (format!("{name}.json"), json),
+        ] {
+            let path = self.out.join(file);
+            std::fs::write(&path, text)
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+        }
+        println!(
+            "wrote {} and {}",
+            self.out.join(format!("{name}.md")).display(),
+            self.out.join(format!("{name}.json")).display()
+        );
+        Ok(())
+    }
+}
+
+fn describe_tuning(settings: &EvalSettings) -> String {
+    let t = |f: &wec_config::FilterTuning| match &f.excitation {
+        wec_config::estimator::Excitation::RandomWalk(_) => "random walk".to_string(),
+        wec_config::estimator::Excitation::Harmonic(h) => {
+            format!("harmonic, {} oscillators", h.components)
+        }
+    };
+    format!(
+        "EKF: {}; KF: {}",
+        t(&settings.estimator.ekf),
+        t(&settings.estimator.kf)
+    )
+}
+
+fn seeds(args: &SeedsArgs) -> anyhow::Result<()> {
+    let (settings, jobs) = args.common.settings()?;
+    if args.seeds == 0 {
+        return Err(UsageError("--seeds 0: must be at least 1".into()).into());
+    }
+    let scenarios = scenarios(&args.scenario)?;
+    let last = args.first_seed + args.seeds - 1;
+    println!(
+        "wec-eval seeds: {} scenario(s) x buoy indices {}..={last}, {} s each, scored after {} s ({})",
+        scenarios.len(),
+        args.first_seed,
+        settings.duration_s,
+        settings.transient_s,
+        describe_tuning(&settings)
+    );
+    let (rows, _) =
+        wec_eval::generalise::seeds(&scenarios, &settings, args.first_seed, args.seeds, jobs)?;
+    let table = wec_eval::generalise::seeds_table(&rows);
+    println!("\npercent, mean [min, max] over the seeds\n{table}");
+    let md = format!(
+        "# Fresh seeds\n\n{} s per run scored after {} s; buoy indices {}..={last} of each scenario \
+         (seeds derived by `Scenario::for_wec`; the shipped tuning came from index {}'s records, \
+         without truth). {}.\n\npercent, mean [min, max] over the seeds\n\n{table}",
+        settings.duration_s,
+        settings.transient_s,
+        args.first_seed,
+        wec_eval::generalise::TUNING_SEED_INDEX,
+        describe_tuning(&settings)
+    );
+    let json = serde_json::to_string_pretty(&rows).unwrap_or_default() + "\n";
+    args.common.write("seeds", &md, json)
+}
+
+fn mismatch(args: &MismatchArgs) -> anyhow::Result<()> {
+    let (settings, jobs) = args.common.settings()?;
+    let scenarios = scenarios(&args.scenario)?;
+    println!(
+        "wec-eval mismatch: {} scenario(s) at buoy index {}, {} s each, scored after {} s ({})",
+        scenarios.len(),
+        args.seed,
+        settings.duration_s,
+        settings.transient_s,
+        describe_tuning(&settings)
+    );
+    let rows = wec_eval::generalise::mismatch(&scenarios, &settings, args.seed, jobs)?;
+    let table = wec_eval::generalise::mismatch_table(&rows);
+    println!("\npercent; the plant as named, the filters nominal\n{table}");
+    let md = format!(
+        "# Model mismatch\n\nThe plant's device as named, the filters' model nominal \
+         (config/wec.toml). {} s per run scored after {} s, buoy index {}. {}.\n\n{table}",
+        settings.duration_s,
+        settings.transient_s,
+        args.seed,
+        describe_tuning(&settings)
+    );
+    let json = serde_json::to_string_pretty(&rows).unwrap_or_default() + "\n";
+    args.common.write("mismatch", &md, json)
 }
 
 /// Configuration files shared by both commands.
@@ -53,6 +225,10 @@ struct ConfigArgs {
     /// config/estimator.toml.
     #[arg(long, value_name = "FILE")]
     estimator_config: Option<PathBuf>,
+    /// Hydrodynamic table of the floater (Capytaine CSV): the plant's, and the harmonic
+    /// models' excitation coefficients; default: the built-in one.
+    #[arg(long, value_name = "FILE")]
+    hydro: Option<PathBuf>,
 }
 
 impl ConfigArgs {
@@ -61,6 +237,13 @@ impl ConfigArgs {
             WecConfig::load_or_default(self.wec_config.as_deref())?,
             EstimatorConfig::load_or_default(self.estimator_config.as_deref())?,
         ))
+    }
+
+    fn hydro(&self) -> Result<HydroTable, ConfigError> {
+        match &self.hydro {
+            Some(p) => HydroTable::load(p),
+            None => Ok(HydroTable::default()),
+        }
     }
 }
 
@@ -86,9 +269,6 @@ struct EvalArgs {
     /// Scenarios run in parallel; default: the available cores.
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
-    /// Hydrodynamic table of the plant (Capytaine CSV); default: the built-in one.
-    #[arg(long, value_name = "FILE")]
-    hydro: Option<PathBuf>,
     #[command(flatten)]
     config: ConfigArgs,
 }
@@ -142,6 +322,46 @@ struct BatchArgs {
     config: ConfigArgs,
 }
 
+/// Tune the filters' noise (and the harmonic model's size and band) from sensor records alone,
+/// by maximum likelihood of the innovations (no truth needed), and write a complete
+/// estimator.toml that `wec-estimator --estimator-config` and `wec-eval --estimator-config` take
+/// as it is. Prints each improvement as it is found and the criterion's value.
+#[derive(Debug, Clone, clap::Args)]
+struct TuneArgs {
+    /// A sensors CSV (`wec-sim record`'s sensors.csv, or a bridge's record); repeat for
+    /// several records: the criterion is their mean.
+    #[arg(long, value_name = "FILE", required = true)]
+    sensors: Vec<PathBuf>,
+    /// The estimator.toml to write.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// The filters to tune (the others keep the starting configuration's tuning).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [FilterArg::Ekf, FilterArg::Kf])]
+    filter: Vec<FilterArg>,
+    /// The excitation model to tune: the starting configuration's, or one of these (starting
+    /// from the shipped configuration of that model).
+    #[arg(long, value_enum)]
+    model: Option<ModelArg>,
+    /// Only the noise intensities: keep the harmonic model's oscillator count and band.
+    #[arg(long)]
+    noise_only: bool,
+    /// Seconds of each record the criterion skips (the filter's start), s.
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
+    transient: f64,
+    /// Model the device as in this scenario (the filter drops the forces it switches off).
+    #[arg(long, value_name = "NAME|FILE")]
+    scenario: Option<String>,
+    #[command(flatten)]
+    config: ConfigArgs,
+}
+
+/// An excitation model on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ModelArg {
+    Harmonic,
+    RandomWalk,
+}
+
 /// A flag value that parses but cannot be used (exit code 2).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -166,10 +386,7 @@ fn scenarios(spec: &str) -> anyhow::Result<Vec<Scenario>> {
 
 fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
     let (wec, estimator) = args.config.load()?;
-    let hydro = match &args.hydro {
-        Some(p) => HydroTable::load(p)?,
-        None => HydroTable::default(),
-    };
+    let hydro = args.config.hydro()?;
     let scenarios = scenarios(&args.scenario)?;
     let settings = EvalSettings {
         wec,
@@ -178,6 +395,8 @@ fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
         duration_s: args.duration,
         transient_s: args.transient,
         window_start_s: args.window_start,
+        plant_wec: None,
+        filter_wec: None,
     };
     settings.validate()?;
     let jobs = args.jobs.unwrap_or_else(|| {
@@ -222,7 +441,10 @@ fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
     let sources = Sources {
         wec: show(&args.config.wec_config, "config/wec.toml"),
         estimator: show(&args.config.estimator_config, "config/estimator.toml"),
-        hydro: show(&args.hydro, "config/hydro/cylinder_r2.5_t1.5_capytaine.csv"),
+        hydro: show(
+            &args.config.hydro,
+            "config/hydro/cylinder_r2.5_t1.5_capytaine.csv",
+        ),
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
     let written = report::write(&args.out, &runs, &settings, &sources, &checks)?;
@@ -254,6 +476,7 @@ fn batch(args: &BatchArgs) -> anyhow::Result<()> {
         truth: args.truth.clone(),
         transient_s: args.transient,
         wec,
+        hydro: args.config.hydro()?,
         estimator,
     };
     let o = batch::run(&opts)?;
@@ -297,6 +520,68 @@ fn batch(args: &BatchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn tune(args: &TuneArgs) -> anyhow::Result<()> {
+    let (mut wec, mut base) = args.config.load()?;
+    if let Some(s) = &args.scenario {
+        wec = wec_filters::modelled_wec(&wec, &Scenario::resolve(s)?);
+    }
+    match (args.model, base.ekf.excitation_name()) {
+        (Some(ModelArg::Harmonic), "random-walk") => {
+            let d = EstimatorConfig::default();
+            (base.ekf, base.kf) = (d.ekf, d.kf);
+        }
+        (Some(ModelArg::RandomWalk), "harmonic") => {
+            let d = EstimatorConfig::random_walk();
+            (base.ekf, base.kf) = (d.ekf, d.kf);
+        }
+        _ => {}
+    }
+    let mut filters: Vec<FilterKind> = args.filter.iter().map(|f| FilterKind::from(*f)).collect();
+    filters.dedup();
+    let opts = tune::TuneOptions {
+        sensors: args.sensors.clone(),
+        filters,
+        base,
+        wec,
+        hydro: args.config.hydro()?,
+        transient_s: args.transient,
+        search_structure: !args.noise_only,
+    };
+    eprintln!(
+        "wec-eval tune: {} record(s), criterion: mean innovation log-likelihood per sample after {} s",
+        opts.sensors.len(),
+        opts.transient_s
+    );
+    let tuned = tune::tune(&opts)?;
+    let cfg = tune::tuned_config(&opts.base, &tuned);
+    cfg.validate(&wec_config::Origin::Builtin("the tuned configuration"))?;
+    let text = tune::config_text(&cfg, &tuned, &opts.sensors);
+    std::fs::write(&args.out, &text)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", args.out.display()))?;
+    for t in &tuned {
+        println!(
+            "{}: {} model, log-likelihood {:.6} per sample (start {:.6}, {} evaluations)",
+            t.filter.as_str(),
+            t.tuning.excitation_name(),
+            t.log_likelihood,
+            t.start_log_likelihood,
+            t.evaluations
+        );
+        for (k, v) in t.tuning.named_q() {
+            println!("  {k} = {v:e}");
+        }
+        println!("  r_z_m2 = {:e}", t.tuning.r_z_m2);
+        if let wec_config::estimator::Excitation::Harmonic(h) = &t.tuning.excitation {
+            println!(
+                "  components = {}, band_rad_per_s = {:?}",
+                h.components, h.band_rad_per_s
+            );
+        }
+    }
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
 /// The project's exit-code convention (`wec_process::cli`): configuration, usage and input
 /// errors (a bad file, scenario or flag value, a CSV row that breaks a rule) exit 2 with one
 /// line; anything else 1.
@@ -309,6 +594,11 @@ fn failure(e: anyhow::Error) -> Failure {
                 .is_some_and(|e| e.exit_code() == 2)
             || c.downcast_ref::<BatchError>()
                 .is_some_and(|e| e.exit_code() == 2)
+            || c.downcast_ref::<tune::TuneError>()
+                .is_some_and(|e| match e {
+                    tune::TuneError::Batch(b) => b.exit_code() == 2,
+                    _ => true,
+                })
     });
     if usage {
         Failure::Usage(e)
@@ -325,6 +615,9 @@ fn main() -> ExitCode {
         None => evaluate(&cli.evaluate),
         Some(Command::Evaluate(args)) => evaluate(args),
         Some(Command::Batch(args)) => batch(args),
+        Some(Command::Tune(args)) => tune(args),
+        Some(Command::Seeds(args)) => seeds(args),
+        Some(Command::Mismatch(args)) => mismatch(args),
     };
     cli::exit_code(result.map_err(failure))
 }

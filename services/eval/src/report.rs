@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
+use wec_config::estimator::Excitation;
 use wec_config::{FilterTuning, Load, Scenario};
 
 use crate::feed::filter_name;
@@ -166,18 +167,36 @@ fn yes_no(b: bool) -> &'static str {
     if b { "yes" } else { "no" }
 }
 
-fn list(v: &[f64]) -> String {
-    let items: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
-    format!("[{}]", items.join(", "))
-}
-
 fn tuning_rows(out: &mut String, name: &str, t: &FilterTuning) {
+    let named = |v: Vec<(&str, f64)>| {
+        v.into_iter()
+            .map(|(k, x)| format!("{k} = {x:e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let model = match &t.excitation {
+        Excitation::RandomWalk(_) => "random walk".to_string(),
+        Excitation::Harmonic(h) => format!(
+            "harmonic: {} oscillators over {}..{} rad/s, zeta {}",
+            h.components, h.band_rad_per_s[0], h.band_rad_per_s[1], h.damping_ratio
+        ),
+    };
+    let nonlinear = t
+        .nonlinear
+        .as_ref()
+        .map_or("linear model".to_string(), |n| {
+            format!(
+                "friction {:?} (k = {} s/m), drag on {:?} velocity",
+                n.friction, n.friction_sharpness_s_per_m, n.drag_velocity
+            )
+            .to_lowercase()
+        });
     let _ = writeln!(
         out,
-        "| {name} | `{}` | {:e} | `{}` | {} |",
-        list(&t.q_diag()),
+        "| {name} | {model} | {nonlinear} | {} | {:e} | {} | {} |",
+        named(t.named_q()),
         t.r_z_m2,
-        list(&t.p0_diag()),
+        named(t.named_p0()),
         t.converged_std_f_ex_n
     );
 }
@@ -347,9 +366,8 @@ fn settings_section(
 fn tuning_section(o: &mut String, settings: &EvalSettings) {
     let _ = writeln!(
         o,
-        "Filter tuning (states x = [z, v, q_r1..q_r4, f_ex]; Q_k = Ts q, q from the named keys \
-         q_z_m2_per_s, q_v_m2_per_s3, q_qr_per_s (each radiation state), q_f_n2_per_s):\n\n\
-         | filter | q (units^2/s, state order) | r_z (m^2) | p0 (state order) | converged below sqrt(P_f_ex) (N) |\n|---|---|---|---|---:|"
+        "Filter tuning (the keys of config/estimator.toml; Q_k = Ts q):\n\n\
+         | filter | excitation model | nonlinear forces | q (units^2/s) | r_z (m^2) | p0 | converged below sqrt(P_f_ex) (N) |\n|---|---|---|---|---|---|---:|"
     );
     tuning_rows(o, "EKF", &settings.estimator.ekf);
     tuning_rows(o, "KF", &settings.estimator.kf);

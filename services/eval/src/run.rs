@@ -81,6 +81,12 @@ pub struct EvalSettings {
     /// Start of the figures' 60 s window; default [`FIGURE_WINDOW_START_S`], or the last 60 s
     /// of a shorter run.
     pub window_start_s: Option<f64>,
+    /// The device the plant simulates when it is not the one the filters model (the mismatch
+    /// table: a heavier buoy, more drag...); `None`: `wec`.
+    pub plant_wec: Option<WecConfig>,
+    /// The device the filters model when it is not `wec` with the scenario's switched-off forces
+    /// removed ([`modelled_wec`]); `None`: that.
+    pub filter_wec: Option<WecConfig>,
 }
 
 impl Default for EvalSettings {
@@ -93,6 +99,8 @@ impl Default for EvalSettings {
             duration_s: DEFAULT_DURATION_S,
             transient_s: DEFAULT_TRANSIENT_S,
             window_start_s: None,
+            plant_wec: None,
+            filter_wec: None,
         }
     }
 }
@@ -156,6 +164,8 @@ impl EvalSettings {
             && self.hydro == HydroTable::default()
             && self.duration_s == DEFAULT_DURATION_S
             && self.transient_s == DEFAULT_TRANSIENT_S
+            && self.plant_wec.is_none()
+            && self.filter_wec.is_none()
     }
 }
 
@@ -231,11 +241,16 @@ pub fn simulate(
     settings: &EvalSettings,
     mut observe: impl FnMut(&PlantSample, &[Estimate; 2]),
 ) -> Result<[Counters; 2], EvalError> {
-    let mut plant = Plant::new(&settings.wec, scenario, &settings.hydro)?;
-    let model = modelled_wec(&settings.wec, scenario);
+    let plant_wec = settings.plant_wec.as_ref().unwrap_or(&settings.wec);
+    let mut plant = Plant::new(plant_wec, scenario, &settings.hydro)?;
+    let model = settings
+        .filter_wec
+        .clone()
+        .unwrap_or_else(|| modelled_wec(&settings.wec, scenario));
+    let (h, e) = (&settings.hydro, &settings.estimator);
     let mut channels = [
-        feed::channel(FILTERS[0], &model, &settings.estimator)?,
-        feed::channel(FILTERS[1], &model, &settings.estimator)?,
+        feed::channel(FILTERS[0], &model, h, e)?,
+        feed::channel(FILTERS[1], &model, h, e)?,
     ];
     let n = sample_count(settings.duration_s, plant.sensor_period_s());
     let mut est = [Estimate::default(); 2];

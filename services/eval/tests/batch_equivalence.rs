@@ -48,6 +48,7 @@ fn batch_on_a_record_equals_the_in_process_run() {
             truth: Some(dir.join(TRUTH_FILE)),
             transient_s: None, // a record shorter than 60 s: scored from its start
             wec: settings.wec.clone(),
+            hydro: wec_model::HydroTable::default(),
             estimator: settings.estimator.clone(),
         })
         .unwrap();

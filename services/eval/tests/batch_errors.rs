@@ -45,6 +45,7 @@ fn run_on(
         truth: truth_path,
         transient_s: None,
         wec: WecConfig::default(),
+        hydro: wec_model::HydroTable::default(),
         estimator: EstimatorConfig::default(),
     })
 }

@@ -82,6 +82,7 @@ fn duplicate_and_late_rows_are_dropped_as_the_daemon_drops_them() {
         truth: None,
         transient_s: None,
         wec: wec.clone(),
+        hydro: wec_model::HydroTable::default(),
         estimator: estimator.clone(),
     })
     .unwrap();
@@ -90,7 +91,13 @@ fn duplicate_and_late_rows_are_dropped_as_the_daemon_drops_them() {
     assert_eq!((c.received, c.dropped, c.gap_filled), (3001, 2, 1));
     assert!(c.add_up());
 
-    let mut channel = feed::channel(FilterKind::Ekf, &wec, &estimator).unwrap();
+    let mut channel = feed::channel(
+        FilterKind::Ekf,
+        &wec,
+        &wec_model::HydroTable::default(),
+        &estimator,
+    )
+    .unwrap();
     let mut expected = CsvWriter::new(Vec::new(), ESTIMATES_HEADER).unwrap();
     for s in &samples {
         if let Some(e) = feed::step(&mut channel, s) {

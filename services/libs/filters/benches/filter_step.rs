@@ -4,8 +4,10 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group};
+use wec_config::estimator::{Excitation, HARMONIC_COMPONENTS};
 use wec_config::{EstimatorConfig, WecConfig};
 use wec_filters::{Ekf, Filter, FilterKind, Kf, StateEstimator};
+use wec_model::HydroTable;
 
 /// A heave record of a few wave periods, 1 kHz: (z, f_em).
 fn samples() -> Vec<(f64, f64)> {
@@ -43,23 +45,45 @@ fn bench_step<F: StateEstimator>(c: &mut Criterion, name: &str, mut filter: F) {
 
 fn filter_step(c: &mut Criterion) {
     let wec = WecConfig::default();
-    let est = EstimatorConfig::default();
+    let hydro = HydroTable::default();
     let ts = wec.sensors.period_s;
+    let rw = EstimatorConfig::random_walk();
     bench_step(
         c,
-        "ekf_step (predict+update)",
-        Ekf::new(&wec, &est.ekf, ts).unwrap(),
+        "ekf_step random-walk (predict+update)",
+        Ekf::new(&wec, &hydro, &rw.ekf, ts).unwrap(),
     );
     bench_step(
         c,
-        "kf_step (predict+update)",
-        Kf::new(&wec, &est.kf, ts).unwrap(),
+        "kf_step random-walk (predict+update)",
+        Kf::new(&wec, &hydro, &rw.kf, ts).unwrap(),
     );
     bench_step(
         c,
-        "filter_enum_ekf_step (predict+update)",
-        Filter::new(FilterKind::Ekf, &wec, &est.ekf, ts).unwrap(),
+        "filter_enum ekf_step random-walk (predict+update)",
+        Filter::new(FilterKind::Ekf, &wec, &hydro, &rw.ekf, ts).unwrap(),
     );
+    // The shipped default (config/estimator.toml) and the harmonic model at each size.
+    let est = EstimatorConfig::default();
+    for kind in [FilterKind::Ekf, FilterKind::Kf] {
+        let name = kind.as_str();
+        bench_step(
+            c,
+            &format!("filter_enum {name}_step default (predict+update)"),
+            Filter::new(kind, &wec, &hydro, est.tuning(kind), ts).unwrap(),
+        );
+        for n in HARMONIC_COMPONENTS {
+            let mut t = est.tuning(kind).clone();
+            if let Excitation::Harmonic(h) = &mut t.excitation {
+                h.components = n;
+            }
+            bench_step(
+                c,
+                &format!("filter_enum {name}_step harmonic-{n} (predict+update)"),
+                Filter::new(kind, &wec, &hydro, &t, ts).unwrap(),
+            );
+        }
+    }
 }
 
 criterion_group!(benches, filter_step);

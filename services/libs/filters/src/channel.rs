@@ -79,10 +79,7 @@ impl Channel {
     /// A channel for WEC `wec_id` running `filter`, with samples expected every `period_s`.
     pub fn new(wec_id: u32, filter: Filter, rules: InputRules) -> Self {
         let period_s = filter.sample_period_s();
-        let kind = match filter {
-            Filter::Ekf(_) => FilterKind::Ekf,
-            Filter::Kf(_) => FilterKind::Kf,
-        };
+        let kind = filter.kind();
         Self {
             wec_id,
             kind,
@@ -277,7 +274,14 @@ mod tests {
 
     fn channel(choice: FilterKind) -> Channel {
         let est = EstimatorConfig::default();
-        let filter = Filter::new(choice, &WecConfig::default(), est.tuning(choice), 1e-3).unwrap();
+        let filter = Filter::new(
+            choice,
+            &WecConfig::default(),
+            &wec_model::HydroTable::default(),
+            est.tuning(choice),
+            1e-3,
+        )
+        .unwrap();
         Channel::new(7, filter, est.input)
     }
 

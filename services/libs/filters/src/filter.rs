@@ -1,53 +1,121 @@
-//! The two filters by name, and [`Filter`] for choosing one at run time without a `Box`.
+//! The filters by name, and [`Filter`] for choosing one at run time without a `Box`.
 
+use wec_config::estimator::Excitation;
 use wec_config::{FilterKind, FilterTuning, WecConfig};
+use wec_model::HydroTable;
 
+use crate::STATE_DIM;
+use crate::harmonic::{HarmonicEkfModel, HarmonicKfModel};
 use crate::kalman::{BuildError, Estimate, HealthError, Kalman, StateEstimator, Update};
 use crate::model::{LinearModel, NonlinearModel};
-use crate::{StateMatrix, StateVector};
 
-/// The linear Kalman filter (paper section 3.2).
-pub type Kf = Kalman<LinearModel>;
-/// The extended Kalman filter (paper section 3.3).
-pub type Ekf = Kalman<NonlinearModel>;
+/// The linear Kalman filter with the random-walk excitation (paper section 3.2).
+pub type Kf = Kalman<LinearModel, STATE_DIM>;
+/// The extended Kalman filter with the random-walk excitation (paper section 3.3).
+pub type Ekf = Kalman<NonlinearModel, STATE_DIM>;
+/// The EKF with the harmonic excitation model of N = 6 + 2 C states (C oscillators).
+pub type HarmonicEkf<const N: usize> = Kalman<HarmonicEkfModel<N>, N>;
+/// The KF with the harmonic excitation model of N = 6 + 2 C states.
+pub type HarmonicKf<const N: usize> = Kalman<HarmonicKfModel<N>, N>;
 
-/// Either filter, chosen at run time (`daemon.filters` in `config/estimator.toml`).
-#[derive(Debug, Clone, PartialEq)]
-pub enum Filter {
+macro_rules! filters {
+    ($( $variant:ident ( $ty:ty ) ),* $(,)?) => {
+        /// Any filter, chosen at run time (`daemon.filters` and each filter's `excitation` in
+        /// `config/estimator.toml`). The harmonic variants are named by their oscillator count.
+        #[derive(Debug, Clone, PartialEq)]
+        #[allow(clippy::large_enum_variant)] // one per WEC, built once: no boxing on the hot path
+        pub enum Filter {
+            $( $variant($ty), )*
+        }
+
+        macro_rules! delegate {
+            ($self:ident, $f:ident => $e:expr) => {
+                match $self {
+                    $( Filter::$variant($f) => $e, )*
+                }
+            };
+        }
+    };
+}
+
+filters! {
     Ekf(Ekf),
     Kf(Kf),
+    EkfHarmonic4(HarmonicEkf<14>),
+    EkfHarmonic6(HarmonicEkf<18>),
+    EkfHarmonic8(HarmonicEkf<22>),
+    EkfHarmonic10(HarmonicEkf<26>),
+    EkfHarmonic12(HarmonicEkf<30>),
+    KfHarmonic4(HarmonicKf<14>),
+    KfHarmonic6(HarmonicKf<18>),
+    KfHarmonic8(HarmonicKf<22>),
+    KfHarmonic10(HarmonicKf<26>),
+    KfHarmonic12(HarmonicKf<30>),
 }
 
 impl Filter {
-    /// The filter `choice` for one WEC at sensor period `ts_s`.
+    /// The filter `choice` for one WEC at sensor period `ts_s`, with the excitation model its
+    /// tuning names.
     pub fn new(
         choice: FilterKind,
         wec: &WecConfig,
+        hydro: &HydroTable,
         tuning: &FilterTuning,
         ts_s: f64,
     ) -> Result<Self, BuildError> {
-        Ok(match choice {
-            FilterKind::Ekf => Filter::Ekf(Ekf::new(wec, tuning, ts_s)?),
-            FilterKind::Kf => Filter::Kf(Kf::new(wec, tuning, ts_s)?),
+        let args = (wec, hydro, tuning, ts_s);
+        let components = match &tuning.excitation {
+            Excitation::RandomWalk(_) => 0,
+            Excitation::Harmonic(h) => h.components,
+        };
+        macro_rules! build {
+            ($variant:ident) => {
+                Filter::$variant(Kalman::new(args.0, args.1, args.2, args.3)?)
+            };
+        }
+        Ok(match (choice, components) {
+            (FilterKind::Ekf, 0) => build!(Ekf),
+            (FilterKind::Kf, 0) => build!(Kf),
+            (FilterKind::Ekf, 4) => build!(EkfHarmonic4),
+            (FilterKind::Ekf, 6) => build!(EkfHarmonic6),
+            (FilterKind::Ekf, 8) => build!(EkfHarmonic8),
+            (FilterKind::Ekf, 10) => build!(EkfHarmonic10),
+            (FilterKind::Ekf, 12) => build!(EkfHarmonic12),
+            (FilterKind::Kf, 4) => build!(KfHarmonic4),
+            (FilterKind::Kf, 6) => build!(KfHarmonic6),
+            (FilterKind::Kf, 8) => build!(KfHarmonic8),
+            (FilterKind::Kf, 10) => build!(KfHarmonic10),
+            (FilterKind::Kf, 12) => build!(KfHarmonic12),
+            (_, n) => {
+                return Err(BuildError::Model(format!(
+                    "excitation.components = {n}: must be one of {:?}",
+                    wec_config::estimator::HARMONIC_COMPONENTS
+                )));
+            }
         })
+    }
+
+    /// The number of states.
+    pub fn dimension(&self) -> usize {
+        self.state().len()
+    }
+
+    /// Checks that P is exactly symmetric (the update keeps it so).
+    pub fn covariance_is_symmetric(&self) -> bool {
+        delegate!(self, f => f.covariance_matrix() == &f.covariance_matrix().transpose())
     }
 
     /// Checks that P is positive definite (O(n^3): diagnostics and tests).
     pub fn covariance_is_positive_definite(&self) -> bool {
-        match self {
-            Filter::Ekf(f) => f.covariance_is_positive_definite(),
-            Filter::Kf(f) => f.covariance_is_positive_definite(),
-        }
+        delegate!(self, f => f.covariance_is_positive_definite())
     }
-}
 
-macro_rules! delegate {
-    ($self:ident, $f:ident => $e:expr) => {
-        match $self {
-            Filter::Ekf($f) => $e,
-            Filter::Kf($f) => $e,
-        }
-    };
+    /// f_ex predicted `horizon_s` ahead from the current state without further measurements,
+    /// with its variance (N, N^2): the excitation model propagated alone. A random walk
+    /// predicts the present value with a variance that grows linearly.
+    pub fn forecast(&self, horizon_s: f64) -> (f64, f64) {
+        delegate!(self, f => f.forecast(horizon_s))
+    }
 }
 
 impl StateEstimator for Filter {
@@ -73,15 +141,15 @@ impl StateEstimator for Filter {
         delegate!(self, f => f.estimate())
     }
 
-    fn state(&self) -> &StateVector {
+    fn state(&self) -> &[f64] {
         delegate!(self, f => f.state())
     }
 
-    fn covariance(&self) -> &StateMatrix {
+    fn covariance(&self) -> &[f64] {
         delegate!(self, f => f.covariance())
     }
 
-    fn gain(&self) -> &StateVector {
+    fn gain(&self) -> &[f64] {
         delegate!(self, f => f.gain())
     }
 

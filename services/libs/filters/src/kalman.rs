@@ -6,45 +6,91 @@
 //! paper's W Q W^T with W = Ts I (eq. 22) and Q = diag(q) / Ts, the covariance of white
 //! noise of that intensity sampled at Ts.
 
+use nalgebra::{SMatrix, SVector};
 use wec_config::wec::SENSOR_PERIOD_RANGE_S;
 use wec_config::{FilterKind, FilterTuning, WecConfig};
+use wec_model::HydroTable;
 
-use crate::{F_EX, STATE_DIM, StateMatrix, StateVector, V, Z};
+use crate::{V, Z};
 
-/// Names of the augmented states, by index.
-pub const STATE_NAMES: [&str; STATE_DIM] = ["z", "v", "q_r1", "q_r2", "q_r3", "q_r4", "f_ex"];
-
-/// The state transition of one sensor period: what distinguishes the KF from the EKF.
-pub trait TransitionModel {
+/// The state transition of one sensor period over an N-dimensional state: what distinguishes
+/// the filters (KF or EKF, random-walk or harmonic excitation). The state always begins with
+/// the heave states [z, v, q_r (4)]; the excitation model's states follow.
+pub trait TransitionModel<const N: usize>: Sized {
     /// Which filter this model makes.
     const KIND: FilterKind;
 
-    /// The model of a WEC at sensor period `ts_s` (already checked to be in range).
-    fn from_config(wec: &WecConfig, ts_s: f64) -> Self;
+    /// The model of a WEC at sensor period `ts_s` (already checked to be in range), with the
+    /// tuning's excitation model and nonlinear options (already checked to hold their rules).
+    fn build(
+        wec: &WecConfig,
+        hydro: &HydroTable,
+        tuning: &FilterTuning,
+        ts_s: f64,
+    ) -> Result<Self, BuildError>;
 
     /// x_k^- = f(x_{k-1}^+, u_{k-1}) with u the generator force f_em in N, and writes the
-    /// transition Jacobian F_{k-1} = df/dx at x_{k-1}^+ into `f`.
-    fn transition(&self, x: &StateVector, u_n: f64, f: &mut StateMatrix) -> StateVector;
+    /// transition Jacobian F_{k-1} = df/dx at x_{k-1}^+ into `f` (its structural zeros, those
+    /// outside [`jacobian_pattern`](Self::jacobian_pattern), may be left as they are).
+    fn transition(
+        &self,
+        x: &SVector<f64, N>,
+        u_n: f64,
+        f: &mut SMatrix<f64, N, N>,
+    ) -> SVector<f64, N>;
 
     /// Where F may be non-zero (`pattern[i][j]`: F_ij). The covariance propagation skips the
     /// structural zeros; the default is a dense F.
-    fn jacobian_pattern(&self) -> [[bool; STATE_DIM]; STATE_DIM] {
-        [[true; STATE_DIM]; STATE_DIM]
+    fn jacobian_pattern(&self) -> [[bool; N]; N] {
+        [[true; N]; N]
     }
+
+    /// F P F^T for a symmetric P, when the model knows a faster way than the generic sparse
+    /// product over [`jacobian_pattern`](Self::jacobian_pattern) (`None`: use that).
+    #[inline]
+    fn propagate_covariance(
+        &self,
+        _p: &SMatrix<f64, N, N>,
+        _f: &SMatrix<f64, N, N>,
+    ) -> Option<SMatrix<f64, N, N>> {
+        None
+    }
+
+    /// Diagonal of the discrete process noise Q_k (Ts times the intensities).
+    fn process_noise(&self) -> SVector<f64, N>;
+
+    /// Diagonal of the initial covariance P0.
+    fn initial_variances(&self) -> SVector<f64, N>;
+
+    /// f_ex (N) and its variance (N^2) from the state and covariance.
+    fn excitation(&self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> (f64, f64);
+
+    /// The name of state `index` (for diagnostics).
+    fn state_name(index: usize) -> &'static str;
+
+    /// f_ex `horizon_s` ahead of the state (x, P) without measurements, and its variance: the
+    /// excitation model propagated alone (`ts_s` the sensor period).
+    fn forecast(
+        &self,
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+        horizon_s: f64,
+        ts_s: f64,
+    ) -> (f64, f64);
 }
 
 /// The non-zero columns of each row of F, for the covariance propagation.
 #[derive(Debug, Clone, PartialEq)]
-struct Sparsity {
-    cols: [[u8; STATE_DIM]; STATE_DIM],
-    len: [u8; STATE_DIM],
+struct Sparsity<const N: usize> {
+    cols: [[u8; N]; N],
+    len: [u8; N],
 }
 
-impl Sparsity {
-    fn new(pattern: &[[bool; STATE_DIM]; STATE_DIM]) -> Self {
+impl<const N: usize> Sparsity<N> {
+    fn new(pattern: &[[bool; N]; N]) -> Self {
         let mut s = Self {
-            cols: [[0; STATE_DIM]; STATE_DIM],
-            len: [0; STATE_DIM],
+            cols: [[0; N]; N],
+            len: [0; N],
         };
         for (i, row) in pattern.iter().enumerate() {
             for (j, &nz) in row.iter().enumerate() {
@@ -57,12 +103,22 @@ impl Sparsity {
         s
     }
 
+    /// Number of structural non-zeros of F.
+    #[cfg(test)]
+    fn non_zeros(&self) -> usize {
+        self.len.iter().map(|&n| n as usize).sum()
+    }
+
     /// X F^T: column i is the sum over the non-zero F_ik of F_ik X[:, k] (contiguous columns).
     #[inline]
-    fn times_f_transpose(&self, x: &StateMatrix, f: &StateMatrix) -> StateMatrix {
-        let mut out = StateMatrix::zeros();
-        for i in 0..STATE_DIM {
-            let mut col = nalgebra::SVector::<f64, STATE_DIM>::zeros();
+    fn times_f_transpose(
+        &self,
+        x: &SMatrix<f64, N, N>,
+        f: &SMatrix<f64, N, N>,
+    ) -> SMatrix<f64, N, N> {
+        let mut out = SMatrix::<f64, N, N>::zeros();
+        for i in 0..N {
+            let mut col = SVector::<f64, N>::zeros();
             for &k in &self.cols[i][..self.len[i] as usize] {
                 let k = k as usize;
                 col.axpy(f[(i, k)], &x.column(k), 1.0);
@@ -74,7 +130,7 @@ impl Sparsity {
 
     /// F P F^T for a symmetric P: with G(X) = X F^T, G(P) = (F P)^T and G(F P) = F P F^T.
     #[inline]
-    fn propagate(&self, p: &StateMatrix, f: &StateMatrix) -> StateMatrix {
+    fn propagate(&self, p: &SMatrix<f64, N, N>, f: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
         let fp = self.times_f_transpose(p, f).transpose();
         self.times_f_transpose(&fp, f)
     }
@@ -128,6 +184,10 @@ pub enum BuildError {
         value: f64,
         rule: &'static str,
     },
+    /// The tuning asks for a model this filter type is not (e.g. a harmonic tuning given to the
+    /// random-walk EKF type): build through [`crate::Filter::new`], which picks the type.
+    #[error("filter tuning: {0}")]
+    Model(String),
     /// The model's discretisation is not finite (a WEC configuration that was not validated).
     #[error("the discretised model of the WEC has a non-finite entry: check the WEC configuration")]
     NonFiniteModel,
@@ -137,14 +197,22 @@ pub enum BuildError {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum HealthError {
     /// A state is NaN or infinite (a non-finite input, or a diverged filter).
-    #[error("state {name} (x[{index}]) is not finite: {value}", name = STATE_NAMES[*index])]
-    NonFiniteState { index: usize, value: f64 },
+    #[error("state {name} (x[{index}]) is not finite: {value}")]
+    NonFiniteState {
+        index: usize,
+        name: &'static str,
+        value: f64,
+    },
     /// A covariance entry is NaN or infinite.
     #[error("covariance P[{row}][{col}] is not finite: {value}")]
     NonFiniteCovariance { row: usize, col: usize, value: f64 },
     /// A variance is not positive: P has lost positive definiteness.
-    #[error("variance of {name} (P[{index}][{index}]) is not positive: {value}", name = STATE_NAMES[*index])]
-    NonPositiveVariance { index: usize, value: f64 },
+    #[error("variance of {name} (P[{index}][{index}]) is not positive: {value}")]
+    NonPositiveVariance {
+        index: usize,
+        name: &'static str,
+        value: f64,
+    },
 }
 
 /// The interface the evaluation tool and the real-time daemon share.
@@ -164,12 +232,12 @@ pub trait StateEstimator {
     fn update(&mut self, z_m: f64, nis_gate: f64) -> Update;
     /// The current estimate of f_ex, v and z.
     fn estimate(&self) -> Estimate;
-    /// The state x = [z, v, q_r (4), f_ex].
-    fn state(&self) -> &StateVector;
-    /// The covariance P.
-    fn covariance(&self) -> &StateMatrix;
+    /// The state x = [z, v, q_r (4), excitation states...] (the model's dimension).
+    fn state(&self) -> &[f64];
+    /// The covariance P, column by column.
+    fn covariance(&self) -> &[f64];
     /// The gain K of the last update (zero before the first).
-    fn gain(&self) -> &StateVector;
+    fn gain(&self) -> &[f64];
     /// Back to the state before the first sample: x = 0, P = P0, converging.
     fn reset(&mut self);
     /// Checks that the state and the covariance are finite and the variances positive.
@@ -224,74 +292,79 @@ impl Settling {
 }
 
 /// The Kalman filter over a transition model: state, covariance, tuning and the one
-/// predict/update core of both filters.
+/// predict/update core of every filter.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Kalman<M> {
+pub struct Kalman<M, const N: usize> {
     model: M,
     ts_s: f64,
     /// Diagonal of the discrete process noise Q_k = Ts diag(q).
-    q: StateVector,
+    q: SVector<f64, N>,
     r_m2: f64,
-    p0: StateMatrix,
-    x: StateVector,
-    p: StateMatrix,
-    f: StateMatrix,
-    k: StateVector,
+    /// Diagonal of P0.
+    p0: SVector<f64, N>,
+    x: SVector<f64, N>,
+    p: SMatrix<f64, N, N>,
+    /// The transition Jacobian of the last prediction (its structural zeros stay zero).
+    f: SMatrix<f64, N, N>,
+    k: SVector<f64, N>,
     initialised: bool,
     settling: Settling,
-    sparsity: Sparsity,
+    sparsity: Sparsity<N>,
 }
 
 fn check_tuning(t: &FilterTuning) -> Result<(), BuildError> {
-    let bad = |key: String, value: f64, rule| Err(BuildError::Tuning { key, value, rule });
+    let bad = |key: &str, value: f64, rule| {
+        Err(BuildError::Tuning {
+            key: key.to_string(),
+            value,
+            rule,
+        })
+    };
     const POSITIVE: &str = "must be a finite number > 0";
-    for (i, q) in t.q_diag().into_iter().enumerate() {
-        if !(q.is_finite() && q > 0.0) {
-            return bad(FilterTuning::Q_KEYS[i].to_string(), q, POSITIVE);
-        }
-    }
-    for (i, p) in t.p0_diag().into_iter().enumerate() {
-        if !(p.is_finite() && p > 0.0) {
-            return bad(FilterTuning::P0_KEYS[i].to_string(), p, POSITIVE);
-        }
-    }
-    for (key, value) in [
+    for (key, value) in t.named_q().into_iter().chain(t.named_p0()).chain([
         ("r_z_m2", t.r_z_m2),
         ("converged_std_f_ex_n", t.converged_std_f_ex_n),
         ("settle_window_s", t.settle_window_s),
         ("settle_relative_change", t.settle_relative_change),
-    ] {
+    ]) {
         if !(value.is_finite() && value > 0.0) {
-            return bad(key.to_string(), value, POSITIVE);
+            return bad(key, value, POSITIVE);
         }
     }
     Ok(())
 }
 
-impl<M: TransitionModel> Kalman<M> {
-    /// A filter for one WEC at sensor period `ts_s`, tuned by `tuning`.
-    pub fn new(wec: &WecConfig, tuning: &FilterTuning, ts_s: f64) -> Result<Self, BuildError> {
+impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
+    /// A filter for one WEC (its parameters and its floater's hydrodynamic table, which the
+    /// harmonic models read the excitation coefficients from) at sensor period `ts_s`, tuned by
+    /// `tuning`.
+    pub fn new(
+        wec: &WecConfig,
+        hydro: &HydroTable,
+        tuning: &FilterTuning,
+        ts_s: f64,
+    ) -> Result<Self, BuildError> {
         let (lo, hi) = SENSOR_PERIOD_RANGE_S;
         if !(ts_s.is_finite() && (lo..=hi).contains(&ts_s)) {
             return Err(BuildError::SamplePeriod { ts_s });
         }
         check_tuning(tuning)?;
-        let model = M::from_config(wec, ts_s);
-        let mut f = StateMatrix::zeros();
-        let probe = model.transition(&StateVector::zeros(), 0.0, &mut f);
+        let model = M::build(wec, hydro, tuning, ts_s)?;
+        let mut f = SMatrix::<f64, N, N>::zeros();
+        let probe = model.transition(&SVector::zeros(), 0.0, &mut f);
         if !(probe.iter().all(|x| x.is_finite()) && f.iter().all(|x| x.is_finite())) {
             return Err(BuildError::NonFiniteModel);
         }
-        let p0 = StateMatrix::from_diagonal(&StateVector::from(tuning.p0_diag()));
+        let p0 = model.initial_variances();
         Ok(Self {
             ts_s,
-            q: StateVector::from(tuning.q_diag()) * ts_s,
+            q: model.process_noise(),
             r_m2: tuning.r_z_m2,
             p0,
-            x: StateVector::zeros(),
-            p: p0,
+            x: SVector::zeros(),
+            p: SMatrix::from_diagonal(&p0),
             f,
-            k: StateVector::zeros(),
+            k: SVector::zeros(),
             initialised: false,
             settling: Settling::new(tuning, ts_s),
             sparsity: Sparsity::new(&model.jacobian_pattern()),
@@ -302,6 +375,21 @@ impl<M: TransitionModel> Kalman<M> {
     /// The transition model.
     pub fn model(&self) -> &M {
         &self.model
+    }
+
+    /// The state vector.
+    pub fn state_vector(&self) -> &SVector<f64, N> {
+        &self.x
+    }
+
+    /// The covariance matrix.
+    pub fn covariance_matrix(&self) -> &SMatrix<f64, N, N> {
+        &self.p
+    }
+
+    /// The gain of the last update.
+    pub fn gain_vector(&self) -> &SVector<f64, N> {
+        &self.k
     }
 
     /// Whether a measurement has initialised the filter since construction or reset.
@@ -315,21 +403,28 @@ impl<M: TransitionModel> Kalman<M> {
         self.p.cholesky().is_some()
     }
 
+    /// f_ex predicted `horizon_s` ahead without further measurements, and its variance
+    /// (N, N^2).
+    pub fn forecast(&self, horizon_s: f64) -> (f64, f64) {
+        self.model.forecast(&self.x, &self.p, horizon_s, self.ts_s)
+    }
+
+    fn excitation_std_n(&self) -> f64 {
+        self.model.excitation(&self.x, &self.p).1.max(0.0).sqrt()
+    }
+
     /// The first measurement: z from it, the other states zero, P = P0 with the z variance
     /// replaced by R (the measurement is all that is known of z).
     fn initialise(&mut self, z_m: f64) -> Update {
-        self.x = StateVector::zeros();
+        self.x = SVector::zeros();
         self.x[Z] = z_m;
-        self.p = self.p0;
-        for j in 0..STATE_DIM {
-            self.p[(Z, j)] = 0.0;
-            self.p[(j, Z)] = 0.0;
-        }
+        self.p = SMatrix::from_diagonal(&self.p0);
         self.p[(Z, Z)] = self.r_m2;
-        self.k = StateVector::zeros();
+        self.k = SVector::zeros();
         self.k[Z] = 1.0;
         self.initialised = true;
-        self.settling.observe(self.p[(F_EX, F_EX)].sqrt());
+        let std = self.excitation_std_n();
+        self.settling.observe(std);
         Update {
             innovation_m: 0.0,
             innovation_variance_m2: self.r_m2,
@@ -339,7 +434,7 @@ impl<M: TransitionModel> Kalman<M> {
     }
 }
 
-impl<M: TransitionModel> StateEstimator for Kalman<M> {
+impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
     fn kind(&self) -> FilterKind {
         M::KIND
     }
@@ -355,8 +450,11 @@ impl<M: TransitionModel> StateEstimator for Kalman<M> {
         }
         // x_k^- = f(x_{k-1}^+, u_{k-1}) (eq. 18, 23); P_k^- = F P F^T + Q (eq. 16, 22).
         self.x = self.model.transition(&self.x, f_em_prev_n, &mut self.f);
-        self.p = self.sparsity.propagate(&self.p, &self.f);
-        for i in 0..STATE_DIM {
+        self.p = match self.model.propagate_covariance(&self.p, &self.f) {
+            Some(p) => p,
+            None => self.sparsity.propagate(&self.p, &self.f),
+        };
+        for i in 0..N {
             self.p[(i, i)] += self.q[i];
         }
     }
@@ -393,18 +491,24 @@ impl<M: TransitionModel> StateEstimator for Kalman<M> {
             // which keeps P exactly symmetric.
             let p_zz = self.p[(Z, Z)];
             let ap_z = ph - k * p_zz;
-            let mut p = self.p;
-            for j in 0..STATE_DIM {
-                let (kj, p_zj) = (k[j], self.p[(Z, j)]);
-                for i in j..STATE_DIM {
-                    let v = self.p[(i, j)] - k[i] * p_zj - ap_z[i] * kj + self.r_m2 * k[i] * kj;
-                    p[(i, j)] = v;
-                    p[(j, i)] = v;
+            let r = self.r_m2;
+            let (k, ap_z) = (k.as_slice(), ap_z.as_slice());
+            let pd = self.p.as_mut_slice(); // column-major
+            for j in 0..N {
+                let (kj, alpha) = (k[j], r * k[j] - ph[j]);
+                let col = &mut pd[j * N..j * N + N];
+                for i in j..N {
+                    col[i] += k[i] * alpha - ap_z[i] * kj;
                 }
             }
-            self.p = p;
+            for j in 0..N {
+                for i in (j + 1)..N {
+                    pd[j + i * N] = pd[i + j * N];
+                }
+            }
         }
-        self.settling.observe(self.p[(F_EX, F_EX)].sqrt());
+        let std = self.excitation_std_n();
+        self.settling.observe(std);
         Update {
             innovation_m: innovation,
             innovation_variance_m2: s,
@@ -414,9 +518,10 @@ impl<M: TransitionModel> StateEstimator for Kalman<M> {
     }
 
     fn estimate(&self) -> Estimate {
+        let (f_ex, f_ex_var) = self.model.excitation(&self.x, &self.p);
         Estimate {
-            excitation_force_n: self.x[F_EX],
-            excitation_force_var_n2: self.p[(F_EX, F_EX)],
+            excitation_force_n: f_ex,
+            excitation_force_var_n2: f_ex_var,
             heave_velocity_mps: self.x[V],
             heave_velocity_var_m2ps2: self.p[(V, V)],
             heave_displacement_m: self.x[Z],
@@ -425,42 +530,44 @@ impl<M: TransitionModel> StateEstimator for Kalman<M> {
         }
     }
 
-    fn state(&self) -> &StateVector {
-        &self.x
+    fn state(&self) -> &[f64] {
+        self.x.as_slice()
     }
 
-    fn covariance(&self) -> &StateMatrix {
-        &self.p
+    fn covariance(&self) -> &[f64] {
+        self.p.as_slice()
     }
 
-    fn gain(&self) -> &StateVector {
-        &self.k
+    fn gain(&self) -> &[f64] {
+        self.k.as_slice()
     }
 
     fn reset(&mut self) {
-        self.x = StateVector::zeros();
-        self.p = self.p0;
-        self.k = StateVector::zeros();
+        self.x = SVector::zeros();
+        self.p = SMatrix::from_diagonal(&self.p0);
+        self.k = SVector::zeros();
         self.initialised = false;
         self.settling.reset();
     }
 
     fn health(&self) -> Result<(), HealthError> {
         if let Some((index, &value)) = self.x.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-            return Err(HealthError::NonFiniteState { index, value });
+            let name = M::state_name(index);
+            return Err(HealthError::NonFiniteState { index, name, value });
         }
-        for col in 0..STATE_DIM {
-            for row in 0..STATE_DIM {
+        for col in 0..N {
+            for row in 0..N {
                 let value = self.p[(row, col)];
                 if !value.is_finite() {
                     return Err(HealthError::NonFiniteCovariance { row, col, value });
                 }
             }
         }
-        for index in 0..STATE_DIM {
+        for index in 0..N {
             let value = self.p[(index, index)];
             if value <= 0.0 {
-                return Err(HealthError::NonPositiveVariance { index, value });
+                let name = M::state_name(index);
+                return Err(HealthError::NonPositiveVariance { index, name, value });
             }
         }
         Ok(())
@@ -468,14 +575,14 @@ impl<M: TransitionModel> StateEstimator for Kalman<M> {
 }
 
 #[cfg(test)]
-impl<M> Kalman<M> {
+impl<M, const N: usize> Kalman<M, N> {
     /// Overwrites the state (tests of the health check).
-    pub(crate) fn state_mut(&mut self) -> &mut StateVector {
+    pub(crate) fn state_mut(&mut self) -> &mut SVector<f64, N> {
         &mut self.x
     }
 
     /// Overwrites the covariance (tests of the health check).
-    pub(crate) fn covariance_mut(&mut self) -> &mut StateMatrix {
+    pub(crate) fn covariance_mut(&mut self) -> &mut SMatrix<f64, N, N> {
         &mut self.p
     }
 }
@@ -483,19 +590,20 @@ impl<M> Kalman<M> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Ekf, Kf};
+    use crate::{Ekf, F_EX, Kf, StateMatrix, StateVector};
     use wec_config::EstimatorConfig;
 
     fn ekf() -> Ekf {
         let wec = WecConfig::default();
-        Ekf::new(&wec, &EstimatorConfig::default().ekf, 1e-3).unwrap()
+        let rw = EstimatorConfig::random_walk();
+        Ekf::new(&wec, &HydroTable::default(), &rw.ekf, 1e-3).unwrap()
     }
 
     #[test]
     fn sparse_propagation_equals_dense() {
         let wec = WecConfig::default();
-        let tuning = EstimatorConfig::default().ekf;
-        let mut kf = Kf::new(&wec, &tuning, 1e-3).unwrap();
+        let rw = EstimatorConfig::random_walk();
+        let mut kf = Kf::new(&wec, &HydroTable::default(), &rw.kf, 1e-3).unwrap();
         let mut ekf = ekf();
         // A full symmetric positive definite P.
         let m = StateMatrix::from_fn(|i, j| ((i * 7 + j) as f64 * 0.37).sin());
@@ -518,10 +626,7 @@ mod tests {
             assert!((got - want).abs().max() < 1e-12 * want.abs().max());
         }
         // The EKF's pattern is sparse (30 of 49), the KF's A_l has a sparse f_ex row.
-        assert_eq!(
-            ekf.sparsity.len.iter().map(|&n| n as usize).sum::<usize>(),
-            30
-        );
+        assert_eq!(ekf.sparsity.non_zeros(), 30);
         assert_eq!(kf.sparsity.len[F_EX], 1);
         ekf.reset();
         kf.reset();
@@ -576,7 +681,7 @@ mod tests {
         let mut f = ekf();
         f.predict(5e4);
         assert_eq!(
-            *f.state(),
+            *f.state_vector(),
             StateVector::zeros(),
             "no prediction before the first sample"
         );
@@ -584,14 +689,14 @@ mod tests {
         let upd = f.update(0.42, 25.0);
         assert!(upd.applied && upd.nis == 0.0);
         assert!(f.is_initialised());
-        assert_eq!(f.state()[Z], 0.42);
-        assert_eq!(f.covariance()[(Z, Z)], f.r_m2);
-        assert_eq!(f.covariance()[(F_EX, F_EX)], f.p0[(F_EX, F_EX)]);
-        let x0 = *f.state();
+        assert_eq!(f.state_vector()[Z], 0.42);
+        assert_eq!(f.covariance_matrix()[(Z, Z)], f.r_m2);
+        assert_eq!(f.covariance_matrix()[(F_EX, F_EX)], f.p0[F_EX]);
+        let x0 = *f.state_vector();
         f.predict(5e4);
         let mut jac = StateMatrix::zeros();
-        assert_eq!(*f.state(), f.model.transition(&x0, 5e4, &mut jac));
-        assert!(f.state()[V] != 0.0);
+        assert_eq!(*f.state_vector(), f.model.transition(&x0, 5e4, &mut jac));
+        assert!(f.state_vector()[V] != 0.0);
     }
 
     #[test]
@@ -600,7 +705,7 @@ mod tests {
             converged_std_f_ex_n: 100.0,
             settle_window_s: 0.01,
             settle_relative_change: 0.01,
-            ..EstimatorConfig::default().ekf
+            ..EstimatorConfig::random_walk().ekf
         };
         let mut s = Settling::new(&tuning, 1e-3);
         assert_eq!(s.window_samples, 10);

@@ -4,15 +4,18 @@
 //! point-absorber WEC, from the measured heave displacement z and generator force f_em
 //! (docs/model.md sections 3 and 5; Jama et al., sections 3.2 and 3.3, corrected by docs/model.md section 8).
 //!
-//! Both filters run over the 7-state augmented model x = [z, v, q_r (4), f_ex] with f_ex a random
-//! walk (paper eq. 13) and share one predict/update core, [`Kalman`], generic over its
-//! [`TransitionModel`] (adskalman style):
+//! Every filter shares one predict/update core, [`Kalman`], generic over its
+//! [`TransitionModel`] and state dimension (adskalman style). Two excitation models:
 //!
-//! - [`Kf`] = `Kalman<`[`LinearModel`]`>`: the linear model without drag and friction, discretised
-//!   exactly (zero-order hold, matrix exponential) once at construction (paper eq. 15-20);
-//! - [`Ekf`] = `Kalman<`[`NonlinearModel`]`>`: the nonlinear model of [`wec_model::physics`] with
-//!   the smooth tanh friction and the drag at v_f = 0, explicit Euler (paper eq. 14), analytic
-//!   Jacobian F = I + Ts J and W = Ts I (paper eq. 21-26).
+//! - the paper's **random walk** over x = [z, v, q_r (4), f_ex] (eq. 13):
+//!   [`Kf`] = `Kalman<`[`LinearModel`]`, 7>`, the linear model without drag and friction,
+//!   discretised exactly (zero-order hold, matrix exponential) once at construction (paper eq.
+//!   15-20); [`Ekf`] = `Kalman<`[`NonlinearModel`]`, 7>`, the nonlinear model of
+//!   [`wec_model::physics`] with the smooth tanh friction and the drag at v_f = 0, explicit
+//!   Euler (paper eq. 14), analytic Jacobian F = I + Ts J and W = Ts I (paper eq. 21-26);
+//! - the **harmonic** model ([`harmonic`], the default): f_ex the sum of C oscillators over the
+//!   wave band, 6 + 2C states, [`HarmonicKf`] discretised exactly and [`HarmonicEkf`] with the
+//!   drag on the relative velocity v - v_f rebuilt from the oscillators.
 //!
 //! Every filter implements [`StateEstimator`], the interface the offline evaluation and the
 //! real-time daemon share; [`Filter`] selects one at run time without a `Box`. One step
@@ -36,12 +39,13 @@
 //! build the filter for [`modelled_wec`] (S2: the device has no friction).
 //!
 //! ```
-//! use wec_config::{EstimatorConfig, WecConfig};
-//! use wec_filters::{Ekf, StateEstimator};
+//! use wec_config::{EstimatorConfig, FilterKind, WecConfig};
+//! use wec_filters::{Filter, StateEstimator};
+//! use wec_model::HydroTable;
 //!
-//! let wec = WecConfig::default();
-//! let tuning = EstimatorConfig::default().ekf;
-//! let mut ekf = Ekf::new(&wec, &tuning, wec.sensors.period_s).unwrap();
+//! let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+//! let tuning = EstimatorConfig::default().ekf; // the harmonic model
+//! let mut ekf = Filter::new(FilterKind::Ekf, &wec, &hydro, &tuning, wec.sensors.period_s).unwrap();
 //! let mut f_em_prev_n = 0.0;
 //! for (z_m, f_em_n) in [(0.010, -120.0), (0.011, -130.0), (0.012, -125.0)] {
 //!     ekf.predict(f_em_prev_n); // the previous f_em sample drives the step to this one
@@ -56,25 +60,27 @@
 
 pub mod channel;
 mod filter;
+pub mod harmonic;
 mod kalman;
 pub mod metrics;
 mod model;
 pub mod paper;
 
-pub use filter::{Ekf, Filter, Kf};
+pub use filter::{Ekf, Filter, HarmonicEkf, HarmonicKf, Kf};
+pub use harmonic::{HarmonicEkfModel, HarmonicKfModel, Oscillators};
 pub use kalman::{
-    BuildError, Estimate, HealthError, Kalman, STATE_NAMES, StateEstimator, TransitionModel, Update,
+    BuildError, Estimate, HealthError, Kalman, StateEstimator, TransitionModel, Update,
 };
-pub use model::{LinearModel, NonlinearModel};
+pub use model::{LinearModel, NonlinearModel, STATE_NAMES};
 use wec_config::{Scenario, WecConfig};
 pub use wec_messages::FilterKind;
 
-/// The augmented state x = [z, v, q_r1, q_r2, q_r3, q_r4, f_ex].
+/// The random-walk models' state x = [z, v, q_r1, q_r2, q_r3, q_r4, f_ex].
 pub type StateVector = nalgebra::SVector<f64, STATE_DIM>;
-/// A matrix over the augmented state (covariance, transition Jacobian).
+/// A matrix over the random-walk models' state (covariance, transition Jacobian).
 pub type StateMatrix = nalgebra::SMatrix<f64, STATE_DIM, STATE_DIM>;
 
-/// Number of states of the augmented model.
+/// Number of states of the random-walk models.
 pub const STATE_DIM: usize = 7;
 /// Index of the heave displacement z, m.
 pub const Z: usize = wec_model::physics::Z;
@@ -82,7 +88,7 @@ pub const Z: usize = wec_model::physics::Z;
 pub const V: usize = wec_model::physics::V;
 /// Index of the first of the four radiation states q_r.
 pub const QR: usize = wec_model::physics::QR;
-/// Index of the wave excitation force f_ex, N.
+/// Index of the wave excitation force f_ex in the random-walk models, N.
 pub const F_EX: usize = 6;
 
 /// The WEC as a filter should model it in an evaluation scenario: the device of `wec` with the
@@ -118,14 +124,14 @@ mod tests {
         assert_eq!(modelled_wec(&wec, &s1), wec);
         let s2 = Scenario::builtin("s2").unwrap();
         assert!(!s2.friction);
-        let m = HeaveModel::estimator(&modelled_wec(&wec, &s2));
+        let m = HeaveModel::estimator(&modelled_wec(&wec, &s2), 10.0);
         for v in [-1.0, -0.05, 0.0, 0.05, 1.0] {
             assert_eq!(m.friction.force_n(v), 0.0);
         }
         assert!(m.drag.force_n(1.0) < 0.0, "S2 keeps the drag");
         let mut no_drag = s1.clone();
         no_drag.drag = false;
-        let m = HeaveModel::estimator(&modelled_wec(&wec, &no_drag));
+        let m = HeaveModel::estimator(&modelled_wec(&wec, &no_drag), 10.0);
         assert_eq!(m.drag.force_n(1.0), 0.0);
         assert!(m.friction.force_n(1.0) < 0.0);
     }

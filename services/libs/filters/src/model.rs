@@ -1,12 +1,81 @@
-//! The two transition models over x = [z, v, q_r (4), f_ex], both built from the one heave model
-//! of [`wec_model::physics::HeaveModel`].
+//! The two random-walk transition models over x = [z, v, q_r (4), f_ex] (the paper's), both
+//! built from the one heave model of [`wec_model::physics::HeaveModel`], and what every model
+//! shares: the heave part of the noise, the EKF's heave model from its options, the KF's
+//! zero-order hold.
 
 use nalgebra::SMatrix;
-use wec_config::{FilterKind, WecConfig};
-use wec_model::physics::{HeaveModel, HeaveState};
+use wec_config::estimator::{Excitation, FrictionModel, RandomWalkTuning};
+use wec_config::{FilterKind, FilterTuning, WecConfig};
+use wec_model::HydroTable;
+use wec_model::physics::{DragLaw, FrictionLaw, HeaveModel, HeaveState};
 
-use crate::kalman::TransitionModel;
+use crate::kalman::{BuildError, TransitionModel};
 use crate::{F_EX, QR, STATE_DIM, StateMatrix, StateVector, V, Z};
+
+/// Names of the random-walk models' states, by index.
+pub const STATE_NAMES: [&str; STATE_DIM] = ["z", "v", "q_r1", "q_r2", "q_r3", "q_r4", "f_ex"];
+
+/// The heave part [z, v, q_r (4)] of the process noise intensities.
+pub(crate) fn heave_q(t: &FilterTuning) -> [f64; 6] {
+    let r = t.q_qr_per_s;
+    [t.q_z_m2_per_s, t.q_v_m2_per_s3, r, r, r, r]
+}
+
+/// The heave part of the initial variances.
+pub(crate) fn heave_p0(t: &FilterTuning) -> [f64; 6] {
+    let r = t.p0_qr;
+    [t.p0_z_m2, t.p0_v_m2_per_s2, r, r, r, r]
+}
+
+/// The EKF's heave model: the device's drag, and its friction as `[ekf.nonlinear]` says.
+pub(crate) fn ekf_heave_model(wec: &WecConfig, t: &FilterTuning) -> Result<HeaveModel, BuildError> {
+    let n = t.nonlinear.as_ref().ok_or_else(|| {
+        BuildError::Model("the EKF needs its nonlinear options ([ekf.nonlinear])".into())
+    })?;
+    let friction = match n.friction {
+        FrictionModel::Smooth => FrictionLaw::new(&wec.friction, n.friction_sharpness_s_per_m),
+        FrictionModel::None => FrictionLaw::none(),
+    };
+    Ok(HeaveModel::new(wec, DragLaw::new(wec), friction))
+}
+
+/// The heave model without drag and friction discretised exactly by zero-order hold:
+/// exp([[A, B], [0, 0]] Ts) = [[A_d, B_d], [0, 1]] with B = e_v / M, so that a force held over
+/// the step (u, or a random-walk f_ex) enters through B_d.
+pub(crate) fn linear_heave_zoh(wec: &WecConfig, ts_s: f64) -> StateMatrix {
+    let (a, b) = HeaveModel::linear(wec).linear_system();
+    let mut m = StateMatrix::zeros();
+    m.fixed_view_mut::<6, 6>(0, 0).copy_from(&a);
+    m.fixed_view_mut::<6, 1>(0, F_EX).copy_from(&b);
+    // nalgebra's matrix exponential (scaling and squaring, Pade 13)
+    (m * ts_s).exp()
+}
+
+fn random_walk(t: &FilterTuning) -> Result<&RandomWalkTuning, BuildError> {
+    match &t.excitation {
+        Excitation::RandomWalk(rw) => Ok(rw),
+        Excitation::Harmonic(_) => Err(BuildError::Model(
+            "excitation.model is \"harmonic\": this filter type models f_ex as a random walk"
+                .into(),
+        )),
+    }
+}
+
+fn random_walk_noise(
+    t: &FilterTuning,
+    ts_s: f64,
+) -> Result<(StateVector, StateVector), BuildError> {
+    let rw = random_walk(t)?;
+    let mut q = StateVector::zeros();
+    let mut p0 = StateVector::zeros();
+    for (i, (qi, pi)) in heave_q(t).into_iter().zip(heave_p0(t)).enumerate() {
+        q[i] = qi * ts_s;
+        p0[i] = pi;
+    }
+    q[F_EX] = rw.q_f_n2_per_s * ts_s;
+    p0[F_EX] = rw.p0_f_n2;
+    Ok((q, p0))
+}
 
 /// The KF's model (paper section 3.2): the linear heave model (no drag, no friction) discretised
 /// exactly at Ts by zero-order hold, with f_ex a random walk entering like u:
@@ -19,6 +88,8 @@ use crate::{F_EX, QR, STATE_DIM, StateMatrix, StateVector, V, Z};
 pub struct LinearModel {
     a_l: StateMatrix,
     b_l: StateVector,
+    q: StateVector,
+    p0: StateVector,
 }
 
 impl LinearModel {
@@ -42,15 +113,20 @@ impl LinearModel {
     }
 }
 
-impl TransitionModel for LinearModel {
+impl TransitionModel<STATE_DIM> for LinearModel {
     const KIND: FilterKind = FilterKind::Kf;
 
-    fn from_config(wec: &WecConfig, ts_s: f64) -> Self {
-        // nalgebra's matrix exponential (scaling and squaring, Pade 13)
-        let a_l = (Self::continuous_matrix(wec) * ts_s).exp();
+    fn build(
+        wec: &WecConfig,
+        _hydro: &HydroTable,
+        tuning: &FilterTuning,
+        ts_s: f64,
+    ) -> Result<Self, BuildError> {
+        let (q, p0) = random_walk_noise(tuning, ts_s)?;
+        let a_l = linear_heave_zoh(wec, ts_s);
         let mut b_l = a_l.column(F_EX).into_owned();
         b_l[F_EX] = 0.0;
-        Self { a_l, b_l }
+        Ok(Self { a_l, b_l, q, p0 })
     }
 
     /// F = A_l is constant: its exact zeros (the f_ex row) are structural.
@@ -63,10 +139,32 @@ impl TransitionModel for LinearModel {
         f.copy_from(&self.a_l);
         self.a_l * x + self.b_l * u_n
     }
+
+    fn process_noise(&self) -> StateVector {
+        self.q
+    }
+
+    fn initial_variances(&self) -> StateVector {
+        self.p0
+    }
+
+    #[inline]
+    fn excitation(&self, x: &StateVector, p: &StateMatrix) -> (f64, f64) {
+        (x[F_EX], p[(F_EX, F_EX)])
+    }
+
+    fn state_name(index: usize) -> &'static str {
+        STATE_NAMES.get(index).copied().unwrap_or("?")
+    }
+
+    fn forecast(&self, x: &StateVector, p: &StateMatrix, horizon_s: f64, ts_s: f64) -> (f64, f64) {
+        // The random walk's best prediction is its present value.
+        (x[F_EX], p[(F_EX, F_EX)] + self.q[F_EX] / ts_s * horizon_s)
+    }
 }
 
-/// The EKF's model (paper section 3.3, eq. 14 and 21, corrected by docs/model.md section 8): the heave
-/// model with the smooth tanh(alpha v) friction and the drag at v_f = 0, explicit Euler at Ts:
+/// The EKF's model (paper section 3.3, eq. 14 and 21, corrected by docs/model.md section 8): the
+/// heave model with the smooth tanh(k v) friction and the drag at v_f = 0, explicit Euler at Ts:
 ///
 /// ```text
 /// x_k = x_{k-1} + Ts g(x_{k-1}, u_{k-1}),  g = [dx6/dt(x6, f_ex, u, v_f = 0); 0]
@@ -76,6 +174,8 @@ impl TransitionModel for LinearModel {
 pub struct NonlinearModel {
     heave: HeaveModel,
     ts_s: f64,
+    q: StateVector,
+    p0: StateVector,
 }
 
 impl NonlinearModel {
@@ -110,14 +210,22 @@ fn heave_part(x: &StateVector) -> HeaveState {
     x.fixed_rows::<6>(0).into_owned()
 }
 
-impl TransitionModel for NonlinearModel {
+impl TransitionModel<STATE_DIM> for NonlinearModel {
     const KIND: FilterKind = FilterKind::Ekf;
 
-    fn from_config(wec: &WecConfig, ts_s: f64) -> Self {
-        Self {
-            heave: HeaveModel::estimator(wec),
+    fn build(
+        wec: &WecConfig,
+        _hydro: &HydroTable,
+        tuning: &FilterTuning,
+        ts_s: f64,
+    ) -> Result<Self, BuildError> {
+        let (q, p0) = random_walk_noise(tuning, ts_s)?;
+        Ok(Self {
+            heave: ekf_heave_model(wec, tuning)?,
             ts_s,
-        }
+            q,
+            p0,
+        })
     }
 
     /// F = I + Ts J: row z has z and v; row v has everything; the radiation rows have v and
@@ -140,5 +248,27 @@ impl TransitionModel for NonlinearModel {
         let j = self.continuous_jacobian(x);
         *f = SMatrix::<f64, STATE_DIM, STATE_DIM>::identity() + j * self.ts_s;
         x + self.continuous_derivative(x, u_n) * self.ts_s
+    }
+
+    fn process_noise(&self) -> StateVector {
+        self.q
+    }
+
+    fn initial_variances(&self) -> StateVector {
+        self.p0
+    }
+
+    #[inline]
+    fn excitation(&self, x: &StateVector, p: &StateMatrix) -> (f64, f64) {
+        (x[F_EX], p[(F_EX, F_EX)])
+    }
+
+    fn state_name(index: usize) -> &'static str {
+        STATE_NAMES.get(index).copied().unwrap_or("?")
+    }
+
+    fn forecast(&self, x: &StateVector, p: &StateMatrix, horizon_s: f64, ts_s: f64) -> (f64, f64) {
+        // The random walk's best prediction is its present value.
+        (x[F_EX], p[(F_EX, F_EX)] + self.q[F_EX] / ts_s * horizon_s)
     }
 }

@@ -8,7 +8,13 @@ use wec_filters::{NonlinearModel, STATE_DIM, StateMatrix, StateVector, Transitio
 const SCALE: [f64; STATE_DIM] = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1e5];
 
 fn model() -> NonlinearModel {
-    NonlinearModel::from_config(&WecConfig::default(), 1e-3)
+    NonlinearModel::build(
+        &WecConfig::default(),
+        &wec_model::HydroTable::default(),
+        &wec_config::EstimatorConfig::random_walk().ekf,
+        1e-3,
+    )
+    .unwrap()
 }
 
 fn check(x: StateVector, u: f64) -> Result<(), TestCaseError> {

@@ -43,7 +43,13 @@ fn zero_order_hold_matches_rk4_integration() {
     let ac = augmented_a(&cfg);
     assert_eq!(ac, LinearModel::continuous_matrix(&cfg));
     for ts in [1e-4, 1e-3, 1e-2] {
-        let model = LinearModel::from_config(&cfg, ts);
+        let model = LinearModel::build(
+            &cfg,
+            &wec_model::HydroTable::default(),
+            &wec_config::EstimatorConfig::random_walk().kf,
+            ts,
+        )
+        .unwrap();
         let want = rk4_flow(&ac, ts, 200);
         let err = (model.transition_matrix() - want).abs().max();
         assert!(
@@ -80,17 +86,23 @@ fn expm_scaling_and_squaring_matches_rk4_over_long_spans() {
 #[test]
 fn gain_converges_to_the_steady_state_riccati_solution() {
     let cfg = WecConfig::default();
-    let tuning = EstimatorConfig::default().kf;
+    let tuning = EstimatorConfig::random_walk().kf;
     let ts = 1e-3;
-    let model = LinearModel::from_config(&cfg, ts);
+    let model = LinearModel::build(
+        &cfg,
+        &wec_model::HydroTable::default(),
+        &wec_config::EstimatorConfig::random_walk().kf,
+        ts,
+    )
+    .unwrap();
     let a = *model.transition_matrix();
     let b = *model.input_vector();
-    let q = StateMatrix::from_diagonal(&(SVector::<f64, STATE_DIM>::from(tuning.q_diag()) * ts));
+    let q = StateMatrix::from_diagonal(&model.process_noise());
     let r = tuning.r_z_m2;
 
     // The DARE by plain iteration of the prior covariance (standard form, independent of the filter code):
     // P <- A (P - P c (c' P c + r)^-1 c' P) A' + Q, c = e_z.
-    let mut p = StateMatrix::from_diagonal(&SVector::from(tuning.p0_diag()));
+    let mut p = StateMatrix::from_diagonal(&model.initial_variances());
     let c = SVector::<f64, STATE_DIM>::from([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     for _ in 0..200_000 {
         let pc = p * c;
@@ -109,7 +121,7 @@ fn gain_converges_to_the_steady_state_riccati_solution() {
     use rand_distr::{Distribution, Normal};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let noise = Normal::new(0.0, 1e-3).unwrap();
-    let mut kf = Kf::new(&cfg, &tuning, ts).unwrap();
+    let mut kf = Kf::new(&cfg, &wec_model::HydroTable::default(), &tuning, ts).unwrap();
     let mut x = SMatrix::<f64, STATE_DIM, 1>::zeros();
     let mut u_prev = 0.0;
     for k in 0..60_000 {

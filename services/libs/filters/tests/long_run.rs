@@ -14,7 +14,14 @@ const TS_NS: u64 = 1_000_000;
 
 fn channel(choice: FilterKind) -> Channel {
     let (wec, est) = (WecConfig::default(), EstimatorConfig::default());
-    let filter = Filter::new(choice, &wec, est.tuning(choice), 1e-3).unwrap();
+    let filter = Filter::new(
+        choice,
+        &wec,
+        &wec_model::HydroTable::default(),
+        est.tuning(choice),
+        1e-3,
+    )
+    .unwrap();
     Channel::new(0, filter, est.input)
 }
 
@@ -54,8 +61,10 @@ fn ten_million_steps_keep_the_covariance_symmetric_positive_definite() {
             let e = ch.on_sample(&s, k * TS_NS).expect("an estimate per sample");
             if k % 100_000 == 0 || k == STEPS - 1 {
                 let f = ch.filter();
-                let p = f.covariance();
-                assert_eq!(*p, p.transpose(), "{choice:?}: P not symmetric at step {k}");
+                assert!(
+                    f.covariance_is_symmetric(),
+                    "{choice:?}: P not symmetric at step {k}"
+                );
                 assert!(
                     f.covariance_is_positive_definite(),
                     "{choice:?}: P not positive definite at step {k}"
@@ -81,7 +90,14 @@ fn ten_million_steps_keep_the_covariance_symmetric_positive_definite() {
 fn a_non_finite_state_is_reset_flagged_and_never_published() {
     for choice in [FilterKind::Ekf, FilterKind::Kf] {
         let (wec, est) = (WecConfig::default(), EstimatorConfig::default());
-        let mut filter = Filter::new(choice, &wec, est.tuning(choice), 1e-3).unwrap();
+        let mut filter = Filter::new(
+            choice,
+            &wec,
+            &wec_model::HydroTable::default(),
+            est.tuning(choice),
+            1e-3,
+        )
+        .unwrap();
         // Corrupt the filter the only way its interface allows: a non-finite input.
         filter.update(0.0, f64::INFINITY);
         filter.predict(f64::NAN);

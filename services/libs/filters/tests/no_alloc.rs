@@ -68,11 +68,18 @@ fn steps_allocate<F: StateEstimator>(filter: &mut F) -> u64 {
 #[test]
 fn a_filter_step_allocates_nothing() {
     let wec = WecConfig::default();
-    let est = EstimatorConfig::default();
+    let est = EstimatorConfig::random_walk();
     let ts = wec.sensors.period_s;
-    let mut ekf = Ekf::new(&wec, &est.ekf, ts).unwrap();
-    let mut kf = Kf::new(&wec, &est.kf, ts).unwrap();
-    let mut chosen = Filter::new(FilterKind::Ekf, &wec, &est.ekf, ts).unwrap();
+    let mut ekf = Ekf::new(&wec, &wec_model::HydroTable::default(), &est.ekf, ts).unwrap();
+    let mut kf = Kf::new(&wec, &wec_model::HydroTable::default(), &est.kf, ts).unwrap();
+    let mut chosen = Filter::new(
+        FilterKind::Ekf,
+        &wec,
+        &wec_model::HydroTable::default(),
+        &est.ekf,
+        ts,
+    )
+    .unwrap();
     // The counter itself works: a Vec allocates.
     let before = allocations();
     std::hint::black_box(vec![1u8; 16]);

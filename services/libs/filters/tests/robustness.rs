@@ -5,15 +5,27 @@ mod common;
 
 use common::surrogate::{SeaOptions, simulate};
 use wec_config::{EstimatorConfig, FilterKind, WecConfig};
-use wec_filters::{BuildError, F_EX, Filter, HealthError, StateEstimator, Z};
+use wec_filters::{BuildError, Filter, HealthError, StateEstimator, Z};
 
+/// Both filters with the shipped (harmonic) tuning and with the random walk.
 fn filters() -> Vec<Filter> {
     let wec = WecConfig::default();
-    let est = EstimatorConfig::default();
-    [FilterKind::Ekf, FilterKind::Kf]
-        .into_iter()
-        .map(|c| Filter::new(c, &wec, est.tuning(c), 1e-3).unwrap())
-        .collect()
+    let mut out = Vec::new();
+    for est in [EstimatorConfig::default(), EstimatorConfig::random_walk()] {
+        for c in [FilterKind::Ekf, FilterKind::Kf] {
+            out.push(
+                Filter::new(
+                    c,
+                    &wec,
+                    &wec_model::HydroTable::default(),
+                    est.tuning(c),
+                    1e-3,
+                )
+                .unwrap(),
+            );
+        }
+    }
+    out
 }
 
 #[test]
@@ -26,10 +38,8 @@ fn covariance_stays_symmetric_positive_definite_over_a_long_run() {
             f.predict(u_prev);
             f.update(z, 25.0);
             u_prev = u;
-            let p = f.covariance();
-            assert_eq!(
-                *p,
-                p.transpose(),
+            assert!(
+                f.covariance_is_symmetric(),
                 "{:?}: P not symmetric at k = {k}",
                 f.kind()
             );
@@ -42,7 +52,7 @@ fn covariance_stays_symmetric_positive_definite_over_a_long_run() {
                 );
                 assert!(
                     f.covariance_is_positive_definite(),
-                    "{:?}: P not positive definite at k = {k}: {p}",
+                    "{:?}: P not positive definite at k = {k}",
                     f.kind()
                 );
             }
@@ -92,10 +102,10 @@ fn non_finite_measurement_is_not_applied() {
         assert!(u.applied);
         assert_eq!(f.state()[Z], 0.2, "the first sample initialises z");
         f.predict(0.0);
-        let before = *f.state();
+        let before = f.state().to_vec();
         let u = f.update(f64::NAN, f64::INFINITY);
         assert!(!u.applied && u.nis.is_nan());
-        assert_eq!(*f.state(), before);
+        assert_eq!(f.state(), &before[..]);
         assert!(f.health().is_ok());
     }
 }
@@ -168,20 +178,45 @@ fn converging_flag_until_f_ex_variance_settles_and_again_after_reset() {
         );
         f.reset();
         assert!(f.estimate().converging);
-        assert_eq!(f.covariance()[(F_EX, F_EX)], tuning.p0_diag()[F_EX]);
+        let fresh = Filter::new(
+            f.kind(),
+            &WecConfig::default(),
+            &wec_model::HydroTable::default(),
+            tuning,
+            1e-3,
+        )
+        .unwrap();
+        assert_eq!(
+            f.estimate().excitation_force_var_n2,
+            fresh.estimate().excitation_force_var_n2
+        );
     }
 }
 
 #[test]
 fn construction_rejects_bad_period_and_tuning() {
     let wec = WecConfig::default();
-    let mut t = EstimatorConfig::default().ekf;
+    let mut t = EstimatorConfig::random_walk().ekf;
     for ts in [0.0, -1e-3, f64::NAN, 1.0, 1e-6] {
-        let e = Filter::new(FilterKind::Ekf, &wec, &t, ts).unwrap_err();
+        let e = Filter::new(
+            FilterKind::Ekf,
+            &wec,
+            &wec_model::HydroTable::default(),
+            &t,
+            ts,
+        )
+        .unwrap_err();
         assert!(matches!(e, BuildError::SamplePeriod { .. }), "{e}");
     }
     t.q_qr_per_s = -1.0;
-    let e = Filter::new(FilterKind::Kf, &wec, &t, 1e-3).unwrap_err();
+    let e = Filter::new(
+        FilterKind::Kf,
+        &wec,
+        &wec_model::HydroTable::default(),
+        &t,
+        1e-3,
+    )
+    .unwrap_err();
     assert_eq!(
         e.to_string(),
         "filter tuning: `q_qr_per_s` = -1: must be a finite number > 0"

@@ -10,10 +10,10 @@ use wec_filters::{Ekf, Kf};
 
 fn scores(o: &SeaOptions) -> (Scores, Scores) {
     let wec = WecConfig::default();
-    let est = EstimatorConfig::default();
+    let est = EstimatorConfig::random_walk();
     let rec = simulate(&wec, o);
-    let mut ekf = Ekf::new(&wec, &est.ekf, o.ts_s).unwrap();
-    let mut kf = Kf::new(&wec, &est.kf, o.ts_s).unwrap();
+    let mut ekf = Ekf::new(&wec, &wec_model::HydroTable::default(), &est.ekf, o.ts_s).unwrap();
+    let mut kf = Kf::new(&wec, &wec_model::HydroTable::default(), &est.kf, o.ts_s).unwrap();
     (
         run_and_score(&mut ekf, &rec, 30.0),
         run_and_score(&mut kf, &rec, 30.0),

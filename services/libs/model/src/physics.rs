@@ -66,7 +66,7 @@ impl DragLaw {
 /// Coulomb + Stribeck + viscous friction,
 /// f_f = -F_n mu_d s(v) - mu_v v - F_n (mu_s - mu_d) exp(-(v/v_s)^2) s(v), with s(v) = tanh(k v).
 ///
-/// The estimator uses k = alpha (paper eq. 9); the plant uses a sharp k, regularised only as much
+/// The EKF uses its own k (paper eq. 9's alpha, `[ekf.nonlinear]`); the plant uses a sharp k, regularised only as much
 /// as its integrator needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrictionLaw {
@@ -92,11 +92,6 @@ impl FrictionLaw {
             stribeck_velocity_mps: fr.stribeck_velocity_mps,
             sharpness_s_per_m,
         }
-    }
-
-    /// The estimator's smooth law (tanh(alpha v)).
-    pub fn estimator(cfg: &WecConfig) -> Self {
-        Self::new(&cfg.friction, cfg.friction.estimator_sharpness_s_per_m)
     }
 
     /// The plant's sharp law.
@@ -171,9 +166,14 @@ impl HeaveModel {
         }
     }
 
-    /// The estimator's model: smooth friction and drag (the EKF's f of paper eq. 11).
-    pub fn estimator(cfg: &WecConfig) -> Self {
-        Self::new(cfg, DragLaw::new(cfg), FrictionLaw::estimator(cfg))
+    /// The EKF's model: the device's drag and its friction with the smooth sign tanh(k v) of
+    /// the given sharpness (paper eq. 9 and 11; k is the filter's own option).
+    pub fn estimator(cfg: &WecConfig, friction_sharpness_s_per_m: f64) -> Self {
+        Self::new(
+            cfg,
+            DragLaw::new(cfg),
+            FrictionLaw::new(&cfg.friction, friction_sharpness_s_per_m),
+        )
     }
 
     /// The linear model (no drag, no friction): the KF's model.
@@ -239,7 +239,7 @@ mod tests {
     #[test]
     fn friction_derivative_matches_finite_difference() {
         let cfg = WecConfig::default();
-        let law = FrictionLaw::estimator(&cfg);
+        let law = FrictionLaw::new(&cfg.friction, 10.0);
         for v in [-1.3, -0.2, -0.01, 0.0, 0.03, 0.4, 2.0] {
             let h = 1e-6;
             let fd = (law.force_n(v + h) - law.force_n(v - h)) / (2.0 * h);

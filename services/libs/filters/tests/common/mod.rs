@@ -28,7 +28,7 @@ pub struct OwnModelRecord {
     pub v_mps: Vec<f64>,
 }
 
-pub fn simulate_own_model<M: TransitionModel>(
+pub fn simulate_own_model<M: TransitionModel<7>>(
     model: &M,
     ts_s: f64,
     duration_s: f64,
