@@ -25,7 +25,14 @@ fn run(choice: FilterKind, bad_from: u64, corrupt: Option<Corrupt>) -> (f64, f64
     let est = EstimatorConfig::default();
     let scenario = Scenario::builtin("s1").unwrap();
     let mut plant = Plant::new(&wec, &scenario, &HydroTable::default()).unwrap();
-    let filter = Filter::new(choice, &wec, est.tuning(choice), wec.sensors.period_s).unwrap();
+    let filter = Filter::new(
+        choice,
+        &wec,
+        &wec_model::HydroTable::default(),
+        est.tuning(choice),
+        wec.sensors.period_s,
+    )
+    .unwrap();
     let mut ch = Channel::new(0, filter, est.input.clone());
     let (mut f, mut fh, mut v, mut vh) = (vec![], vec![], vec![], vec![]);
     let mut reset = false;
