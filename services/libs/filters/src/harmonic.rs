@@ -630,9 +630,14 @@ mod tests {
 
     const N: usize = 26;
 
+    /// The shipped tuning of `kind`, with the oscillator count set to this module's N (10
+    /// oscillators), whatever the shipped count is.
     fn tuning(kind: FilterKind) -> FilterTuning {
-        let t = EstimatorConfig::default().tuning(kind).clone();
-        assert!(matches!(&t.excitation, Excitation::Harmonic(h) if h.components == 10));
+        let mut t = EstimatorConfig::default().tuning(kind).clone();
+        match &mut t.excitation {
+            Excitation::Harmonic(h) => h.components = (N - OSC) / 2,
+            other => panic!("the shipped {kind:?} excitation is not harmonic: {other:?}"),
+        }
         t
     }
 
