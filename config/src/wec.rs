@@ -18,6 +18,8 @@ pub struct WecConfig {
     pub generator: Generator,
     pub sensors: Sensors,
     pub plant: PlantNumerics,
+    pub converter: Converter,
+    pub stroke: Stroke,
 }
 
 /// Rigid-body and hydrostatic parameters of the floater (docs/model.md section 2).
@@ -104,6 +106,38 @@ pub struct Generator {
     pub stator_inductance_h: f64,
     /// V_f: forward drop of one bridge diode.
     pub diode_drop_v: f64,
+}
+
+/// The active power take-off of the closed loop (docs/model.md section 9.5): a converter whose
+/// generator force follows a commanded force through its current loop. Used when the plant runs
+/// with the active converter instead of the scenario's passive load (`wec-sim run --pto
+/// active`, `wec-eval`'s power table); the paper's evaluation does not use it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Converter {
+    /// Time constant of the closed current loop: the force follows its reference through a
+    /// first-order lag, df/dt = (f_ref - f) / tau.
+    pub current_loop_time_constant_s: f64,
+    /// The largest force the generator may exert (either sign); references beyond are clamped.
+    pub force_limit_n: f64,
+    /// The safe passive damping the converter falls back to when no valid command arrives:
+    /// f_ref = -B v from the converter's own velocity measurement.
+    pub fallback_damping_n_s_per_m: f64,
+    /// Sensor periods without a valid command before the fallback; also the oldest sample (in
+    /// periods) a command may be computed from and still be applied.
+    pub command_timeout_periods: u32,
+}
+
+/// The heave stroke of the power take-off and its end stops (closed-loop plant only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stroke {
+    /// |z| beyond which the translator meets its end stops: the stroke constraint.
+    pub limit_m: f64,
+    /// Stiffness of the end stops, acting on the penetration |z| - limit.
+    pub end_stop_stiffness_n_per_m: f64,
+    /// Damping of the end stops while in contact.
+    pub end_stop_damping_n_s_per_m: f64,
 }
 
 /// The two sensors, z (position) and f_em (load cell), and their sampling.
@@ -240,6 +274,39 @@ impl WecConfig {
             "plant.gravity_m_per_s2",
             self.plant.gravity_m_per_s2,
             "m/s^2",
+        )?;
+
+        let c = &self.converter;
+        v.within(
+            "converter.current_loop_time_constant_s",
+            c.current_loop_time_constant_s,
+            1e-5,
+            1.0,
+            "s",
+        )?;
+        v.positive("converter.force_limit_n", c.force_limit_n, "N")?;
+        v.non_negative(
+            "converter.fallback_damping_n_s_per_m",
+            c.fallback_damping_n_s_per_m,
+            "N s/m",
+        )?;
+        v.check(
+            (1..=1_000_000).contains(&c.command_timeout_periods),
+            "converter.command_timeout_periods",
+            c.command_timeout_periods,
+            "must be an integer within 1 ..= 1000000 (sensor periods)",
+        )?;
+        let st = &self.stroke;
+        v.positive("stroke.limit_m", st.limit_m, "m")?;
+        v.positive(
+            "stroke.end_stop_stiffness_n_per_m",
+            st.end_stop_stiffness_n_per_m,
+            "N/m",
+        )?;
+        v.non_negative(
+            "stroke.end_stop_damping_n_s_per_m",
+            st.end_stop_damping_n_s_per_m,
+            "N s/m",
         )?;
         Ok(())
     }
@@ -405,6 +472,32 @@ mod tests {
         );
         let e = with(|t| t.replace("substeps = 10", "substeps = \"ten\"")).unwrap_err();
         assert!(e.to_string().contains("invalid type"), "{e}");
+    }
+
+    #[test]
+    fn rejects_bad_converter_and_stroke() {
+        let e = with(|t| t.replace("force_limit_n = 200000.0", "force_limit_n = 0.0")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "test.toml: `converter.force_limit_n` = 0: must be a finite number of N > 0"
+        );
+        let e = with(|t| {
+            t.replace(
+                "command_timeout_periods = 20",
+                "command_timeout_periods = 0",
+            )
+        })
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`converter.command_timeout_periods` = 0: must be an integer"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("limit_m = 1.5", "limit_m = -1.5")).unwrap_err();
+        assert!(e.to_string().contains("`stroke.limit_m` = -1.5"), "{e}");
+        let c = WecConfig::default();
+        assert_eq!(c.converter.force_limit_n, 200_000.0);
+        assert_eq!(c.stroke.limit_m, 1.5);
     }
 
     #[test]

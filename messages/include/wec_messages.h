@@ -39,8 +39,9 @@ extern "C" {
 
 #define WEC_SENSOR_SAMPLE_TYPE_NAME "wec::SensorSample.v1"
 #define WEC_ESTIMATE_TYPE_NAME "wec::Estimate.v1"
-#define WEC_PLANT_TRUTH_TYPE_NAME "wec::PlantTruth.v1"
+#define WEC_PLANT_TRUTH_TYPE_NAME "wec::PlantTruth.v2"
 #define WEC_ESTIMATOR_STATUS_TYPE_NAME "wec::EstimatorStatus.v2"
+#define WEC_PTO_COMMAND_TYPE_NAME "wec::PtoCommand.v1"
 /* The user header of every service: none (Rust `()`). */
 #define WEC_USER_HEADER_TYPE_NAME "()"
 
@@ -97,7 +98,7 @@ typedef struct WecEstimate {
 
 /*
  * The plant's ground truth at the instant of the sensor sample with the same seq (simulation
- * only), on "wec/{id}/truth". Type name "wec::PlantTruth.v1", 80 bytes, alignment 8.
+ * only), on "wec/{id}/truth". Type name "wec::PlantTruth.v2", 80 bytes, alignment 8.
  */
 typedef struct WecPlantTruth {
     uint64_t seq;            /*  0: equals the SensorSample.seq of the same instant            */
@@ -108,9 +109,9 @@ typedef struct WecPlantTruth {
     double z_m;              /* 40: m, true heave position                                      */
     double v_mps;            /* 48: m/s, true heave velocity                                    */
     double f_em_n;           /* 56: N, true electromagnetic (PTO) force                         */
-    double power_w;          /* 64: W, instantaneous absorbed power                             */
+    double power_w;          /* 64: W, electrical power (load, or converter after copper loss)  */
     uint32_t wec_id;         /* 72: WEC id                                                      */
-    uint32_t _reserved;      /* 76: 0                                                           */
+    uint32_t flags;          /* 76: WEC_TRUTH_* power take-off state bits                       */
     WEC_CXX_TYPE_NAME(WEC_PLANT_TRUTH_TYPE_NAME)
 } WecPlantTruth;
 
@@ -144,6 +145,25 @@ typedef struct WecEstimatorStatus {
     WEC_CXX_TYPE_NAME(WEC_ESTIMATOR_STATUS_TYPE_NAME)
 } WecEstimatorStatus;
 
+/*
+ * A command to one WEC's active power take-off, published by a controller on
+ * "wec/{id}/pto/command"; the plant applies the newest valid one. Force reference =
+ * force_n - damping_n_s_per_m * v - stiffness_n_per_m * z (the converter's own v and z),
+ * limited to the force limit. Type name "wec::PtoCommand.v1", 64 bytes, alignment 8.
+ */
+typedef struct WecPtoCommand {
+    uint64_t seq;                 /*  0: +1 per command of this controller                     */
+    uint64_t source_seq;          /*  8: seq of the sensor sample it was computed from         */
+    uint64_t sensor_send_time_ns; /* 16: ns, that sample's send_time_ns (CLOCK_MONOTONIC)      */
+    uint64_t send_time_ns;        /* 24: ns, CLOCK_MONOTONIC when the controller sent it       */
+    double force_n;               /* 32: N, force feed-forward on the buoy (positive up)       */
+    double damping_n_s_per_m;     /* 40: N s/m, damping from the converter's velocity, >= 0    */
+    double stiffness_n_per_m;     /* 48: N/m, stiffness from the converter's position          */
+    uint32_t wec_id;              /* 56: WEC id the command is for                             */
+    uint32_t _reserved;           /* 60: 0                                                     */
+    WEC_CXX_TYPE_NAME(WEC_PTO_COMMAND_TYPE_NAME)
+} WecPtoCommand;
+
 #undef WEC_CXX_TYPE_NAME
 
 /* ------------------------------------------------------------------------------------------ */
@@ -167,6 +187,14 @@ typedef struct WecEstimatorStatus {
 #define WEC_STATUS_CONVERGING 0x2u    /* the filter is still converging                      */
 #define WEC_STATUS_RT_DEGRADED 0x4u   /* requested real-time setup could not be applied      */
 #define WEC_STATUS_SHUTTING_DOWN 0x8u /* last heartbeat before the estimator exits           */
+
+/* WecPlantTruth.flags */
+#define WEC_TRUTH_PTO_ACTIVE 0x01u       /* the active converter drives the generator          */
+#define WEC_TRUTH_PTO_FALLBACK 0x02u     /* no valid command: safe passive fallback damping    */
+#define WEC_TRUTH_PTO_SATURATED 0x04u    /* the force reference is at the force limit          */
+#define WEC_TRUTH_COMMAND_REJECTED 0x08u /* a command of this period was rejected              */
+#define WEC_TRUTH_COMMAND_CLAMPED 0x10u  /* a command of this period was clamped to the limit  */
+#define WEC_TRUTH_END_STOP 0x20u         /* |z| beyond the stroke limit: in the end stops      */
 
 /* filter_kind */
 #define WEC_FILTER_KIND_EKF 1u /* extended Kalman filter, service suffix "ekf" */
@@ -244,6 +272,11 @@ static inline int wec_status_service(char *buf, size_t len, uint32_t wec_id,
     return snprintf(buf, len, "wec/%lu/status/%s", (unsigned long)wec_id, kind);
 }
 
+/* "wec/{id}/pto/command", payload WecPtoCommand */
+static inline int wec_pto_command_service(char *buf, size_t len, uint32_t wec_id) {
+    return snprintf(buf, len, "wec/%lu/pto/command", (unsigned long)wec_id);
+}
+
 /* ------------------------------------------------------------------------------------------ */
 /* Compile-time layout checks (the Rust test checks every field offset too)                   */
 /* ------------------------------------------------------------------------------------------ */
@@ -270,6 +303,9 @@ WEC_STATIC_ASSERT(offsetof(WecPlantTruth, wec_id) == 72, "WecPlantTruth layout")
 WEC_STATIC_ASSERT(sizeof(WecEstimatorStatus) == 152, "WecEstimatorStatus must be 152 bytes");
 WEC_STATIC_ASSERT(WEC_ALIGNOF(WecEstimatorStatus) == 8, "WecEstimatorStatus must be 8-aligned");
 WEC_STATIC_ASSERT(offsetof(WecEstimatorStatus, input_rate_hz) == 120, "WecEstimatorStatus layout");
+WEC_STATIC_ASSERT(sizeof(WecPtoCommand) == 64, "WecPtoCommand must be 64 bytes");
+WEC_STATIC_ASSERT(WEC_ALIGNOF(WecPtoCommand) == 8, "WecPtoCommand must be 8-aligned");
+WEC_STATIC_ASSERT(offsetof(WecPtoCommand, wec_id) == 56, "WecPtoCommand layout");
 
 #undef WEC_STATIC_ASSERT
 #undef WEC_ALIGNOF

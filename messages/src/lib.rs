@@ -72,6 +72,24 @@ pub mod flags {
     pub const STATUS_RT_DEGRADED: u32 = 1 << 2;
     /// `EstimatorStatus::flags`: the estimator is shutting down; this is its last heartbeat.
     pub const STATUS_SHUTTING_DOWN: u32 = 1 << 3;
+
+    // ----- PlantTruth::flags -----
+    /// `PlantTruth::flags`: the generator is driven by the active converter (it follows
+    /// [`PtoCommand`](crate::PtoCommand)s), not by a passive load.
+    pub const TRUTH_PTO_ACTIVE: u32 = 1 << 0;
+    /// `PlantTruth::flags`: no valid command arrived for `converter.command_timeout_periods`
+    /// (or none yet): the converter applies its safe passive fallback damping.
+    pub const TRUTH_PTO_FALLBACK: u32 = 1 << 1;
+    /// `PlantTruth::flags`: the converter's force reference is at the force limit.
+    pub const TRUTH_PTO_SATURATED: u32 = 1 << 2;
+    /// `PlantTruth::flags`: a command received in the period ending at this sample was
+    /// rejected (non-finite, for another WEC, stale, or out of its admissible range).
+    pub const TRUTH_COMMAND_REJECTED: u32 = 1 << 3;
+    /// `PlantTruth::flags`: a command received in the period ending at this sample asked for
+    /// more than the force limit and was clamped.
+    pub const TRUTH_COMMAND_CLAMPED: u32 = 1 << 4;
+    /// `PlantTruth::flags`: |z| is beyond the stroke limit: the translator is in its end stops.
+    pub const TRUTH_END_STOP: u32 = 1 << 5;
 }
 
 pub use flags::*;
@@ -294,11 +312,12 @@ pub struct Estimate {
 /// The plant's ground truth for one sample of one WEC (simulation only), published next to the
 /// sensor sample on [`truth_service`] for evaluation.
 ///
-/// 80 bytes, alignment 8, iceoryx2 type name [`PlantTruth::TYPE_NAME`].
+/// 80 bytes, alignment 8, iceoryx2 type name [`PlantTruth::TYPE_NAME`] (v2: v1 with its last
+/// reserved field turned into `flags`, the power take-off's state).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
-#[cfg_attr(feature = "iceoryx2", type_name("wec::PlantTruth.v1"))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::PlantTruth.v2"))]
 pub struct PlantTruth {
     /// Sequence number; equal to the `seq` of the sensor sample of the same instant.
     pub seq: u64,
@@ -316,9 +335,49 @@ pub struct PlantTruth {
     pub v_mps: f64,
     /// True electromagnetic (power take-off) force in newtons.
     pub f_em_n: f64,
-    /// Instantaneous absorbed power in watts.
+    /// Instantaneous electrical power in watts: into the load resistor(s) of a passive load, or
+    /// delivered by the active converter (the absorbed power `-f_em v` less the copper loss).
     pub power_w: f64,
     /// Id of the WEC.
+    pub wec_id: u32,
+    /// The power take-off's state: [`TRUTH_PTO_ACTIVE`], [`TRUTH_PTO_FALLBACK`],
+    /// [`TRUTH_PTO_SATURATED`], [`TRUTH_COMMAND_REJECTED`], [`TRUTH_COMMAND_CLAMPED`],
+    /// [`TRUTH_END_STOP`]; other bits are 0 (all 0 for a passive load within its stroke).
+    pub flags: u32,
+}
+
+/// A command to the active power take-off of one WEC, published by a controller on
+/// [`pto_command_service`]; the plant applies the newest valid one.
+///
+/// The converter's force reference is `force_n - damping_n_s_per_m * v - stiffness_n_per_m * z`,
+/// with v and z from the converter's own (fast) measurement, limited to the force limit; the
+/// force follows it through the current loop. A pure force command sets damping and stiffness
+/// to 0; a passive damper sends its damping and no force.
+///
+/// 64 bytes, alignment 8, iceoryx2 type name [`PtoCommand::TYPE_NAME`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::PtoCommand.v1"))]
+pub struct PtoCommand {
+    /// Sequence number of the command, +1 per command of this controller.
+    pub seq: u64,
+    /// `seq` of the sensor sample (through its estimate) the command was computed from. The
+    /// plant rejects a command computed from a sample older than its timeout as stale.
+    pub source_seq: u64,
+    /// `send_time_ns` of that sensor sample (`Estimate::sensor_send_time_ns`), passed on: the
+    /// plant measures the loop's latency, sensor send to command applied, from it.
+    pub sensor_send_time_ns: u64,
+    /// `CLOCK_MONOTONIC` nanoseconds at which the controller sent the command.
+    pub send_time_ns: u64,
+    /// Force feed-forward on the buoy in newtons (positive upwards, like `f_em_n`).
+    pub force_n: f64,
+    /// Damping in N s/m the converter applies from its own velocity measurement (>= 0).
+    pub damping_n_s_per_m: f64,
+    /// Stiffness in N/m the converter applies from its own position measurement (either sign:
+    /// negative partly cancels the hydrostatic and PTO springs).
+    pub stiffness_n_per_m: f64,
+    /// Id of the WEC the command is for.
     pub wec_id: u32,
     /// Reserved, always 0.
     pub _reserved: u32,
@@ -418,7 +477,19 @@ impl Estimate {
 
 impl PlantTruth {
     /// The iceoryx2 type name; must equal the `#[type_name]` attribute.
-    pub const TYPE_NAME: &'static str = "wec::PlantTruth.v1";
+    pub const TYPE_NAME: &'static str = "wec::PlantTruth.v2";
+}
+
+impl PtoCommand {
+    /// The iceoryx2 type name; must equal the `#[type_name]` attribute.
+    pub const TYPE_NAME: &'static str = "wec::PtoCommand.v1";
+
+    /// Whether every floating-point field is finite.
+    pub fn is_finite(&self) -> bool {
+        self.force_n.is_finite()
+            && self.damping_n_s_per_m.is_finite()
+            && self.stiffness_n_per_m.is_finite()
+    }
 }
 
 impl EstimatorStatus {
@@ -439,6 +510,8 @@ const _: () = assert!(size_of::<PlantTruth>() == 80);
 const _: () = assert!(align_of::<PlantTruth>() == 8);
 const _: () = assert!(size_of::<EstimatorStatus>() == 152);
 const _: () = assert!(align_of::<EstimatorStatus>() == 8);
+const _: () = assert!(size_of::<PtoCommand>() == 64);
+const _: () = assert!(align_of::<PtoCommand>() == 8);
 
 /// Service name of the sensor samples of WEC `wec_id`: `wec/{wec_id}/sensors`
 /// (payload [`SensorSample`]).
@@ -456,6 +529,12 @@ pub fn truth_service(wec_id: u32) -> String {
 /// or `wec/{wec_id}/estimate/kf` (payload [`Estimate`]).
 pub fn estimate_service(wec_id: u32, kind: FilterKind) -> String {
     format!("wec/{wec_id}/estimate/{}", kind.as_str())
+}
+
+/// Service name of the power take-off commands of WEC `wec_id`: `wec/{wec_id}/pto/command`
+/// (payload [`PtoCommand`]; published by a controller, applied by the plant).
+pub fn pto_command_service(wec_id: u32) -> String {
+    format!("wec/{wec_id}/pto/command")
 }
 
 /// Service name of the estimator heartbeat of WEC `wec_id` and filter `kind`:
@@ -556,9 +635,26 @@ mod tests {
         assert_eq!(offset_of!(PlantTruth, f_em_n), 56);
         assert_eq!(offset_of!(PlantTruth, power_w), 64);
         assert_eq!(offset_of!(PlantTruth, wec_id), 72);
-        assert_eq!(offset_of!(PlantTruth, _reserved), 76);
+        assert_eq!(offset_of!(PlantTruth, flags), 76);
         assert_eq!(type_name_of::<PlantTruth>(), PlantTruth::TYPE_NAME);
-        assert_eq!(PlantTruth::TYPE_NAME, "wec::PlantTruth.v1");
+        assert_eq!(PlantTruth::TYPE_NAME, "wec::PlantTruth.v2");
+    }
+
+    #[test]
+    fn pto_command_layout_matches_readme() {
+        assert_eq!(size_of::<PtoCommand>(), 64);
+        assert_eq!(align_of::<PtoCommand>(), 8);
+        assert_eq!(offset_of!(PtoCommand, seq), 0);
+        assert_eq!(offset_of!(PtoCommand, source_seq), 8);
+        assert_eq!(offset_of!(PtoCommand, sensor_send_time_ns), 16);
+        assert_eq!(offset_of!(PtoCommand, send_time_ns), 24);
+        assert_eq!(offset_of!(PtoCommand, force_n), 32);
+        assert_eq!(offset_of!(PtoCommand, damping_n_s_per_m), 40);
+        assert_eq!(offset_of!(PtoCommand, stiffness_n_per_m), 48);
+        assert_eq!(offset_of!(PtoCommand, wec_id), 56);
+        assert_eq!(offset_of!(PtoCommand, _reserved), 60);
+        assert_eq!(type_name_of::<PtoCommand>(), PtoCommand::TYPE_NAME);
+        assert_eq!(PtoCommand::TYPE_NAME, "wec::PtoCommand.v1");
     }
 
     #[test]
@@ -595,7 +691,7 @@ mod tests {
 
     #[test]
     fn flag_bits_are_distinct_single_bits() {
-        let groups: [&[u32]; 3] = [
+        let groups: [&[u32]; 4] = [
             &[SENSOR_Z_VALID, SENSOR_F_EM_VALID],
             &[
                 ESTIMATE_CONVERGING,
@@ -611,6 +707,14 @@ mod tests {
                 STATUS_RT_DEGRADED,
                 STATUS_SHUTTING_DOWN,
             ],
+            &[
+                TRUTH_PTO_ACTIVE,
+                TRUTH_PTO_FALLBACK,
+                TRUTH_PTO_SATURATED,
+                TRUTH_COMMAND_REJECTED,
+                TRUTH_COMMAND_CLAMPED,
+                TRUTH_END_STOP,
+            ],
         ];
         for group in groups {
             let mut seen = 0u32;
@@ -623,6 +727,7 @@ mod tests {
         // Pinned to the README.
         assert_eq!(ESTIMATE_STALE_INPUT, 0x20);
         assert_eq!(STATUS_SHUTTING_DOWN, 0x8);
+        assert_eq!(TRUTH_END_STOP, 0x20);
     }
 
     #[test]
@@ -647,6 +752,7 @@ mod tests {
         assert_eq!(estimate_service(3, FilterKind::Kf), "wec/3/estimate/kf");
         assert_eq!(status_service(0, FilterKind::Ekf), "wec/0/status/ekf");
         assert_eq!(status_service(0, FilterKind::Kf), "wec/0/status/kf");
+        assert_eq!(pto_command_service(3), "wec/3/pto/command");
     }
 
     #[test]

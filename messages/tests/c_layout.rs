@@ -87,7 +87,11 @@ fn payloads() -> Vec<Payload> {
         }),
         payload!(PlantTruth => "WecPlantTruth", "WEC_PLANT_TRUTH_TYPE_NAME" {
             seq, sample_time_ns, send_time_ns, eta_m, f_ex_n, z_m, v_mps, f_em_n, power_w,
-            wec_id, _reserved,
+            wec_id, flags,
+        }),
+        payload!(PtoCommand => "WecPtoCommand", "WEC_PTO_COMMAND_TYPE_NAME" {
+            seq, source_seq, sensor_send_time_ns, send_time_ns, force_n, damping_n_s_per_m,
+            stiffness_n_per_m, wec_id, _reserved,
         }),
         payload!(EstimatorStatus => "WecEstimatorStatus", "WEC_ESTIMATOR_STATUS_TYPE_NAME" {
             send_time_ns, uptime_ns, received, used, rejected, dropped, gap_filled, gated,
@@ -118,6 +122,12 @@ fn constants() -> Vec<(&'static str, u64)> {
         ("WEC_STATUS_CONVERGING", STATUS_CONVERGING.into()),
         ("WEC_STATUS_RT_DEGRADED", STATUS_RT_DEGRADED.into()),
         ("WEC_STATUS_SHUTTING_DOWN", STATUS_SHUTTING_DOWN.into()),
+        ("WEC_TRUTH_PTO_ACTIVE", TRUTH_PTO_ACTIVE.into()),
+        ("WEC_TRUTH_PTO_FALLBACK", TRUTH_PTO_FALLBACK.into()),
+        ("WEC_TRUTH_PTO_SATURATED", TRUTH_PTO_SATURATED.into()),
+        ("WEC_TRUTH_COMMAND_REJECTED", TRUTH_COMMAND_REJECTED.into()),
+        ("WEC_TRUTH_COMMAND_CLAMPED", TRUTH_COMMAND_CLAMPED.into()),
+        ("WEC_TRUTH_END_STOP", TRUTH_END_STOP.into()),
         ("WEC_FILTER_KIND_EKF", FilterKind::Ekf.as_u32().into()),
         ("WEC_FILTER_KIND_KF", FilterKind::Kf.as_u32().into()),
         ("WEC_WAIT_MODE_EVENT", WAIT_MODE_EVENT.into()),
@@ -173,6 +183,7 @@ fn service_names() -> Vec<(String, String)> {
     for id in [0u32, 7, 123, u32::MAX] {
         names.push((format!("sensors.{id}"), sensors_service(id)));
         names.push((format!("truth.{id}"), truth_service(id)));
+        names.push((format!("pto.{id}"), pto_command_service(id)));
         for kind in FilterKind::ALL {
             let k = kind.as_u32();
             names.push((format!("estimate.{id}.{k}"), estimate_service(id, kind)));
@@ -249,6 +260,7 @@ int main(void) {
         let call = match parts.as_slice() {
             ["sensors", id] => format!("wec_sensors_service(buf, sizeof buf, {id}u)"),
             ["truth", id] => format!("wec_truth_service(buf, sizeof buf, {id}u)"),
+            ["pto", id] => format!("wec_pto_command_service(buf, sizeof buf, {id}u)"),
             ["estimate", id, k] => format!("wec_estimate_service(buf, sizeof buf, {id}u, {k}u)"),
             ["status", id, k] => format!("wec_status_service(buf, sizeof buf, {id}u, {k}u)"),
             _ => unreachable!(),

@@ -5,3 +5,4 @@
 //! checks the sea state of a scenario (`wec-sim check-sea`).
 
 pub mod live;
+pub mod pto;

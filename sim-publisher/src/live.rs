@@ -5,6 +5,10 @@
 //! `clock_nanosleep`), so the period does not drift however long the run. Every send is
 //! followed by a notification, so subscribers can sleep in a WaitSet. Per sample: no allocation,
 //! no lock, no log; lateness is counted and logged periodically.
+//!
+//! With the active power take-off ([`LiveOptions::pto`]) each buoy's converter follows the
+//! commands of `wec/{id}/pto/command`, received between the deadlines ([`crate::pto`]); the
+//! converter's fallback and resumption are logged (at most once a second per buoy).
 
 use wec_config::{Scenario, WecConfig};
 
@@ -14,7 +18,10 @@ use wec_messages::{
 use wec_model::HydroTable;
 use wec_transport::{Shutdown, TopicPublisher, monotonic_ns, open_node, sleep_until_monotonic_ns};
 
-use wec_plant::{Plant, PlantError, PlantSample};
+use wec_plant::{Plant, PlantError, PlantSample, PtoCounters, Transition};
+use wec_transport::WaitMode;
+
+use crate::pto::{CommandIntake, LoopSummary, add_counters};
 
 /// How fast the plant runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +68,9 @@ pub struct LiveOptions {
     pub prefix: String,
     /// Publish the truth topics too.
     pub truth: bool,
+    /// The active power take-off: each buoy's converter follows the PTO commands, waited for
+    /// in this mode (`None`: the scenario's passive load).
+    pub pto: Option<WaitMode>,
 }
 
 /// What a run did.
@@ -78,6 +88,8 @@ pub struct LiveSummary {
     pub late_periods: u64,
     /// Largest lateness of a period's first send after its deadline, microseconds.
     pub max_late_us: f64,
+    /// The closed loop (`null` without the active power take-off).
+    pub pto: Option<LoopSummary>,
 }
 
 /// Errors of a live run.
@@ -94,6 +106,8 @@ pub enum LiveError {
 struct Buoy {
     id: u32,
     plant: Plant,
+    /// Monotonic ns of the last logged fallback transition.
+    last_transition_log_ns: u64,
     sensors: TopicPublisher<SensorSample>,
     truth: Option<TopicPublisher<PlantTruth>>,
 }
@@ -104,7 +118,12 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
     let mut buoys = Vec::with_capacity(opts.wecs as usize);
     for i in 0..opts.wecs {
         let id = opts.first_id + i;
-        let plant = Plant::new_for_wec(&opts.wec, &opts.scenario, &opts.hydro, i)?;
+        let scenario = opts.scenario.for_wec(i);
+        let builder = Plant::builder(&opts.wec, &scenario, &opts.hydro);
+        let plant = match opts.pto {
+            Some(_) => builder.active_pto(id).build()?,
+            None => builder.build()?,
+        };
         let sensors = TopicPublisher::open(&node, &sensors_service(id))?;
         let truth = if opts.truth {
             Some(TopicPublisher::open(&node, &truth_service(id))?)
@@ -114,10 +133,18 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
         buoys.push(Buoy {
             id,
             plant,
+            last_transition_log_ns: 0,
             sensors,
             truth,
         });
     }
+    let mut intake = match opts.pto {
+        Some(mode) => {
+            let ids: Vec<u32> = buoys.iter().map(|b| b.id).collect();
+            Some(CommandIntake::open(&node, &ids, mode)?)
+        }
+        None => None,
+    };
     let period_s = opts.wec.sensors.period_s;
     let total = opts.duration_s.map(|d| (d / period_s).round() as u64);
     let step_ns = match opts.speed {
@@ -131,6 +158,7 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
         period_s,
         speed = ?opts.speed,
         prefix = %opts.prefix,
+        pto = opts.pto.map_or("scenario load", |m| m.as_str()),
         "plant running"
     );
     let start_ns = monotonic_ns();
@@ -143,16 +171,40 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
     while total.is_none_or(|n| k < n) && !shutdown.requested() {
         if let Some(step) = step_ns {
             let deadline = start_ns + (k as f64 * step) as u64;
-            sleep_until_monotonic_ns(deadline);
+            match (&mut intake, k) {
+                (Some(intake), 1..) => {
+                    let begin = start_ns + ((k - 1) as f64 * step) as u64;
+                    intake.receive_until(
+                        k - 1,
+                        begin,
+                        deadline,
+                        shutdown,
+                        |i, cmd, fraction| {
+                            buoys[i].plant.receive_command(cmd, fraction);
+                        },
+                    )?;
+                }
+                _ => sleep_until_monotonic_ns(deadline),
+            }
             let late_ns = monotonic_ns().saturating_sub(deadline);
             if late_ns as f64 > step {
                 summary.late_periods += 1;
             }
             summary.max_late_us = summary.max_late_us.max(late_ns as f64 * 1e-3);
         }
+        if step_ns.is_none()
+            && let Some(intake) = &mut intake
+        {
+            // As fast as possible: whatever arrived since the last step acts from the start.
+            let now = monotonic_ns();
+            intake.receive_until(k.saturating_sub(1), now, now, shutdown, |i, cmd, _| {
+                buoys[i].plant.receive_command(cmd, 0.0);
+            })?;
+        }
         for b in &mut buoys {
             let s = b.plant.step();
             publish(b, &s)?;
+            log_transition(b);
         }
         k += 1;
         let now = monotonic_ns();
@@ -164,14 +216,72 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
                 max_late_us = summary.max_late_us,
                 "plant progress"
             );
+            if let Some(intake) = &mut intake {
+                let l = intake.summary(total_counters(&buoys));
+                let w = intake.take_window();
+                tracing::info!(
+                    commands = l.commands,
+                    accepted = l.counters.accepted,
+                    clamped = l.counters.clamped,
+                    rejected = l.counters.rejected(),
+                    fallback_periods = l.counters.fallback_periods,
+                    late_periods = l.late_periods,
+                    loop_p50_us = w.map(|w| w.p50_ns as f64 * 1e-3),
+                    loop_p99_us = w.map(|w| w.p99_ns as f64 * 1e-3),
+                    "closed loop (sensor send to command receipt, last 10 s)"
+                );
+            }
             next_log_ns = now + 10_000_000_000;
         }
     }
+    summary.pto = intake.map(|i| i.summary(total_counters(&buoys)));
     summary.samples_per_wec = k;
     summary.simulated_s = k as f64 * period_s;
     summary.wall_s = (monotonic_ns() - start_ns) as f64 * 1e-9;
     tracing::info!(?summary, "plant stopped");
     Ok(summary)
+}
+
+/// The converters' counters summed over the buoys.
+fn total_counters(buoys: &[Buoy]) -> PtoCounters {
+    let mut c = PtoCounters::default();
+    for b in buoys {
+        if let Some(p) = b.plant.pto() {
+            add_counters(&mut c, p.counters());
+        }
+    }
+    c
+}
+
+/// Logs a converter's fallback or resumption, at most once a second per buoy (the periodic
+/// log counts them all).
+fn log_transition(b: &mut Buoy) {
+    let Some(t) = b.plant.pto_mut().and_then(|p| p.take_transition()) else {
+        return;
+    };
+    let now = monotonic_ns();
+    if now.saturating_sub(b.last_transition_log_ns) < 1_000_000_000 {
+        return;
+    }
+    b.last_transition_log_ns = now;
+    match t {
+        Transition::FellBack {
+            seq,
+            last_command_seq,
+        } => tracing::warn!(
+            wec = b.id,
+            seq,
+            last_command_seq,
+            "no valid PTO command within the timeout: the converter falls back to its passive damping"
+        ),
+        Transition::Resumed { seq } => {
+            tracing::info!(
+                wec = b.id,
+                seq,
+                "PTO commands resumed: the converter follows them"
+            )
+        }
+    }
 }
 
 #[inline]
@@ -203,7 +313,7 @@ fn publish(b: &Buoy, s: &PlantSample) -> Result<(), LiveError> {
                 f_em_n: t.f_em_n,
                 power_w: t.power_w,
                 wec_id: b.id,
-                _reserved: 0,
+                flags: t.flags,
             };
             m.send_time_ns = monotonic_ns();
         })?;

@@ -8,7 +8,10 @@
 //! 2. sleep until the estimator publishes ([`wec_transport::Waiter`], event-driven by default)
 //!    and drain every queued estimate at each wake-up;
 //! 3. compute a control quantity from each estimate: here the impedance-matching reference
-//!    velocity `v_ref = f_ex / (2 B(omega_p))` ([`control`]);
+//!    velocity `v_ref = f_ex / (2 B(omega_p))` ([`control`]) and, with `--controller`, the
+//!    power take-off's setpoint from a law of `wec-control` (passive damping tuned to the sea,
+//!    velocity tracking, excitation feed-forward), published as a `PtoCommand` on
+//!    `wec/{id}/pto/command` for the newest estimate of each wake-up;
 //! 4. measure the end-to-end latency of each estimate, `CLOCK_MONOTONIC` at receipt minus the
 //!    sensor's send time carried in `Estimate::sensor_send_time_ns`
 //!    (`wec_process::latency::LatencyStats`), and count
@@ -24,4 +27,7 @@ pub mod control;
 pub mod run;
 
 pub use control::{ControlError, ImpedanceMatching};
-pub use run::{ControllerConfig, ControllerError, LastEstimate, RECORD_HEADER, Summary, run};
+pub use run::{
+    CONTROL_RECORD_HEADER, ControllerConfig, ControllerError, LastEstimate, PtoControl,
+    RECORD_HEADER, Summary, run,
+};

@@ -8,7 +8,9 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::Parser;
-use wec_controller::{ControllerConfig, ImpedanceMatching, run};
+use wec_config::WecConfig;
+use wec_control::ControllerKind;
+use wec_controller::{ControllerConfig, ImpedanceMatching, PtoControl, run};
 use wec_messages::FilterKind;
 use wec_model::HydroTable;
 use wec_process::CommonArgs;
@@ -19,6 +21,11 @@ use wec_transport::{Shutdown, WaitConfig, WaitMode, open_node};
 /// reference velocity v_ref = f_ex / (2 B(omega_p)) with omega_p = 2 pi / Tp and B the
 /// radiation damping of the hydrodynamic table, and measures the end-to-end latency of every
 /// estimate (receipt minus the sensor's send time).
+///
+/// With `--controller passive|velocity-tracking|feedforward` it also drives the WEC's power
+/// take-off: each estimate goes through the control law (wec-control), and the setpoint for the
+/// newest one is published as a PtoCommand on wec/{id}/pto/command, which the plant's active
+/// converter applies (`wec-sim run --pto active`).
 ///
 /// Prints one line per second to stdout (estimates/s, last f_ex, v, v_ref, latency
 /// p50/p99/max in us of that second, lost estimates so far) and, at the end, a summary with
@@ -37,6 +44,17 @@ struct Args {
     /// Whose estimates to use: `ekf` or `kf`.
     #[arg(long, default_value = "ekf", value_name = "ekf|kf")]
     filter: FilterKind,
+
+    /// The control law driving the power take-off: `passive` (damping tuned to the estimated
+    /// sea), `velocity-tracking` (Fusco and Ringwood), `feedforward` (excitation feed-forward).
+    /// Without it the controller only computes and reports v_ref.
+    #[arg(long, value_name = "LAW")]
+    controller: Option<ControllerKind>,
+
+    /// The device the law controls (its converter, stroke and generator); default: the
+    /// built-in config/wec.toml.
+    #[arg(long, value_name = "FILE")]
+    wec_config: Option<PathBuf>,
 
     /// Peak period Tp of the sea state, seconds: B is taken at omega_p = 2 pi / Tp.
     #[arg(long, value_name = "S", default_value = "13", value_parser = cli::positive_number)]
@@ -86,12 +104,22 @@ fn try_main(args: &Args) -> Result<(), Failure> {
     let law = ImpedanceMatching::new(args.peak_period, &HydroTable::default())
         .map_err(|e| Failure::Usage(e.into()))?;
     let wait = WaitConfig::new(args.wait).with_sample_period(args.period);
+    let pto = match args.controller {
+        Some(kind) => Some(PtoControl {
+            kind,
+            wec: WecConfig::load_or_default(args.wec_config.as_deref())
+                .map_err(|e| Failure::Usage(e.into()))?,
+            hydro: HydroTable::default(),
+        }),
+        None => None,
+    };
     let config = ControllerConfig {
         wec_id: args.wec,
         filter: args.filter,
         law,
         wait,
         duration: args.duration,
+        pto,
     };
     let mut record = args.record.as_ref().map(create).transpose()?;
     // Create the summary file now, so a bad path fails before the run, not after it.
@@ -108,6 +136,7 @@ fn try_main(args: &Args) -> Result<(), Failure> {
         peak_period_s = law.peak_period_s,
         omega_p_rad_s = law.omega_p_rad_s,
         radiation_damping_n_s_per_m = law.radiation_damping_n_s_per_m,
+        controller = args.controller.map_or("none (v_ref only)", |k| k.as_str()),
         "controller started: v_ref = f_ex / (2 B(omega_p))"
     );
     let mut stdout = std::io::stdout();

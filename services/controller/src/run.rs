@@ -1,16 +1,20 @@
-//! The controller's event loop: wait for estimates, compute the reference velocity, measure
-//! the latency, report once a second.
+//! The controller's event loop: wait for estimates, compute the reference velocity (and, with a
+//! control law, the power take-off's setpoint, published as a `PtoCommand`), measure the latency,
+//! report once a second.
 
 use std::io::{self, Write};
 use std::time::Duration;
 
 use serde::Serialize;
+use wec_config::WecConfig;
+use wec_control::{Controller, ControllerKind, LawStatus, Setpoint, command};
 use wec_formats::CsvWriter;
 use wec_messages::SeqTracker;
-use wec_messages::{Estimate, FilterKind, estimate_service};
+use wec_messages::{Estimate, FilterKind, PtoCommand, estimate_service, pto_command_service};
+use wec_model::HydroTable;
 use wec_transport::{
-    IpcNode, Shutdown, TopicSubscriber, TransportError, WaitConfig, WaitOutcome, Waiter,
-    duration_ns, monotonic_ns,
+    IpcNode, Shutdown, TopicPublisher, TopicSubscriber, TransportError, WaitConfig, WaitOutcome,
+    Waiter, duration_ns, monotonic_ns,
 };
 
 use crate::control::ImpedanceMatching;
@@ -20,8 +24,22 @@ use wec_process::latency::{LatencyStats, LatencySummary};
 pub const RECORD_HEADER: &str =
     "t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq,v_ref_mps,latency_ns";
 
+/// Header of the `--record` CSV with a control law: [`RECORD_HEADER`], then the setpoint.
+pub const CONTROL_RECORD_HEADER: &str = "t_s,f_ex_n,v_mps,z_m,var_f_ex,var_v,nis,flags,seq,v_ref_mps,latency_ns,force_n,damping_n_s_per_m,stiffness_n_per_m";
+
+/// A control law driving the WEC's power take-off.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PtoControl {
+    /// Which law.
+    pub kind: ControllerKind,
+    /// The device (its converter's force limit, its stroke, its generator).
+    pub wec: WecConfig,
+    /// Its hydrodynamic table.
+    pub hydro: HydroTable,
+}
+
 /// What the controller subscribes to and how.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ControllerConfig {
     /// The WEC.
     pub wec_id: u32,
@@ -33,6 +51,9 @@ pub struct ControllerConfig {
     pub wait: WaitConfig,
     /// Stop after this long (`None`: until shutdown).
     pub duration: Option<Duration>,
+    /// The law driving the power take-off, publishing on `wec/{id}/pto/command` (`None`: only
+    /// compute and report v_ref).
+    pub pto: Option<PtoControl>,
 }
 
 /// Why the controller stopped with an error.
@@ -64,8 +85,11 @@ pub struct LastEstimate {
 /// JSON keys: `service`, `wec_id`, `filter` (`"ekf"`/`"kf"`), `wait`, `peak_period_s`,
 /// `radiation_damping_n_s_per_m`, `duration_s`, `estimates`, `rate_hz`, `lost` (missing
 /// sequence numbers), `gaps`, `late`, `duplicates`, `restarts`, `latency_ns` (`null` if no estimate arrived, else
-/// `count`, `min`, `mean`, `p50`, `p90`, `p99`, `p99_9`, `max`, all in ns) and `last`
-/// (`null` or `seq`, `f_ex_n`, `v_mps`, `v_ref_mps`; a non-finite value is `null`).
+/// `count`, `min`, `mean`, `p50`, `p90`, `p99`, `p99_9`, `max`, all in ns), `last`
+/// (`null` or `seq`, `f_ex_n`, `v_mps`, `v_ref_mps`; a non-finite value is `null`),
+/// `controller` (the law's name or `null`), `commands` and `law` (`null` or its last design:
+/// `designs`, `peak_omega_rad_s`, `damping_n_s_per_m`, `rate_gain_s`,
+/// `velocity_gain_m_per_s_per_n`, `predicted`, `unusable_estimates`, `guarded_estimates`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     /// The estimate service.
@@ -100,6 +124,12 @@ pub struct Summary {
     pub latency_ns: Option<LatencySummary>,
     /// The last estimate.
     pub last: Option<LastEstimate>,
+    /// The law driving the PTO (`null`: none, v_ref only).
+    pub controller: Option<&'static str>,
+    /// PTO commands published (one per wake-up, for the newest estimate).
+    pub commands: u64,
+    /// The law's last design and counters (`null` without a law).
+    pub law: Option<LawStatus>,
 }
 
 impl Summary {
@@ -118,6 +148,20 @@ impl Summary {
             self.duplicates,
             self.restarts
         )?;
+        if let (Some(name), Some(l)) = (self.controller, &self.law) {
+            writeln!(
+                out,
+                "controller {name}: {} PTO commands; {} designs, peak {:.3} rad/s, damping {:.0} kN s/m, rate gain {:.2} s, velocity gain {:.3e} m/s/N; guard acted on {} estimates, {} unusable",
+                self.commands,
+                l.designs,
+                l.peak_omega_rad_s,
+                l.damping_n_s_per_m / 1e3,
+                l.rate_gain_s,
+                l.velocity_gain_m_per_s_per_n,
+                l.guarded_estimates,
+                l.unusable_estimates
+            )?;
+        }
         match &self.latency_ns {
             None => writeln!(out, "latency: no estimates received"),
             Some(l) => writeln!(
@@ -163,9 +207,27 @@ pub fn run(
     let service = estimate_service(config.wec_id, config.filter);
     let estimates = [TopicSubscriber::<Estimate>::open(node, &service)?];
     let mut waiter = Waiter::new(config.wait)?;
-    // The estimates format of wec-formats, with the controller's two columns appended.
+    // With a law: its commands go to the plant's converter.
+    let mut law: Option<Box<dyn Controller>> = config
+        .pto
+        .as_ref()
+        .map(|p| p.kind.build(&p.wec, &p.hydro, config.wec_id));
+    let commands = match &config.pto {
+        Some(_) => Some(TopicPublisher::<PtoCommand>::open(
+            node,
+            &pto_command_service(config.wec_id),
+        )?),
+        None => None,
+    };
+    let mut sent = 0u64;
+    // The estimates format of wec-formats, with the controller's columns appended.
+    let header = if law.is_some() {
+        CONTROL_RECORD_HEADER
+    } else {
+        RECORD_HEADER
+    };
     let mut record = match record {
-        Some(w) => Some(CsvWriter::new(w, RECORD_HEADER).map_err(ControllerError::Record)?),
+        Some(w) => Some(CsvWriter::new(w, header).map_err(ControllerError::Record)?),
         None => None,
     };
 
@@ -186,6 +248,7 @@ pub fn run(
         let outcome = waiter.wait(&estimates, shutdown)?;
 
         // 3. Drain every queued estimate, not just one per wake-up.
+        let mut newest: Option<(Estimate, Setpoint)> = None;
         while let Some(e) = estimates[0].try_recv()? {
             // End-to-end latency: the sensor publisher stamped `send_time_ns` with the same
             // CLOCK_MONOTONIC, and the estimator passed it on as `sensor_send_time_ns`.
@@ -194,9 +257,14 @@ pub fn run(
             seq.observe(e.seq);
             count += 1;
 
-            // 4. The control law. A real controller would now check `e.flags` (converging,
-            //    rejected, stale) and command its power take-off to track v_ref.
+            // 4. The control law: every estimate goes through it (its filters see them all);
+            //    the laws check `e.flags` themselves and hold a safe damping while the estimate
+            //    is converging or reset.
             let v_ref_mps = config.law.reference_velocity_mps(e.f_ex_n);
+            let setpoint = law.as_mut().map(|l| l.update(&e, None));
+            if let Some(sp) = setpoint {
+                newest = Some((e, sp));
+            }
             last = Some(LastEstimate {
                 seq: e.seq,
                 f_ex_n: e.f_ex_n,
@@ -208,12 +276,29 @@ pub fn run(
                 w.estimate_fields(&e)
                     .and_then(|()| w.f64(v_ref_mps))
                     .and_then(|()| w.u64(latency_ns))
+                    .and_then(|()| match setpoint {
+                        Some(sp) => w
+                            .f64(sp.force_n)
+                            .and_then(|()| w.f64(sp.damping_n_s_per_m))
+                            .and_then(|()| w.f64(sp.stiffness_n_per_m)),
+                        None => Ok(()),
+                    })
                     .and_then(|()| w.end_row())
                     .map_err(ControllerError::Record)?;
             }
         }
+        // 5. One command per wake-up, for the newest estimate: older ones queued behind it
+        //    would only arrive later than it at the plant.
+        if let (Some(publisher), Some((e, sp))) = (&commands, newest) {
+            sent += 1;
+            let cmd = command(&e, &sp, sent);
+            publisher.send_with(|m| {
+                *m = cmd;
+                m.send_time_ns = monotonic_ns();
+            })?;
+        }
 
-        // 5. Once a second: one line, then a fresh latency window.
+        // 6. Once a second: one line, then a fresh latency window.
         let now = monotonic_ns();
         if now >= next_report_ns {
             let _ = write_report_line(
@@ -257,6 +342,9 @@ pub fn run(
         restarts: seq.restarts,
         latency_ns: latency.summary(),
         last,
+        controller: law.as_ref().map(|l| l.name()),
+        commands: sent,
+        law: law.as_ref().map(|l| l.status()),
     })
 }
 
@@ -295,8 +383,7 @@ fn write_report_line(
 mod tests {
     use super::*;
     use wec_messages::ESTIMATE_CONVERGING;
-    use wec_model::HydroTable;
-    use wec_transport::{TopicPublisher, open_node, remove_prefix_files};
+    use wec_transport::{open_node, remove_prefix_files};
 
     /// Removes the test's iceoryx2 files when dropped, also when the test panics.
     struct RemovePrefixFiles(String);
@@ -329,6 +416,7 @@ mod tests {
             law,
             wait: WaitConfig::event(),
             duration: Some(Duration::from_millis(1200)),
+            pto: None,
         };
         let service = estimate_service(2, FilterKind::Kf);
         // run() opens its own subscriber (history 0: it sees only later samples), so the
@@ -381,5 +469,86 @@ mod tests {
         let json = serde_json::to_value(&summary).unwrap();
         assert_eq!(json["latency_ns"]["count"], 97);
         assert_eq!(json["filter"], "kf");
+    }
+
+    /// With a law: a PTO command per wake-up, for the newest estimate, carrying its identity;
+    /// the fallback damping while the estimates are flagged converging.
+    #[test]
+    fn a_law_publishes_pto_commands() {
+        let prefix = format!("wecctlpto{}_", std::process::id());
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "controller_pto_test").unwrap();
+        let wec = WecConfig::default();
+        let config = ControllerConfig {
+            wec_id: 1,
+            filter: FilterKind::Ekf,
+            law: ImpedanceMatching::new(13.0, &HydroTable::default()).unwrap(),
+            wait: WaitConfig::event(),
+            duration: Some(Duration::from_millis(1500)),
+            pto: Some(PtoControl {
+                kind: ControllerKind::Passive,
+                wec: wec.clone(),
+                hydro: HydroTable::default(),
+            }),
+        };
+        // The commands are read where they are awaited: a subscriber connects to a publisher
+        // when it polls.
+        let publisher_prefix = prefix.clone();
+        let publisher = std::thread::spawn(move || {
+            let node = open_node(&publisher_prefix, "controller_pto_test_pub").unwrap();
+            let commands =
+                TopicSubscriber::<PtoCommand>::open(&node, &pto_command_service(1)).unwrap();
+            let publisher =
+                TopicPublisher::<Estimate>::open(&node, &estimate_service(1, FilterKind::Ekf))
+                    .unwrap();
+            let mut received = Vec::new();
+            let mut poll = |received: &mut Vec<PtoCommand>| {
+                while let Some(c) = commands.try_recv().unwrap() {
+                    received.push(c);
+                }
+            };
+            for _ in 0..30 {
+                poll(&mut received);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            for seq in 0..20 {
+                publisher
+                    .send_with(|e| {
+                        e.seq = seq;
+                        e.wec_id = 1;
+                        e.flags = ESTIMATE_CONVERGING;
+                        e.sensor_send_time_ns = 1000 + seq;
+                    })
+                    .unwrap();
+                std::thread::sleep(Duration::from_millis(5));
+                poll(&mut received);
+            }
+            for _ in 0..50 {
+                std::thread::sleep(Duration::from_millis(10));
+                poll(&mut received);
+            }
+            received
+        });
+        let mut report = Vec::new();
+        let summary = run(&node, &config, &Shutdown::new(), None, &mut report).unwrap();
+        let received = publisher.join().unwrap();
+        assert_eq!(summary.estimates, 20);
+        assert_eq!(summary.controller, Some("passive"));
+        assert!(
+            summary.commands >= 1 && summary.commands <= 20,
+            "{}",
+            summary.commands
+        );
+        assert_eq!(received.len() as u64, summary.commands);
+        let last = received.last().unwrap();
+        assert_eq!((last.wec_id, last.source_seq), (1, 19));
+        assert_eq!(last.sensor_send_time_ns, 1019);
+        assert!(last.send_time_ns > 0);
+        // Converging estimates: the converter's safe damping.
+        assert_eq!(
+            last.damping_n_s_per_m,
+            wec.converter.fallback_damping_n_s_per_m
+        );
+        assert_eq!(summary.law.unwrap().unusable_estimates, 20);
     }
 }

@@ -29,9 +29,11 @@
 //! ```
 
 pub mod batch;
+pub mod closed_loop;
 pub mod csv;
 pub mod feed;
 pub mod plot;
+pub mod power_plot;
 pub mod report;
 pub mod run;
 pub mod score;

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 use wec_config::{ConfigError, EstimatorConfig, FilterKind, Scenario, WecConfig};
 use wec_eval::batch::{self, BatchError, BatchOptions};
+use wec_eval::closed_loop;
 use wec_eval::report::{self, Sources};
 use wec_eval::run::{self, EvalError, EvalSettings};
 use wec_eval::{feed, table, targets};
@@ -89,6 +90,10 @@ struct EvalArgs {
     /// Hydrodynamic table of the plant (Capytaine CSV); default: the built-in one.
     #[arg(long, value_name = "FILE")]
     hydro: Option<PathBuf>,
+    /// Skip the closed loop's power table (the plant with its active converter, the EKF and
+    /// each control law; about 20 closed-loop runs per scenario).
+    #[arg(long)]
+    no_power: bool,
     #[command(flatten)]
     config: ConfigArgs,
 }
@@ -225,7 +230,19 @@ fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
         hydro: show(&args.hydro, "config/hydro/cylinder_r2.5_t1.5_capytaine.csv"),
         command: std::env::args().collect::<Vec<_>>().join(" "),
     };
-    let written = report::write(&args.out, &runs, &settings, &sources, &checks)?;
+    let power = if args.no_power {
+        Vec::new()
+    } else {
+        println!();
+        println!(
+            "closed loop: plant with its active converter, EKF and control laws, {} scenario(s)",
+            scenarios.len()
+        );
+        let power = closed_loop::run_power(&scenarios, &settings, jobs)?;
+        print!("{}", closed_loop::text_table(&power));
+        power
+    };
+    let written = report::write(&args.out, &runs, &settings, &sources, &checks, &power)?;
     println!(
         "wrote {}, {} and {} figure(s): {}",
         written.summary.display(),

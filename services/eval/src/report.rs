@@ -1,6 +1,7 @@
-//! What an evaluation writes into its output directory: `summary.json` (one object per scenario
-//! and filter), `report.md` (the table, the settings, the method, the target checks) and one
-//! figure per scenario (`fig_<scenario>.png`).
+//! What an evaluation writes into its output directory: `summary.json` (`scores`: one object
+//! per scenario and filter; `power`: one per scenario and controller of the closed loop),
+//! `report.md` (the tables, the settings, the method, the target checks) and the figures
+//! (`fig_<scenario>.png`, `power_<scenario>.png`).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -8,6 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use wec_config::{FilterTuning, Load, Scenario};
 
+use crate::closed_loop::{self, PowerRow, PowerRun};
 use crate::feed::filter_name;
 use crate::plot::{self, PlotError};
 use crate::run::{EvalSettings, FILTERS, ScenarioRun};
@@ -87,7 +89,16 @@ pub struct SummaryRow {
     pub resets: u64,
 }
 
-/// The rows of `summary.json`, scenario by scenario, EKF then KF.
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// The estimators' scores, scenario by scenario, EKF then KF.
+    pub scores: Vec<SummaryRow>,
+    /// The closed loop's power per scenario and controller (empty when not run).
+    pub power: Vec<PowerRow>,
+}
+
+/// The rows of `summary.json`'s `scores`, scenario by scenario, EKF then KF.
 pub fn summary_rows(runs: &[ScenarioRun], settings: &EvalSettings) -> Vec<SummaryRow> {
     let mut rows = Vec::new();
     for run in runs {
@@ -119,9 +130,9 @@ pub fn summary_rows(runs: &[ScenarioRun], settings: &EvalSettings) -> Vec<Summar
     rows
 }
 
-/// The file name of a scenario's figure: `fig_<name>.png`, the name kept to [A-Za-z0-9_-].
-pub fn figure_file(scenario: &Scenario) -> String {
-    let name: String = scenario
+/// A scenario's name kept to [A-Za-z0-9_-], for file names.
+pub fn file_stem(scenario: &Scenario) -> String {
+    scenario
         .name
         .chars()
         .map(|c| {
@@ -131,8 +142,12 @@ pub fn figure_file(scenario: &Scenario) -> String {
                 '_'
             }
         })
-        .collect();
-    format!("fig_{name}.png")
+        .collect()
+}
+
+/// The file name of a scenario's figure: `fig_<name>.png`, the name kept to [A-Za-z0-9_-].
+pub fn figure_file(scenario: &Scenario) -> String {
+    format!("fig_{}.png", file_stem(scenario))
 }
 
 /// The figure's title.
@@ -188,6 +203,7 @@ pub fn markdown(
     settings: &EvalSettings,
     sources: &Sources,
     checks: &[Check],
+    power: &[PowerRun],
 ) -> String {
     let mut o = String::new();
     let _ = writeln!(
@@ -203,6 +219,9 @@ pub fn markdown(
     results_section(&mut o, runs, settings);
     targets_section(&mut o, runs, settings, checks);
     figures_section(&mut o, runs);
+    if !power.is_empty() {
+        closed_loop::markdown_section(&mut o, power, settings);
+    }
     settings_section(&mut o, runs, settings, sources);
     tuning_section(&mut o, settings);
     diagnostics_section(&mut o, runs);
@@ -433,7 +452,7 @@ pub struct Written {
     pub summary: PathBuf,
     /// `report.md`.
     pub report: PathBuf,
-    /// One figure per scenario.
+    /// One figure per scenario (and one power figure per closed-loop scenario).
     pub figures: Vec<PathBuf>,
 }
 
@@ -444,13 +463,18 @@ pub fn write(
     settings: &EvalSettings,
     sources: &Sources,
     checks: &[Check],
+    power: &[PowerRun],
 ) -> Result<Written, ReportError> {
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Write {
         path: dir.to_path_buf(),
         source,
     })?;
     let summary = dir.join(SUMMARY_FILE);
-    let json = serde_json::to_string_pretty(&summary_rows(runs, settings))
+    let all = Summary {
+        scores: summary_rows(runs, settings),
+        power: power.iter().flat_map(|p| p.rows.iter().cloned()).collect(),
+    };
+    let json = serde_json::to_string_pretty(&all)
         .unwrap_or_else(|e| format!("\"cannot serialise the summary: {e}\""));
     write_file(&summary, &(json + "\n"))?;
     let mut figures = Vec::with_capacity(runs.len());
@@ -459,8 +483,13 @@ pub fn write(
         plot::figure(&path, &figure_title(run), &run.trace)?;
         figures.push(path);
     }
+    for p in power {
+        let path = dir.join(crate::power_plot::power_figure_file(p));
+        crate::power_plot::power_figure(&path, p)?;
+        figures.push(path);
+    }
     let report = dir.join(REPORT_FILE);
-    write_file(&report, &markdown(runs, settings, sources, checks))?;
+    write_file(&report, &markdown(runs, settings, sources, checks, power))?;
     Ok(Written {
         summary,
         report,

@@ -76,7 +76,7 @@ fn evaluation_writes_summary_report_and_figure() {
 
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    let rows = json.as_array().unwrap();
+    let rows = json["scores"].as_array().unwrap();
     assert_eq!(rows.len(), 2);
     for (row, filter) in rows.iter().zip(["ekf", "kf"]) {
         assert_eq!(row["scenario"], "s1");
@@ -87,6 +87,34 @@ fn evaluation_writes_summary_report_and_figure() {
         assert_eq!(row["transient_s"], 10.0);
     }
     assert_eq!(rows[0]["paper_nmse_fex"], 93.91);
+    // The closed loop: the baselines, then every law, each with the power list's keys.
+    let power = json["power"].as_array().unwrap();
+    let names: Vec<&str> = power
+        .iter()
+        .map(|r| r["controller"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "resistive-40ohm",
+            "passive-best",
+            "passive",
+            "velocity-tracking",
+            "feedforward"
+        ]
+    );
+    for row in power {
+        assert_eq!(row["scenario"], "s1");
+        for key in [
+            "absorbed_power_w",
+            "electrical_power_w",
+            "fraction_of_limit",
+        ] {
+            assert!(row[key].is_f64(), "{key}: {row}");
+        }
+        assert!(row["violations"].is_u64(), "{row}");
+    }
+    assert!(stdout.contains("| S1 | passive-best ("), "{stdout}");
 
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     for part in [
@@ -95,6 +123,8 @@ fn evaluation_writes_summary_report_and_figure() {
         "## Settings",
         "## How the numbers were made",
         "fig_s1.png",
+        "power_s1.png",
+        "## Power of the closed loop",
         "indicative",
     ] {
         assert!(report.contains(part), "{part}");

@@ -19,11 +19,15 @@
 //! - [`DiodeBridge`]: 3-phase diode bridge into C || R, simulated in the phase frame with ideal
 //!   commutation, state `[i, v_dc]` (i: the bridge's DC current, >= 0).
 //! - [`OpenCircuit`]: no current, no force.
+//! - [`ActiveConverter`]: the active power take-off of the closed loop: the converter's current
+//!   loop makes the force follow a reference (the newest command, or the fallback damping), state
+//!   `[f, 0]` (the force law is `wec_model::pto`'s).
 
 use std::f64::consts::PI;
 
 use wec_config::Load;
 use wec_config::wec::Generator as GeneratorParams;
+use wec_model::pto::ConverterLaw;
 
 /// The electrical state of a load model (its meaning depends on the load).
 pub type ElectricalState = [f64; 2];
@@ -44,8 +48,9 @@ pub trait Generator {
     ) -> (f64, ElectricalState) {
         (self.force_n(s, z_m, v_mps), self.derivative(s, z_m, v_mps))
     }
-    /// The electrical power into the load (the resistor(s)).
-    fn load_power_w(&self, s: &ElectricalState) -> f64;
+    /// The electrical power into the load (the resistor(s)), or delivered by the active
+    /// converter, at velocity v.
+    fn load_power_w(&self, s: &ElectricalState, v_mps: f64) -> f64;
     /// Projects the state onto its admissible set after an integration step.
     fn constrain(&self, _s: &mut ElectricalState) {}
     /// The fastest time constant of the electrical dynamics (for choosing the RK4 step).
@@ -184,7 +189,7 @@ impl Generator for LinearLoad {
     }
 
     #[inline]
-    fn load_power_w(&self, s: &ElectricalState) -> f64 {
+    fn load_power_w(&self, s: &ElectricalState, _v_mps: f64) -> f64 {
         1.5 * self.load_resistance_ohm * (s[0] * s[0] + s[1] * s[1])
     }
 
@@ -319,7 +324,7 @@ impl Generator for DiodeBridge {
     }
 
     #[inline]
-    fn load_power_w(&self, s: &ElectricalState) -> f64 {
+    fn load_power_w(&self, s: &ElectricalState, _v_mps: f64) -> f64 {
         s[1] * s[1] / self.resistance_ohm
     }
 
@@ -354,11 +359,92 @@ impl Generator for OpenCircuit {
         0.0
     }
     #[inline]
-    fn load_power_w(&self, _s: &ElectricalState) -> f64 {
+    fn load_power_w(&self, _s: &ElectricalState, _v_mps: f64) -> f64 {
         0.0
     }
     fn fastest_time_constant_s(&self) -> f64 {
         f64::INFINITY
+    }
+}
+
+/// The converter's force reference over (part of) a period: `force - damping v - stiffness z`,
+/// with v and z the converter's own measurement (the plant's true values), saturated by the
+/// converter at its force limit. A passive damper is `{0, B, 0}`, a force command `{f, 0, 0}`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PtoReference {
+    /// Force feed-forward, N.
+    pub force_n: f64,
+    /// Damping on the converter's velocity, N s/m.
+    pub damping_n_s_per_m: f64,
+    /// Stiffness on the converter's position, N/m.
+    pub stiffness_n_per_m: f64,
+}
+
+impl PtoReference {
+    /// A passive damper.
+    pub const fn damping(damping_n_s_per_m: f64) -> Self {
+        Self {
+            force_n: 0.0,
+            damping_n_s_per_m,
+            stiffness_n_per_m: 0.0,
+        }
+    }
+
+    /// The (unsaturated) reference at z, v.
+    #[inline]
+    pub fn at(&self, z_m: f64, v_mps: f64) -> f64 {
+        self.force_n - self.damping_n_s_per_m * v_mps - self.stiffness_n_per_m * z_m
+    }
+}
+
+/// The active converter: the generator force f (state `[f, 0]`) follows the saturated reference
+/// through the current loop, `df/dt = (sat(f_ref) - f) / tau`; it delivers `-f v` less the
+/// copper loss `k f^2` (`wec_model::pto`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveConverter {
+    /// The force law, limit and loss.
+    pub law: ConverterLaw,
+    /// The reference in force.
+    pub reference: PtoReference,
+}
+
+impl ActiveConverter {
+    /// The converter with a reference.
+    pub fn new(law: ConverterLaw, reference: PtoReference) -> Self {
+        Self { law, reference }
+    }
+
+    /// The same converter following another reference.
+    #[inline]
+    pub fn with_reference(&self, reference: PtoReference) -> Self {
+        Self { reference, ..*self }
+    }
+
+    /// The saturated reference at z, v.
+    #[inline]
+    pub fn saturated_reference_n(&self, z_m: f64, v_mps: f64) -> f64 {
+        self.law.saturate(self.reference.at(z_m, v_mps))
+    }
+}
+
+impl Generator for ActiveConverter {
+    #[inline]
+    fn derivative(&self, s: &ElectricalState, z_m: f64, v_mps: f64) -> ElectricalState {
+        [
+            self.law.force_rate(s[0], self.reference.at(z_m, v_mps)),
+            0.0,
+        ]
+    }
+    #[inline]
+    fn force_n(&self, s: &ElectricalState, _z_m: f64, _v_mps: f64) -> f64 {
+        s[0]
+    }
+    #[inline]
+    fn load_power_w(&self, s: &ElectricalState, v_mps: f64) -> f64 {
+        self.law.copper.electrical_power_w(s[0], v_mps)
+    }
+    fn fastest_time_constant_s(&self) -> f64 {
+        self.law.time_constant_s
     }
 }
 
@@ -371,6 +457,8 @@ pub enum GeneratorModel {
     DiodeBridge(DiodeBridge),
     /// No load.
     Open(OpenCircuit),
+    /// The active converter of the closed loop.
+    Active(ActiveConverter),
 }
 
 impl GeneratorModel {
@@ -392,6 +480,7 @@ impl GeneratorModel {
             Self::Linear(g) => g,
             Self::DiodeBridge(g) => g,
             Self::Open(g) => g,
+            Self::Active(g) => g,
         }
     }
 }
@@ -403,8 +492,8 @@ impl Generator for GeneratorModel {
     fn force_n(&self, s: &ElectricalState, z_m: f64, v_mps: f64) -> f64 {
         self.as_dyn().force_n(s, z_m, v_mps)
     }
-    fn load_power_w(&self, s: &ElectricalState) -> f64 {
-        self.as_dyn().load_power_w(s)
+    fn load_power_w(&self, s: &ElectricalState, v_mps: f64) -> f64 {
+        self.as_dyn().load_power_w(s, v_mps)
     }
     fn constrain(&self, s: &mut ElectricalState) {
         self.as_dyn().constrain(s)
@@ -468,7 +557,7 @@ mod tests {
                 -c * v
             );
             let (i_d, i_q) = (s[0], s[1]);
-            let p_load = g.load_power_w(&s);
+            let p_load = g.load_power_w(&s, v);
             assert!((p_load - 1.5 * 40.0 * (i_d * i_d + i_q * i_q)).abs() < 1e-9 * p_load);
             // Energy: the mechanical power in equals the copper loss plus the load power
             // (the inductive energy is constant in the steady state).
@@ -535,6 +624,7 @@ mod tests {
             assert!(worst_fv <= 0.0, "f_em pushed along the motion: {worst_fv}");
             // It damps more than the 40 ohm linear load at the same speed.
             let c_bridge = v_dc * v_dc / 40.0 / (v * v);
+            assert!((b.load_power_w(&[i_dc, v_dc], v) - v_dc * v_dc / 40.0).abs() < 1e-9);
             let c_linear = LinearLoad::new(p, 40.0).damping_n_s_per_m();
             assert!(c_bridge > 1.5 * c_linear, "{c_bridge} vs {c_linear}");
         }

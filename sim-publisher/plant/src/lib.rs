@@ -5,7 +5,10 @@
 //! the heave mechanics of [`wec_model::physics`] with the plant's sharp friction and
 //! relative-velocity drag, the PMLG with a linear or diode-bridge load ([`generator`]) and the
 //! noisy sensors ([`sensors`]), integrated by [`Plant`] at the sensor rate. [`record`] writes runs
-//! to CSV and [`spectrum`] checks the sea state of a record.
+//! to CSV and [`spectrum`] checks the sea state of a record. For the closed loop the active
+//! converter replaces the passive load ([`PlantBuilder::active_pto`]): it follows the
+//! `PtoCommand`s a controller sends, checked and counted by [`pto`], and falls back to a safe
+//! passive damping when they stop; the end stops of the stroke act then.
 //!
 //! ```no_run
 //! use wec_config::{Scenario, WecConfig};
@@ -26,13 +29,17 @@
 
 pub mod generator;
 pub mod plant;
+pub mod pto;
 pub mod record;
 pub mod sensors;
 pub mod spectrum;
 pub mod waves;
 
-pub use generator::{DiodeBridge, Generator, GeneratorModel, LinearLoad, Pmlg};
+pub use generator::{
+    ActiveConverter, DiodeBridge, Generator, GeneratorModel, LinearLoad, Pmlg, PtoReference,
+};
 pub use plant::{Plant, PlantBuilder, PlantError, PlantSample, Truth};
+pub use pto::{PtoCounters, PtoSupervisor, Transition, Verdict};
 pub use record::{RecordError, RecordSummary};
 pub use sensors::SensorReading;
 pub use waves::{Jonswap, WaveField, WaveSynthesizer};

@@ -14,11 +14,16 @@
 //! M / (k (F_c + F_s)), the bridge's LC loop) would get fewer than [`STEPS_PER_TIME_CONSTANT`]
 //! steps: at 1 kHz sensors that is 10 steps of 0.1 ms; at 100 Hz with the linear load 54 steps.
 
+use std::ops::Range;
+
 use wec_config::{Scenario, WecConfig};
+use wec_messages::{PtoCommand, TRUTH_END_STOP, TRUTH_PTO_SATURATED};
 use wec_model::HydroTable;
 use wec_model::physics::{DragLaw, FrictionLaw, HeaveModel, HeaveState, V, Z};
+use wec_model::pto::{ConverterLaw, EndStopLaw};
 
-use crate::generator::{ElectricalState, Generator, GeneratorModel};
+use crate::generator::{ActiveConverter, ElectricalState, Generator, GeneratorModel};
+use crate::pto::{PtoSupervisor, Verdict};
 use crate::sensors::{SensorModel, SensorReading};
 use crate::waves::{WaveField, WaveSample, WaveSynthesizer};
 
@@ -43,6 +48,9 @@ pub struct Truth {
     pub power_w: f64,
     /// Vertical velocity of the water surface, v_f = d eta / dt.
     pub v_f_mps: f64,
+    /// The power take-off's state, `wec_messages::TRUTH_*` bits (0 for a passive load within
+    /// its stroke).
+    pub flags: u32,
 }
 
 /// One sensor sample with the plant's truth at the same instant.
@@ -95,6 +103,8 @@ pub struct PlantBuilder<'a> {
     z0_m: f64,
     v0_mps: f64,
     substeps: Option<u32>,
+    active_pto: Option<u32>,
+    end_stops: bool,
 }
 
 impl<'a> PlantBuilder<'a> {
@@ -108,7 +118,26 @@ impl<'a> PlantBuilder<'a> {
             z0_m: 0.0,
             v0_mps: 0.0,
             substeps: None,
+            active_pto: None,
+            end_stops: false,
         }
+    }
+
+    /// The closed-loop plant of WEC `wec_id`: the active converter (`config/wec.toml`
+    /// `[converter]`) replaces the scenario's load and follows the commands handed to
+    /// [`Plant::receive_command`] ([`crate::pto`]), and the end stops of the stroke act
+    /// (`[stroke]`).
+    pub fn active_pto(mut self, wec_id: u32) -> Self {
+        self.active_pto = Some(wec_id);
+        self.end_stops = true;
+        self
+    }
+
+    /// The end stops of the stroke with the scenario's own load (the closed loop's passive
+    /// baselines; the paper's plant has none).
+    pub fn end_stops(mut self) -> Self {
+        self.end_stops = true;
+        self
     }
 
     /// Replaces the scenario's sea by the given wave field (e.g. [`WaveField::regular`] or
@@ -172,7 +201,15 @@ impl<'a> PlantBuilder<'a> {
             FrictionLaw::none()
         };
         let model = HeaveModel::new(wec, drag, friction);
-        let generator = GeneratorModel::new(&wec.generator, &scenario.load);
+        let pto = self.active_pto.map(|id| PtoSupervisor::new(wec, id));
+        let generator = match &pto {
+            Some(p) => GeneratorModel::Active(ActiveConverter::new(
+                ConverterLaw::from_wec(wec),
+                p.fallback(),
+            )),
+            None => GeneratorModel::new(&wec.generator, &scenario.load),
+        };
+        let end_stop = self.end_stops.then(|| EndStopLaw::new(&wec.stroke));
         let substeps = match self.substeps {
             Some(0) => return Err(PlantError::InvalidSubsteps(0)),
             Some(n) => n,
@@ -193,6 +230,8 @@ impl<'a> PlantBuilder<'a> {
             sensors: SensorModel::new(&wec.sensors, scenario.sensors.seed),
             x,
             e: [0.0; 2],
+            pto,
+            end_stop,
             seq: 0,
             started: false,
             period_s,
@@ -247,6 +286,8 @@ pub struct Plant {
     sensors: SensorModel,
     x: HeaveState,
     e: ElectricalState,
+    pto: Option<PtoSupervisor>,
+    end_stop: Option<EndStopLaw>,
     seq: u64,
     started: bool,
     period_s: f64,
@@ -318,23 +359,60 @@ impl Plant {
         self.x
     }
 
+    /// The active converter's command handling (`None` with a passive load).
+    pub fn pto(&self) -> Option<&PtoSupervisor> {
+        self.pto.as_ref()
+    }
+
+    /// The same, mutable (to take its transitions for the log).
+    pub fn pto_mut(&mut self) -> Option<&mut PtoSupervisor> {
+        self.pto.as_mut()
+    }
+
+    /// The end stops (`None`: the paper's plant, without).
+    pub fn end_stop(&self) -> Option<&EndStopLaw> {
+        self.end_stop.as_ref()
+    }
+
+    /// Hands the active converter a command that arrived `fraction` (0 ..= 1) into the period
+    /// after the last sample; it acts from there if valid ([`crate::pto`]). `None` with a
+    /// passive load (the command is ignored).
+    pub fn receive_command(&mut self, cmd: &PtoCommand, fraction: f64) -> Option<Verdict> {
+        let seq = self.seq;
+        self.pto.as_mut().map(|p| p.receive(cmd, seq, fraction))
+    }
+
     /// Advances one sensor period (except the first call, which returns the initial sample at
     /// t = 0) and returns the sample. No allocation, no logging.
     pub fn step(&mut self) -> PlantSample {
         if self.started {
             let w0 = self.wave_now;
             let w1 = self.waves.advance();
-            let (m, x, e, hw, h) = (
+            let (m, x, e, hw, h, es) = (
                 &self.model,
                 &mut self.x,
                 &mut self.e,
                 &self.hermite,
                 self.h_s,
+                self.end_stop.as_ref(),
             );
-            match &self.generator {
-                GeneratorModel::Linear(g) => integrate(m, g, x, e, &w0, &w1, hw, h),
-                GeneratorModel::DiodeBridge(g) => integrate(m, g, x, e, &w0, &w1, hw, h),
-                GeneratorModel::Open(g) => integrate(m, g, x, e, &w0, &w1, hw, h),
+            let n = self.substeps;
+            match (&mut self.generator, &mut self.pto) {
+                (GeneratorModel::Active(g), Some(pto)) => {
+                    let p = pto.schedule(self.seq, n);
+                    let (before, after) = (g.with_reference(p.before), g.with_reference(p.after));
+                    integrate(m, &before, x, e, &w0, &w1, hw, h, 0..p.switch_step, es);
+                    integrate(m, &after, x, e, &w0, &w1, hw, h, p.switch_step..n, es);
+                    *g = after;
+                }
+                (GeneratorModel::Linear(g), _) => integrate(m, g, x, e, &w0, &w1, hw, h, 0..n, es),
+                (GeneratorModel::DiodeBridge(g), _) => {
+                    integrate(m, g, x, e, &w0, &w1, hw, h, 0..n, es)
+                }
+                (GeneratorModel::Open(g), _) => integrate(m, g, x, e, &w0, &w1, hw, h, 0..n, es),
+                (GeneratorModel::Active(g), None) => {
+                    integrate(m, g, x, e, &w0, &w1, hw, h, 0..n, es)
+                }
             }
             self.wave_now = w1;
             self.seq += 1;
@@ -347,6 +425,15 @@ impl Plant {
     fn sample(&mut self) -> PlantSample {
         let (z, v) = (self.x[Z], self.x[V]);
         let f_em = self.generator.force_n(&self.e, z, v);
+        let mut flags = self.pto.as_mut().map_or(0, PtoSupervisor::end_period);
+        if let GeneratorModel::Active(g) = &self.generator
+            && g.saturated_reference_n(z, v).abs() >= g.law.force_limit_n
+        {
+            flags |= TRUTH_PTO_SATURATED;
+        }
+        if self.end_stop.is_some_and(|es| es.violated(z)) {
+            flags |= TRUTH_END_STOP;
+        }
         let w = &self.wave_now;
         let truth = Truth {
             eta_m: w.eta_m,
@@ -354,8 +441,9 @@ impl Plant {
             z_m: z,
             v_mps: v,
             f_em_n: f_em,
-            power_w: self.generator.load_power_w(&self.e),
+            power_w: self.generator.load_power_w(&self.e, v),
             v_f_mps: w.v_f_mps,
+            flags,
         };
         let t_s = match self.sample_rate_hz {
             Some(rate) => self.seq as f64 / rate,
@@ -370,8 +458,9 @@ impl Plant {
     }
 }
 
-/// RK4 over one sensor period for the joint state (heave x, electrical e), the wave inputs
-/// Hermite-interpolated between the period's end samples `w0` and `w1`.
+/// RK4 over the steps `steps` of one sensor period for the joint state (heave x, electrical
+/// e), the wave inputs Hermite-interpolated between the period's end samples `w0` and `w1`, the
+/// end stops' force added to the generator's when the plant has them.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn integrate<G: Generator>(
@@ -383,6 +472,8 @@ fn integrate<G: Generator>(
     w1: &WaveSample,
     hermite: &[[f64; 4]],
     h: f64,
+    steps: Range<u32>,
+    end_stop: Option<&EndStopLaw>,
 ) {
     // (f_ex, v_f) at stage instant m.
     let input = |m: usize| {
@@ -393,13 +484,18 @@ fn integrate<G: Generator>(
         )
     };
     let deriv = |x: &HeaveState, e: &ElectricalState, (f_ex, v_f): (f64, f64)| {
-        let (u, de) = generator.force_and_derivative(e, x[Z], x[V]);
+        let (mut u, de) = generator.force_and_derivative(e, x[Z], x[V]);
+        if let Some(es) = end_stop {
+            u += es.force_n(x[Z], x[V]);
+        }
         (model.derivative(x, f_ex, u, v_f), de)
     };
     let add = |a: &ElectricalState, k: &ElectricalState, c: f64| [a[0] + c * k[0], a[1] + c * k[1]];
-    let n = (hermite.len() - 1) / 2;
-    let mut in0 = input(0);
-    for j in 0..n {
+    if steps.is_empty() {
+        return;
+    }
+    let mut in0 = input(2 * steps.start as usize);
+    for j in steps.start as usize..steps.end as usize {
         let in_mid = input(2 * j + 1);
         let in1 = input(2 * j + 2);
         let (kx1, ke1) = deriv(x, e, in0);
@@ -614,5 +710,125 @@ mod tests {
                 .starts_with("scenario `s3`: a wave component at omega = "),
             "{err}"
         );
+    }
+
+    fn command(seq: u64, force_n: f64, damping: f64, stiffness: f64) -> PtoCommand {
+        PtoCommand {
+            source_seq: seq,
+            force_n,
+            damping_n_s_per_m: damping,
+            stiffness_n_per_m: stiffness,
+            ..PtoCommand::default()
+        }
+    }
+
+    #[test]
+    fn the_converter_follows_a_force_command_through_its_lag() {
+        let (wec, s, hydro) = setup("s1");
+        let mut p = Plant::builder(&wec, &s, &hydro)
+            .waves(WaveField::calm())
+            .active_pto(0)
+            .build()
+            .unwrap();
+        let first = p.step();
+        assert_ne!(first.truth.flags & wec_messages::TRUTH_PTO_FALLBACK, 0);
+        let tau = wec.converter.current_loop_time_constant_s;
+        let steps = (tau / p.sensor_period_s()).round() as u64;
+        let mut last = first;
+        for k in 0..steps {
+            p.receive_command(&command(k, 1e5, 0.0, 0.0), 0.0);
+            last = p.step();
+        }
+        // One time constant of the lag: 1 - 1/e of the step, within the buoy's own response.
+        let f = last.truth.f_em_n;
+        assert!((f / 1e5 - (1.0 - (-1.0f64).exp())).abs() < 0.03, "f_em {f}");
+        assert_eq!(last.truth.flags & wec_messages::TRUTH_PTO_FALLBACK, 0);
+        assert_ne!(last.truth.flags & wec_messages::TRUTH_PTO_ACTIVE, 0);
+        for k in steps..steps + 50 {
+            p.receive_command(&command(k, 1e5, 0.0, 0.0), 0.0);
+            last = p.step();
+        }
+        assert!((last.truth.f_em_n / 1e5 - 1.0).abs() < 1e-3);
+        // Delivering nothing to a buoy at rest: the copper loss only.
+        let loss = wec_model::CopperLoss::new(&wec.generator).loss_w(last.truth.f_em_n);
+        let p_el = last.truth.power_w;
+        assert!((p_el + loss + last.truth.f_em_n * last.truth.v_mps).abs() < 1e-6 * loss);
+    }
+
+    #[test]
+    fn without_commands_the_fallback_damps_as_configured() {
+        let (wec, s, hydro) = setup("s3");
+        let mut p = Plant::builder(&wec, &s, &hydro)
+            .active_pto(0)
+            .build()
+            .unwrap();
+        let b = wec.converter.fallback_damping_n_s_per_m;
+        let (mut fv, mut vv) = (0.0, 0.0);
+        for _ in 0..60_000 {
+            let smp = p.step();
+            assert_ne!(smp.truth.flags & wec_messages::TRUTH_PTO_FALLBACK, 0);
+            fv += smp.truth.f_em_n * smp.truth.v_mps;
+            vv += smp.truth.v_mps * smp.truth.v_mps;
+        }
+        // f = -B v through a 2 ms lag: the effective damping is B within a percent.
+        assert!((-fv / vv / b - 1.0).abs() < 0.01, "{}", -fv / vv);
+        let c = p.pto().unwrap().counters();
+        assert_eq!((c.received, c.fallback_entries), (0, 1));
+        assert_eq!(c.fallback_periods, 60_000);
+    }
+
+    #[test]
+    fn hostile_commands_never_make_the_plant_diverge() {
+        // Commands that pump energy in: the full force along the velocity, and a spring that
+        // cancels five times the hydrostatic stiffness. The force limit and the end stops hold.
+        let (wec, s, hydro) = setup("s1");
+        let lim = wec.converter.force_limit_n;
+        let mut p = Plant::builder(&wec, &s, &hydro)
+            .active_pto(0)
+            .build()
+            .unwrap();
+        let mut smp = p.step();
+        let mut max_z = 0.0f64;
+        let mut in_stops = 0u64;
+        for k in 0..120_000u64 {
+            let c = if k < 60_000 {
+                command(smp.seq, lim * smp.truth.v_mps.signum(), 0.0, 0.0)
+            } else {
+                command(smp.seq, 0.0, 0.0, -1e6)
+            };
+            p.receive_command(&c, 0.5);
+            smp = p.step();
+            let t = smp.truth;
+            assert!(t.z_m.is_finite() && t.v_mps.is_finite() && t.f_em_n.is_finite());
+            assert!(t.f_em_n.abs() <= lim * (1.0 + 1e-9), "f_em {}", t.f_em_n);
+            max_z = max_z.max(t.z_m.abs());
+            in_stops += u64::from(t.flags & TRUTH_END_STOP != 0);
+        }
+        let limit = wec.stroke.limit_m;
+        assert!(in_stops > 0, "the hostile commands reach the end stops");
+        assert!(max_z < limit + 0.3, "|z| {max_z} m beyond the stops' reach");
+    }
+
+    #[test]
+    fn end_stops_act_only_where_asked() {
+        let (wec, s, hydro) = setup("s1");
+        assert!(Plant::new(&wec, &s, &hydro).unwrap().end_stop().is_none());
+        assert!(Plant::new(&wec, &s, &hydro).unwrap().pto().is_none());
+        let p = Plant::builder(&wec, &s, &hydro)
+            .end_stops()
+            .build()
+            .unwrap();
+        assert!(p.end_stop().is_some() && p.pto().is_none());
+        let mut p = Plant::builder(&wec, &s, &hydro)
+            .active_pto(3)
+            .build()
+            .unwrap();
+        assert!(p.end_stop().is_some());
+        assert_eq!(p.pto().unwrap().wec_id(), 3);
+        // A passive plant ignores commands.
+        let mut q = Plant::new(&wec, &s, &hydro).unwrap();
+        assert_eq!(q.receive_command(&command(0, 1.0, 0.0, 0.0), 0.0), None);
+        p.step();
+        assert!(p.receive_command(&command(0, 1.0, 0.0, 0.0), 0.0).is_some());
     }
 }

@@ -120,6 +120,7 @@ impl CsvRecorder {
             v_mps: t.v_mps,
             f_em_n: t.f_em_n,
             power_w: t.power_w,
+            flags: t.flags,
             ..PlantTruth::default()
         };
         self.truth

@@ -13,7 +13,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{Node, ServiceName, ZeroCopySend, ipc};
-use wec_messages::{Estimate, EstimatorStatus, PlantTruth, SensorSample};
+use wec_messages::{Estimate, EstimatorStatus, PlantTruth, PtoCommand, SensorSample};
 
 use crate::error::{Result, TransportError};
 
@@ -90,6 +90,9 @@ impl Topic for Estimate {
 }
 impl Topic for EstimatorStatus {
     const QOS: TopicSpec = TopicSpec::HEARTBEAT;
+}
+impl Topic for PtoCommand {
+    const QOS: TopicSpec = TopicSpec::STREAM;
 }
 
 fn service_name(name: &str) -> Result<ServiceName> {

@@ -293,7 +293,7 @@ impl<W: Waitable> AttachedWaiter<'_, W> {
     /// As [`Waiter::wait`] on the attached subscribers.
     pub fn wait(&mut self, shutdown: &Shutdown) -> Result<WaitOutcome> {
         let blocker = Blocker::Attached(self.waitset, &self.guards);
-        self.core.wait(self.subs, shutdown, &blocker)
+        self.core.wait(self.subs, shutdown, &blocker, None)
     }
 
     /// The subscribers waited on.
@@ -364,7 +364,24 @@ impl Waiter {
     /// loop over the same subscribers, [`attach`](Self::attach) once instead.
     pub fn wait<W: Waitable>(&mut self, subs: &[W], shutdown: &Shutdown) -> Result<WaitOutcome> {
         self.core
-            .wait(subs, shutdown, &Blocker::Transient(&self.waitset))
+            .wait(subs, shutdown, &Blocker::Transient(&self.waitset), None)
+    }
+
+    /// Like [`wait`](Self::wait), but returns [`WaitOutcome::Timeout`] at `deadline_ns`
+    /// (`CLOCK_MONOTONIC`) if that comes before the configured timeout: for a loop that must
+    /// also keep its own schedule (the plant, which receives commands between its periods).
+    pub fn wait_until<W: Waitable>(
+        &mut self,
+        subs: &[W],
+        shutdown: &Shutdown,
+        deadline_ns: u64,
+    ) -> Result<WaitOutcome> {
+        self.core.wait(
+            subs,
+            shutdown,
+            &Blocker::Transient(&self.waitset),
+            Some(deadline_ns),
+        )
     }
 
     /// Attaches the listeners of `subs` to the WaitSet once, for as long as the returned
@@ -432,6 +449,7 @@ impl WaitCore {
         subs: &[W],
         shutdown: &Shutdown,
         blocker: &Blocker<'_, '_>,
+        until_ns: Option<u64>,
     ) -> Result<WaitOutcome> {
         if subs.len() > MAX_WAIT_SUBSCRIBERS {
             return Err(TransportError::TooManySubscribers {
@@ -452,7 +470,9 @@ impl WaitCore {
             self.stats.ready_on_entry += 1;
             return Ok(WaitOutcome::Ready);
         }
-        let deadline_ns = start_ns.saturating_add(duration_ns(self.config.timeout));
+        let deadline_ns = start_ns
+            .saturating_add(duration_ns(self.config.timeout))
+            .min(until_ns.unwrap_or(u64::MAX));
         let outcome = if subs.is_empty() {
             idle_until(deadline_ns, shutdown)
         } else {

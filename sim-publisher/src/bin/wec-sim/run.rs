@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use wec_sim::live::{self, LiveOptions, Speed};
-use wec_transport::Shutdown;
+use wec_transport::{Shutdown, WaitMode};
 
 use crate::common::{self, ConfigArgs, UsageError};
 
@@ -15,6 +15,14 @@ use crate::common::{self, ConfigArgs, UsageError};
 /// with `--speed max` (subscribers slower than that lose samples: the transport overwrites the
 /// oldest queued sample rather than block the plant). Stops after `--duration` simulated
 /// seconds, or on SIGINT/SIGTERM, and exits 0.
+///
+/// With `--pto active` the closed loop: each buoy's generator is driven by the active converter
+/// (config/wec.toml [converter], end stops [stroke]) instead of the scenario's load, and follows
+/// the newest valid PtoCommand on wec/{id}/pto/command (a controller publishes them, e.g.
+/// `wec-controller --controller feedforward`); without one for converter.command_timeout_periods
+/// it falls back to its passive damping, logs it and flags it in the truth. The summary (and
+/// --json-summary) then reports the loop's latency, sensor send to command receipt, and the
+/// fraction of periods whose command came too late.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
     /// Scenario: a built-in name (s0, s1, s2, s3, s4) or a path to a scenario TOML file.
@@ -36,6 +44,14 @@ pub struct Args {
     /// Do not publish the truth topics (what a real deployment would have).
     #[arg(long)]
     pub no_truth: bool,
+    /// The generator's load: `scenario` (the scenario's passive load) or `active` (the active
+    /// converter, following PTO commands).
+    #[arg(long, value_enum, default_value_t = PtoArg::Scenario)]
+    pub pto: PtoArg,
+    /// With --pto active: how the plant waits for commands between its periods, `event` (a
+    /// WaitSet, then an exact sleep to the deadline) or `busy-poll` (spins on a core).
+    #[arg(long, value_parser = wec_process::cli::wait_mode_parser(), default_value_t = WaitMode::Event)]
+    pub pto_wait: WaitMode,
     /// Write the run's summary (samples per WEC, lateness) to this JSON file at exit.
     #[arg(long, value_name = "FILE")]
     pub json_summary: Option<PathBuf>,
@@ -44,6 +60,15 @@ pub struct Args {
     /// iceoryx2 prefix of the deployment: processes see each other only with the same prefix.
     #[arg(long, default_value = wec_transport::DEFAULT_PREFIX, value_name = "PREFIX")]
     pub prefix: String,
+}
+
+/// `--pto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PtoArg {
+    /// The scenario's passive load.
+    Scenario,
+    /// The active converter, following the PTO commands.
+    Active,
 }
 
 /// Runs the subcommand.
@@ -77,6 +102,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         speed: args.speed,
         prefix: args.prefix.clone(),
         truth: !args.no_truth,
+        pto: (args.pto == PtoArg::Active).then_some(args.pto_wait),
     };
     let summary = live::run(&opts, &shutdown)?;
     println!(
@@ -89,6 +115,39 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         summary.late_periods,
         summary.max_late_us
     );
+    if let Some(l) = &summary.pto {
+        let c = &l.counters;
+        println!(
+            "{}: closed loop ({} wait): {} commands, {} applied ({} clamped), {} rejected ({} other WEC, {} non-finite, {} out of range, {} stale); {} periods in the fallback damping ({} fallbacks)",
+            opts.scenario.name,
+            l.wait,
+            l.commands,
+            c.accepted + c.clamped,
+            c.clamped,
+            c.rejected(),
+            c.rejected_wrong_wec,
+            c.rejected_non_finite,
+            c.rejected_out_of_range,
+            c.rejected_stale,
+            c.fallback_periods,
+            c.fallback_entries
+        );
+        match &l.latency_ns {
+            Some(lat) => println!(
+                "{}: loop latency (sensor send -> command received by the plant), us: p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1}  (n = {}); late periods {} of {} ({:.4} %)",
+                opts.scenario.name,
+                lat.p50 as f64 * 1e-3,
+                lat.p99 as f64 * 1e-3,
+                lat.p99_9 as f64 * 1e-3,
+                lat.max as f64 * 1e-3,
+                lat.count,
+                l.late_periods,
+                l.periods,
+                100.0 * l.late_fraction
+            ),
+            None => println!("{}: no PTO command received", opts.scenario.name),
+        }
+    }
     if let Some(path) = &args.json_summary {
         let text = serde_json::to_string_pretty(&summary)?;
         std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
