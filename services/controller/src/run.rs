@@ -502,7 +502,7 @@ mod tests {
                 TopicPublisher::<Estimate>::open(&node, &estimate_service(1, FilterKind::Ekf))
                     .unwrap();
             let mut received = Vec::new();
-            let mut poll = |received: &mut Vec<PtoCommand>| {
+            let poll = |received: &mut Vec<PtoCommand>| {
                 while let Some(c) = commands.try_recv().unwrap() {
                     received.push(c);
                 }
