@@ -108,6 +108,9 @@ struct Buoy {
     plant: Plant,
     /// Monotonic ns of the last logged fallback transition.
     last_transition_log_ns: u64,
+    /// The newest transition not logged yet (held back by the once-a-second limit), and how
+    /// many were held back.
+    unlogged: Option<(Transition, u64)>,
     sensors: TopicPublisher<SensorSample>,
     truth: Option<TopicPublisher<PlantTruth>>,
 }
@@ -134,6 +137,7 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
             id,
             plant,
             last_transition_log_ns: 0,
+            unlogged: None,
             sensors,
             truth,
         });
@@ -253,10 +257,15 @@ fn total_counters(buoys: &[Buoy]) -> PtoCounters {
     c
 }
 
-/// Logs a converter's fallback or resumption, at most once a second per buoy (the periodic
-/// log counts them all).
+/// Logs a converter's fallback or resumption, at most once a second per buoy: a transition
+/// within the second after a logged one is held back, and the newest held back is logged once
+/// the second has passed (so the log always ends with the converter's state).
 fn log_transition(b: &mut Buoy) {
-    let Some(t) = b.plant.pto_mut().and_then(|p| p.take_transition()) else {
+    if let Some(t) = b.plant.pto_mut().and_then(|p| p.take_transition()) {
+        let held = b.unlogged.map_or(0, |(_, n)| n);
+        b.unlogged = Some((t, held + 1));
+    }
+    let Some((t, count)) = b.unlogged else {
         return;
     };
     let now = monotonic_ns();
@@ -264,6 +273,8 @@ fn log_transition(b: &mut Buoy) {
         return;
     }
     b.last_transition_log_ns = now;
+    b.unlogged = None;
+    let since_last_log = count;
     match t {
         Transition::FellBack {
             seq,
@@ -272,15 +283,15 @@ fn log_transition(b: &mut Buoy) {
             wec = b.id,
             seq,
             last_command_seq,
+            since_last_log,
             "no valid PTO command within the timeout: the converter falls back to its passive damping"
         ),
-        Transition::Resumed { seq } => {
-            tracing::info!(
-                wec = b.id,
-                seq,
-                "PTO commands resumed: the converter follows them"
-            )
-        }
+        Transition::Resumed { seq } => tracing::info!(
+            wec = b.id,
+            seq,
+            since_last_log,
+            "PTO commands resumed: the converter follows them"
+        ),
     }
 }
 

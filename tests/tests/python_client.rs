@@ -168,6 +168,17 @@ fn python_structs_match_rust_layout() {
             f_em_n,
             power_w,
             wec_id,
+            flags
+        }),
+        rust_layout!(PtoCommand {
+            seq,
+            source_seq,
+            sensor_send_time_ns,
+            send_time_ns,
+            force_n,
+            damping_n_s_per_m,
+            stiffness_n_per_m,
+            wec_id,
             _reserved
         }),
         rust_layout!(EstimatorStatus {
@@ -224,6 +235,12 @@ fn python_structs_match_rust_layout() {
         ("STATUS_CONVERGING", STATUS_CONVERGING.to_string()),
         ("STATUS_RT_DEGRADED", STATUS_RT_DEGRADED.to_string()),
         ("STATUS_SHUTTING_DOWN", STATUS_SHUTTING_DOWN.to_string()),
+        ("TRUTH_PTO_ACTIVE", TRUTH_PTO_ACTIVE.to_string()),
+        ("TRUTH_PTO_FALLBACK", TRUTH_PTO_FALLBACK.to_string()),
+        ("TRUTH_PTO_SATURATED", TRUTH_PTO_SATURATED.to_string()),
+        ("TRUTH_COMMAND_REJECTED", TRUTH_COMMAND_REJECTED.to_string()),
+        ("TRUTH_COMMAND_CLAMPED", TRUTH_COMMAND_CLAMPED.to_string()),
+        ("TRUTH_END_STOP", TRUTH_END_STOP.to_string()),
         ("FILTER_KIND_EKF", FilterKind::Ekf.as_u32().to_string()),
         ("FILTER_KIND_KF", FilterKind::Kf.as_u32().to_string()),
         ("WAIT_MODE_EVENT", WAIT_MODE_EVENT.to_string()),
@@ -241,6 +258,7 @@ fn python_structs_match_rust_layout() {
         ),
         ("sensors_service(3)", sensors_service(3)),
         ("truth_service(3)", truth_service(3)),
+        ("pto_command_service(3)", pto_command_service(3)),
     ];
     // The same script for every constant: `print(<expression>)`, with the QoS dicts flattened.
     let mut script = String::from(

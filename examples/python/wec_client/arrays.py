@@ -49,7 +49,7 @@ def dtype_of(payload: Type[ctypes.Structure]) -> np.dtype:
 ESTIMATE_DTYPE: np.dtype = dtype_of(Estimate)
 #: ``SensorSample`` (``wec::SensorSample.v1``, 48 bytes).
 SENSOR_SAMPLE_DTYPE: np.dtype = dtype_of(SensorSample)
-#: ``PlantTruth`` (``wec::PlantTruth.v1``, 80 bytes).
+#: ``PlantTruth`` (``wec::PlantTruth.v2``, 80 bytes).
 PLANT_TRUTH_DTYPE: np.dtype = dtype_of(PlantTruth)
 #: ``EstimatorStatus`` (``wec::EstimatorStatus.v2``, 152 bytes).
 ESTIMATOR_STATUS_DTYPE: np.dtype = dtype_of(EstimatorStatus)

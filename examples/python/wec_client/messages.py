@@ -25,6 +25,7 @@ __all__ = [
     "Estimate",
     "PlantTruth",
     "EstimatorStatus",
+    "PtoCommand",
     "PAYLOADS",
     "Payload",
     "SENSOR_Z_VALID",
@@ -39,6 +40,12 @@ __all__ = [
     "STATUS_CONVERGING",
     "STATUS_RT_DEGRADED",
     "STATUS_SHUTTING_DOWN",
+    "TRUTH_PTO_ACTIVE",
+    "TRUTH_PTO_FALLBACK",
+    "TRUTH_PTO_SATURATED",
+    "TRUTH_COMMAND_REJECTED",
+    "TRUTH_COMMAND_CLAMPED",
+    "TRUTH_END_STOP",
     "FILTER_KIND_EKF",
     "FILTER_KIND_KF",
     "FILTER_KINDS",
@@ -59,6 +66,7 @@ __all__ = [
     "truth_service",
     "estimate_service",
     "status_service",
+    "pto_command_service",
     "type_name_of",
     "fields_of",
     "layout",
@@ -118,7 +126,9 @@ class Estimate(ctypes.Structure):
 
 
 class PlantTruth(ctypes.Structure):
-    """The plant's ground truth (simulation only), on ``wec/{id}/truth``. 80 bytes, alignment 8."""
+    """The plant's ground truth (simulation only), on ``wec/{id}/truth``. 80 bytes, alignment 8.
+
+    ``flags`` carries the power take-off's state (``TRUTH_*`` bits)."""
 
     _fields_ = [
         ("seq", _u64),
@@ -129,15 +139,15 @@ class PlantTruth(ctypes.Structure):
         ("z_m", _f64),
         ("v_mps", _f64),
         ("f_em_n", _f64),
-        ("power_w", _f64),
+        ("power_w", _f64),  # W, electrical power (load, or converter after copper loss)
         ("wec_id", _u32),
-        ("_reserved", _u32),
+        ("flags", _u32),  # TRUTH_* bits
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name (the Rust ``#[type_name]``)."""
-        return "wec::PlantTruth.v1"
+        return "wec::PlantTruth.v2"
 
 
 class EstimatorStatus(ctypes.Structure):
@@ -176,10 +186,39 @@ class EstimatorStatus(ctypes.Structure):
         return "wec::EstimatorStatus.v2"
 
 
+class PtoCommand(ctypes.Structure):
+    """A command to a WEC's active power take-off, on ``wec/{id}/pto/command``. 64 bytes,
+    alignment 8. The converter's force reference is ``force_n - damping_n_s_per_m * v -
+    stiffness_n_per_m * z`` (its own v and z), limited to its force limit."""
+
+    _fields_ = [
+        ("seq", _u64),  # +1 per command of this controller
+        ("source_seq", _u64),  # seq of the sensor sample (estimate) it was computed from
+        ("sensor_send_time_ns", _u64),  # that sample's send_time_ns, passed on
+        ("send_time_ns", _u64),  # CLOCK_MONOTONIC at the controller's send
+        ("force_n", _f64),  # N, force feed-forward (positive up)
+        ("damping_n_s_per_m", _f64),  # >= 0, on the converter's own velocity
+        ("stiffness_n_per_m", _f64),  # on the converter's own position
+        ("wec_id", _u32),
+        ("_reserved", _u32),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name (the Rust ``#[type_name]``)."""
+        return "wec::PtoCommand.v1"
+
+
 #: Every payload of the wire contract.
-PAYLOADS: Tuple[Type[ctypes.Structure], ...] = (SensorSample, Estimate, PlantTruth, EstimatorStatus)
+PAYLOADS: Tuple[Type[ctypes.Structure], ...] = (
+    SensorSample,
+    Estimate,
+    PlantTruth,
+    EstimatorStatus,
+    PtoCommand,
+)
 #: Any of the payload structures.
-Payload = Union[SensorSample, Estimate, PlantTruth, EstimatorStatus]
+Payload = Union[SensorSample, Estimate, PlantTruth, EstimatorStatus, PtoCommand]
 
 # SensorSample.flags
 SENSOR_Z_VALID = 0x1
@@ -196,6 +235,13 @@ STATUS_STALE_INPUT = 0x1
 STATUS_CONVERGING = 0x2
 STATUS_RT_DEGRADED = 0x4
 STATUS_SHUTTING_DOWN = 0x8
+# PlantTruth.flags
+TRUTH_PTO_ACTIVE = 0x01
+TRUTH_PTO_FALLBACK = 0x02
+TRUTH_PTO_SATURATED = 0x04
+TRUTH_COMMAND_REJECTED = 0x08
+TRUTH_COMMAND_CLAMPED = 0x10
+TRUTH_END_STOP = 0x20
 # filter_kind
 FILTER_KIND_EKF = 1
 FILTER_KIND_KF = 2
@@ -297,6 +343,11 @@ def status_service(wec_id: int, kind: str) -> str:
     """``wec/{id}/status/{kind}``: the 1 Hz heartbeat of filter ``kind`` for WEC ``wec_id``."""
     filter_kind(kind)
     return f"wec/{check_wec_id(wec_id)}/status/{kind}"
+
+
+def pto_command_service(wec_id: int) -> str:
+    """``wec/{id}/pto/command``: the power take-off commands of WEC ``wec_id``."""
+    return f"wec/{check_wec_id(wec_id)}/pto/command"
 
 
 def type_name_of(payload: Type[ctypes.Structure]) -> str:
