@@ -2,7 +2,9 @@
 //! daemon (`wec-estimator`, EKF and KF side by side) and the example controller
 //! (`wec-controller`) as separate processes in a deployment of their own, shows a live readout
 //! once a second, stops them, and prints the score (NMSE, IED) and the latency percentiles.
-//! Exits 0 only if every process ended cleanly.
+//! With `--controller LAW` the loop is closed: the controller drives the plant's active
+//! converter (`wec-sim run --pto active`), and the demo also shows the power the PTO delivers
+//! and the loop's timing. Exits 0 only if every process ended cleanly.
 //!
 //! The run is a sequence of lifecycle steps: [`prepare`] (check the arguments, find the
 //! binaries, write the modelled device), [`start`] (subscribe, start the estimator and wait for
@@ -16,6 +18,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Parser;
 use wec_config::{FilterKind, Scenario, WaitMode, WecConfig};
+use wec_control::ControllerKind;
 use wec_demo::score::Track;
 use wec_filters::paper::{cell, paper};
 use wec_messages::{
@@ -52,6 +55,11 @@ struct Args {
     /// iceoryx2 prefix; default: one of the demo's own, so it never meets another deployment.
     #[arg(long)]
     prefix: Option<String>,
+    /// Close the loop with this control law (`passive`, `velocity-tracking`, `feedforward`):
+    /// the controller drives the plant's active converter. Without it the plant keeps the
+    /// scenario's passive load and the controller only listens.
+    #[arg(long, value_name = "LAW")]
+    controller: Option<ControllerKind>,
     /// Directory for the processes' logs and the controller's record (default: report/demo).
     #[arg(long, default_value = "report/demo")]
     out: PathBuf,
@@ -59,6 +67,9 @@ struct Args {
     #[arg(long, value_enum, default_value_t = LogFormat::Text)]
     log_format: LogFormat,
 }
+
+/// The plant's `--json-summary` in the output directory (closed loop only).
+const PLANT_SUMMARY: &str = "plant.json";
 
 /// How long a process may take to stop after SIGTERM.
 const GRACE: Duration = Duration::from_secs(5);
@@ -101,6 +112,7 @@ struct Plan {
     prefix: String,
     own_prefix: bool,
     out: PathBuf,
+    controller: Option<ControllerKind>,
     /// The device as the filters model it, written for the estimator when it differs.
     modelled_wec: Option<PathBuf>,
     plant_bin: PathBuf,
@@ -153,6 +165,7 @@ fn prepare(args: &Args) -> Result<Plan, Failure> {
             .unwrap_or_else(|| format!("demo{}_", std::process::id())),
         own_prefix: args.prefix.is_none(),
         out: args.out.clone(),
+        controller: args.controller,
         modelled_wec,
         plant_bin: sibling("wec-sim").map_err(|e| Failure::Usage(e.into()))?,
         estimator_bin: sibling("wec-estimator").map_err(|e| Failure::Usage(e.into()))?,
@@ -264,27 +277,35 @@ fn start(plan: &Plan, shutdown: &Shutdown) -> Result<Running, Failure> {
         .arg(&record)
         .arg("--json-summary")
         .arg(&controller_summary);
+    if let Some(law) = plan.controller {
+        cmd.args(["--controller", law.as_str()]);
+    }
     let controller = Child::start("controller", cmd, &plan.out)?;
     // Give the controller a moment to subscribe (it has no heartbeat of its own).
     std::thread::sleep(Duration::from_millis(500));
-    let plant = Child::start(
-        "plant",
-        command(
-            &plan.plant_bin,
-            &[
-                "run",
-                "--prefix",
-                &plan.prefix,
-                "--scenario",
-                &plan.args_scenario,
-                "--duration",
-                &plan.duration_s.to_string(),
-                "--speed",
-                &plan.speed.to_string(),
-            ],
-        ),
-        &plan.out,
-    )?;
+    let mut cmd = command(
+        &plan.plant_bin,
+        &[
+            "run",
+            "--prefix",
+            &plan.prefix,
+            "--scenario",
+            &plan.args_scenario,
+            "--duration",
+            &plan.duration_s.to_string(),
+            "--speed",
+            &plan.speed.to_string(),
+        ],
+    );
+    if plan.controller.is_some() {
+        let pto_wait = match plan.wait {
+            WaitMode::BusyPoll => "busy-poll",
+            _ => "event",
+        };
+        cmd.args(["--pto", "active", "--pto-wait", pto_wait, "--json-summary"])
+            .arg(plan.out.join(PLANT_SUMMARY));
+    }
+    let plant = Child::start("plant", cmd, &plan.out)?;
     Ok(Running {
         prefix: plan.prefix.clone(),
         subs: Some(subs),
@@ -301,6 +322,39 @@ struct Seen {
     ekf: Track,
     kf: Track,
     latency: LatencyStats,
+    power: PtoPower,
+}
+
+/// The power take-off's power as the truth shows it: over the last second (for the readout)
+/// and over the scored part of the run.
+#[derive(Debug, Default)]
+struct PtoPower {
+    second: (f64, u64),
+    scored_absorbed_w: f64,
+    scored_electrical_w: f64,
+    scored: u64,
+    fallback: u64,
+    end_stop: u64,
+}
+
+impl PtoPower {
+    fn push(&mut self, t: &PlantTruth, scored: bool) {
+        self.second.0 += t.power_w;
+        self.second.1 += 1;
+        if scored {
+            self.scored_absorbed_w += -t.f_em_n * t.v_mps;
+            self.scored_electrical_w += t.power_w;
+            self.scored += 1;
+            self.fallback += u64::from(t.flags & wec_messages::TRUTH_PTO_FALLBACK != 0);
+            self.end_stop += u64::from(t.flags & wec_messages::TRUTH_END_STOP != 0);
+        }
+    }
+
+    /// The mean electrical power of the last second, W (then a new second).
+    fn take_second(&mut self) -> f64 {
+        let (sum, n) = std::mem::take(&mut self.second);
+        if n == 0 { f64::NAN } else { sum / n as f64 }
+    }
 }
 
 /// The live readout, once a second, until the plant has ended (and 300 ms more for the last
@@ -314,7 +368,9 @@ fn sample(plan: &Plan, running: &mut Running, shutdown: &Shutdown) -> Result<See
         ekf: Track::default(),
         kf: Track::default(),
         latency: LatencyStats::new(),
+        power: PtoPower::default(),
     };
+    let scored_from_ns = (plan.transient_s * 1e9) as u64;
     let mut last_truth: Option<PlantTruth> = None;
     let waitables: [&dyn Waitable; 3] = [&subs.truth, &subs.ekf, &subs.kf];
     let mut live = Waiter::new(
@@ -322,8 +378,21 @@ fn sample(plan: &Plan, running: &mut Running, shutdown: &Shutdown) -> Result<See
     )?;
     let mut next_line = Instant::now() + Duration::from_secs(1);
     println!(
-        "{:>6}  {:>10} {:>10} {:>10}  {:>8} {:>8} {:>8}  {:>9} {:>9}",
-        "t [s]", "f_ex [kN]", "EKF", "KF", "v [m/s]", "EKF", "KF", "p50 [us]", "p99 [us]"
+        "{:>6}  {:>10} {:>10} {:>10}  {:>8} {:>8} {:>8}  {:>9} {:>9}{}",
+        "t [s]",
+        "f_ex [kN]",
+        "EKF",
+        "KF",
+        "v [m/s]",
+        "EKF",
+        "KF",
+        "p50 [us]",
+        "p99 [us]",
+        if plan.controller.is_some() {
+            "  P_el [kW]  PTO"
+        } else {
+            ""
+        }
     );
     let mut drain_until: Option<Instant> = None;
     loop {
@@ -331,6 +400,7 @@ fn sample(plan: &Plan, running: &mut Running, shutdown: &Shutdown) -> Result<See
         while let Some(t) = subs.truth.try_recv()? {
             seen.ekf.push_truth(&t);
             seen.kf.push_truth(&t);
+            seen.power.push(&t, t.sample_time_ns >= scored_from_ns);
             last_truth = Some(t);
         }
         while let Some(e) = subs.ekf.try_recv()? {
@@ -344,7 +414,8 @@ fn sample(plan: &Plan, running: &mut Running, shutdown: &Shutdown) -> Result<See
         while subs.status.try_recv()?.is_some() {}
         let now = Instant::now();
         if now >= next_line {
-            print_line(&last_truth, &seen);
+            let p_el = seen.power.take_second();
+            print_line(&last_truth, &seen, plan.controller.map(|_| p_el));
             seen.latency.reset_window();
             next_line += Duration::from_secs(1);
         }
@@ -416,6 +487,9 @@ fn report(
     if let Some(line) = controller_latency(controller_summary) {
         println!("  wec-controller:    {line}");
     }
+    if let Some(law) = plan.controller {
+        closed_loop_report(plan, law, &seen.power);
+    }
     println!();
     let mut clean = true;
     for (label, s) in stopped {
@@ -431,6 +505,50 @@ fn report(
         }
     }
     clean
+}
+
+/// The closed loop's power and timing: the truth's means over the scored part, the plant's
+/// `--json-summary` for the loop.
+fn closed_loop_report(plan: &Plan, law: ControllerKind, p: &PtoPower) {
+    println!();
+    let n = p.scored.max(1) as f64;
+    println!(
+        "Closed loop with `{law}` over t >= {:.1} s: absorbed {:.2} kW, electrical {:.2} kW (after the copper loss); {} samples in the fallback damping, {} beyond the stroke limit",
+        plan.transient_s,
+        p.scored_absorbed_w / n / 1e3,
+        p.scored_electrical_w / n / 1e3,
+        p.fallback,
+        p.end_stop
+    );
+    let path = plan.out.join(PLANT_SUMMARY);
+    let Some(v) = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+    else {
+        println!("  (no loop summary in {})", path.display());
+        return;
+    };
+    let l = &v["pto"];
+    let us = |k: &str| l["latency_ns"][k].as_f64().map_or(f64::NAN, |x| x * 1e-3);
+    println!(
+        "  loop (sensor send -> command received by the plant, {} wait): p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; {} of {} periods late ({:.3} %)",
+        l["wait"].as_str().unwrap_or("?"),
+        us("p50"),
+        us("p99"),
+        us("p99_9"),
+        us("max"),
+        l["late_periods"],
+        l["periods"],
+        100.0 * l["late_fraction"].as_f64().unwrap_or(f64::NAN)
+    );
+    let c = &l["counters"];
+    println!(
+        "  commands: {} received, {} applied ({} clamped), {} rejected as stale",
+        c["received"],
+        c["accepted"].as_u64().unwrap_or(0) + c["clamped"].as_u64().unwrap_or(0),
+        c["clamped"],
+        c["rejected_stale"]
+    );
 }
 
 /// The controller's own latency percentiles, from its `--json-summary`.
@@ -467,7 +585,7 @@ fn first_sample<T: wec_transport::Topic>(
     Ok(false)
 }
 
-fn print_line(truth: &Option<PlantTruth>, seen: &Seen) {
+fn print_line(truth: &Option<PlantTruth>, seen: &Seen, p_el_w: Option<f64>) {
     let (Some(t), Some(e)) = (truth, seen.ekf.last) else {
         println!("  (waiting for the plant and the estimates)");
         return;
@@ -476,8 +594,16 @@ fn print_line(truth: &Option<PlantTruth>, seen: &Seen) {
     let (p50, p99) = seen.latency.window().map_or((f64::NAN, f64::NAN), |w| {
         (w.p50_ns as f64 * 1e-3, w.p99_ns as f64 * 1e-3)
     });
+    let pto = p_el_w.map_or(String::new(), |p| {
+        let mode = if t.flags & wec_messages::TRUTH_PTO_FALLBACK != 0 {
+            "fallback"
+        } else {
+            "control"
+        };
+        format!("  {:>9.2}  {mode}", p * 1e-3)
+    });
     println!(
-        "{:>6.1}  {:>10.1} {:>10.1} {:>10.1}  {:>8.3} {:>8.3} {:>8.3}  {:>9.1} {:>9.1}",
+        "{:>6.1}  {:>10.1} {:>10.1} {:>10.1}  {:>8.3} {:>8.3} {:>8.3}  {:>9.1} {:>9.1}{pto}",
         t.sample_time_ns as f64 * 1e-9,
         t.f_ex_n * 1e-3,
         e.f_ex_n * 1e-3,

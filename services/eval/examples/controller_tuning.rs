@@ -17,6 +17,7 @@ fn main() {
     let mut scenarios = vec!["s1".to_string(), "s3".to_string()];
     let mut laws: Vec<ControllerKind> = ControllerKind::ALL.to_vec();
     let mut passive = true;
+    let mut settings = EvalSettings::default();
     for arg in std::env::args().skip(1) {
         let (k, v) = arg.split_once('=').expect("KEY=VALUE");
         let f = || v.parse::<f64>().expect("a number");
@@ -28,16 +29,18 @@ fn main() {
             "guard_stiffness" => tuning.guard_stiffness_n_per_m = f(),
             "rate_cutoff" => tuning.rate_cutoff_rad_s = f(),
             "kp" => tuning.tracking_kp_n_s_per_m = f(),
+            "warmup" => tuning.warmup_s = f(),
+            "design_step" => tuning.design_step = f(),
             "ki" => tuning.tracking_ki_n_per_m = f(),
             "seeds" => seeds = v.split(',').map(|s| s.parse().unwrap()).collect(),
             "scenarios" => scenarios = v.split(',').map(str::to_string).collect(),
             "laws" => laws = v.split(',').map(|s| s.parse().unwrap()).collect(),
             "passive" => passive = v == "1",
+            "duration" => settings = settings.clone().with_duration_s(f()),
             _ => panic!("unknown key {k}"),
         }
     }
     println!("tuning: {tuning:?}");
-    let settings = EvalSettings::default();
     let mut jobs = Vec::new();
     for name in &scenarios {
         for &seed in &seeds {

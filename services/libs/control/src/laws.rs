@@ -5,7 +5,10 @@
 //!    seen enough of the sea to design itself (`Tuning::warmup_s` of estimates);
 //! 2. estimates the excitation spectrum from the estimates ([`SpectrumEstimator`]) and, every
 //!    `Tuning::redesign_period_s`, designs its parameters for that spectrum
-//!    ([`crate::design`]) within an RMS force and stroke budget (fractions of the limits);
+//!    ([`crate::design`]) within an RMS force and stroke budget (fractions of the limits),
+//!    moving its parameters a fraction `Tuning::design_step` of the way to each new design (a
+//!    spectrum from a few minutes of sea is noisy, and a sudden change of a reactive law costs
+//!    the energy the buoy's wider motion then stores);
 //! 3. computes its setpoint from each estimate, adds the stroke guard (extra damping and a
 //!    spring pushing back once |z| passes `Tuning::guard_start` of the stroke while moving
 //!    outward) and limits its force to the converter's limit, so it never asks for more than
@@ -49,6 +52,9 @@ pub struct Tuning {
     pub redesign_period_s: f64,
     /// Seconds of usable estimates before the first design.
     pub warmup_s: f64,
+    /// The fraction of the way from the parameters in use to a new design taken at each design
+    /// (1: jump to it).
+    pub design_step: f64,
     /// Velocity tracking: proportional gain of the velocity loop, N s/m (applied by the
     /// converter on its own velocity).
     pub tracking_kp_n_s_per_m: f64,
@@ -66,7 +72,8 @@ impl Default for Tuning {
             guard_stiffness_n_per_m: 5e5,
             rate_cutoff_rad_s: 8.0,
             redesign_period_s: 10.0,
-            warmup_s: 30.0,
+            warmup_s: 60.0,
+            design_step: 0.3,
             tracking_kp_n_s_per_m: 1e6,
             tracking_ki_n_per_m: 2e6,
         }
@@ -193,6 +200,11 @@ impl Core {
         self.status.designs > 0
     }
 
+    /// A parameter moved `design_step` of the way from `now` to a new design's `new`.
+    fn step(&self, now: f64, new: f64) -> f64 {
+        now + self.tuning.design_step * (new - now)
+    }
+
     /// The guard (beyond its start, moving outward) and the force limit.
     fn finish(&mut self, e: &Estimate, mut sp: Setpoint) -> Setpoint {
         let start = self.tuning.guard_start * self.stroke_limit_m;
@@ -246,7 +258,7 @@ impl Controller for PassiveDamping {
         if o.redesign
             && let Some((b, out)) = best_passive(&c.model, c.spectrum.psd(), &c.budget)
         {
-            c.status.damping_n_s_per_m = b;
+            c.status.damping_n_s_per_m = c.step(c.status.damping_n_s_per_m, b);
             c.status.predicted = out;
         }
         if !o.usable {
@@ -311,7 +323,11 @@ impl Controller for VelocityTracking {
                 ..c.budget
             };
             if let Some((a, out)) = best_tracking_scale(&c.model, c.spectrum.psd(), g, &budget) {
-                self.gain = a * g;
+                self.gain = if c.status.designs > 1 {
+                    c.step(self.gain, a * g)
+                } else {
+                    a * g
+                };
                 c.status.velocity_gain_m_per_s_per_n = self.gain;
                 c.status.damping_n_s_per_m = c.tuning.tracking_kp_n_s_per_m;
                 c.status.predicted = out;
@@ -381,9 +397,9 @@ impl Controller for ExcitationFeedforward {
             && let Some(((rate_gain, b), out)) =
                 best_feedforward(&c.model, c.spectrum.psd(), &c.budget)
         {
-            self.rate_gain_s = rate_gain;
-            c.status.rate_gain_s = rate_gain;
-            c.status.damping_n_s_per_m = b;
+            self.rate_gain_s = c.step(self.rate_gain_s, rate_gain);
+            c.status.rate_gain_s = self.rate_gain_s;
+            c.status.damping_n_s_per_m = c.step(c.status.damping_n_s_per_m, b);
             c.status.predicted = out;
         }
         if !o.usable {
@@ -433,7 +449,7 @@ mod tests {
         for kind in crate::ControllerKind::ALL {
             let mut law = kind.build(&wec, &hydro, 0);
             let (mut max_f, mut guarded) = (0.0f64, false);
-            for k in 0..60_000u64 {
+            for k in 0..120_000u64 {
                 let t = k as f64 * 1e-3;
                 // A 9 s sea of 150 kN and a buoy drifting to the end of its stroke.
                 let f = 1.5e5 * (0.7 * t).cos();
@@ -447,7 +463,7 @@ mod tests {
             assert!(guarded, "{kind}: the guard never acted");
         }
         let mut ff = ExcitationFeedforward::new(&wec, &hydro, &Tuning::default());
-        for k in 0..60_000u64 {
+        for k in 0..120_000u64 {
             let t = k as f64 * 1e-3;
             ff.update(&estimate(k, 1.5e5 * (0.7 * t).cos(), 0.0, 0.0), None);
         }
