@@ -14,6 +14,52 @@ pub struct EstimatorConfig {
     pub input: InputRules,
     pub ekf: FilterTuning,
     pub kf: FilterTuning,
+    /// The f_ex forecast published beside the estimates (`[forecast]`; the defaults when the
+    /// table is absent).
+    #[serde(default)]
+    pub forecast: ForecastConfig,
+}
+
+/// Most horizons one `ExcitationForecast` carries (`wec_messages::FORECAST_MAX_HORIZONS`).
+pub const FORECAST_MAX_HORIZONS: usize = wec_messages::FORECAST_MAX_HORIZONS;
+
+/// The f_ex forecast: f_ex predicted from the filter's excitation model at the horizons 0,
+/// `horizon_step_s`, 2 `horizon_step_s`, ... up to `horizon_max_s`, with its variance, every
+/// `every_samples` estimates (docs/model.md section 9.7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForecastConfig {
+    /// Publish forecasts at all (topic `wec/{id}/forecast/{filter}`).
+    pub enabled: bool,
+    /// The longest horizon, s (a multiple of `horizon_step_s`).
+    pub horizon_max_s: f64,
+    /// The spacing of the horizons, s.
+    pub horizon_step_s: f64,
+    /// One forecast per this many estimates (1: every sample).
+    pub every_samples: u32,
+}
+
+impl Default for ForecastConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            horizon_max_s: 8.0,
+            horizon_step_s: 0.25,
+            every_samples: 10,
+        }
+    }
+}
+
+impl ForecastConfig {
+    /// The number of horizons, 0 included: `horizon_max_s / horizon_step_s + 1`.
+    pub fn horizon_count(&self) -> usize {
+        (self.horizon_max_s / self.horizon_step_s).round() as usize + 1
+    }
+
+    /// The horizons, s.
+    pub fn horizons_s(&self) -> impl Iterator<Item = f64> + '_ {
+        (0..self.horizon_count()).map(|j| j as f64 * self.horizon_step_s)
+    }
 }
 
 /// The daemon's process settings.
@@ -437,8 +483,40 @@ impl EstimatorConfig {
         for (name, t) in [("ekf", &self.ekf), ("kf", &self.kf)] {
             validate_tuning(&v, name, t)?;
         }
-        Ok(())
+        validate_forecast(&v, &self.forecast)
     }
+}
+
+/// The rules of `[forecast]`.
+fn validate_forecast(v: &Validator<'_>, f: &ForecastConfig) -> Result<(), ConfigError> {
+    v.within("forecast.horizon_step_s", f.horizon_step_s, 1e-3, 60.0, "s")?;
+    v.within("forecast.horizon_max_s", f.horizon_max_s, 0.0, 600.0, "s")?;
+    let steps = f.horizon_max_s / f.horizon_step_s;
+    v.check(
+        (steps - steps.round()).abs() < 1e-9 * steps.max(1.0),
+        "forecast.horizon_max_s",
+        f.horizon_max_s,
+        &format!(
+            "must be a whole multiple of forecast.horizon_step_s = {}",
+            f.horizon_step_s
+        ),
+    )?;
+    v.check(
+        f.horizon_count() <= FORECAST_MAX_HORIZONS,
+        "forecast.horizon_max_s",
+        f.horizon_max_s,
+        &format!(
+            "gives {} horizons at forecast.horizon_step_s = {}; a forecast carries at most {FORECAST_MAX_HORIZONS}",
+            f.horizon_count(),
+            f.horizon_step_s
+        ),
+    )?;
+    v.check(
+        f.every_samples >= 1,
+        "forecast.every_samples",
+        f.every_samples,
+        "must be >= 1",
+    )
 }
 
 /// The rules of one filter's tuning (`name` is "ekf" or "kf").
@@ -575,6 +653,40 @@ mod tests {
         .unwrap();
         assert_eq!(disk, EstimatorConfig::default());
         assert_eq!(disk.daemon.filters, vec![FilterKind::Ekf]);
+    }
+
+    #[test]
+    fn forecast_table_rules_and_default() {
+        let shipped = EstimatorConfig::default().forecast;
+        assert_eq!(shipped, ForecastConfig::default());
+        assert_eq!(shipped.horizon_count(), 33);
+        assert_eq!(shipped.horizons_s().last(), Some(8.0));
+        // Absent: the defaults.
+        let t = BUILTIN_ESTIMATOR_TOML;
+        let cut = &t[..t.find("\n[forecast]").unwrap()];
+        let without = EstimatorConfig::from_toml(cut, &Origin::File("e.toml".into())).unwrap();
+        assert_eq!(without.forecast, shipped);
+        let e = with(|t| t.replace("horizon_max_s = 8.0", "horizon_max_s = 8.1")).unwrap_err();
+        assert!(
+            e.to_string().contains("`forecast.horizon_max_s` = 8.1")
+                && e.to_string().contains("whole multiple"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("horizon_max_s = 8.0", "horizon_max_s = 20.0")).unwrap_err();
+        assert!(e.to_string().contains("81 horizons"), "{e}");
+        let e = with(|t| t.replace("every_samples = 10", "every_samples = 0")).unwrap_err();
+        assert!(
+            e.to_string().contains("`forecast.every_samples` = 0"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("every_samples = 10", "every_samples = 10\nhorizons = 3"))
+            .unwrap_err();
+        assert!(e.to_string().contains("horizons"), "unknown key: {e}");
+        let e = with(|t| t.replace("horizon_step_s = 0.25", "horizon_step_s = 0.0")).unwrap_err();
+        assert!(
+            e.to_string().contains("`forecast.horizon_step_s` = 0"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -16,6 +16,6 @@ pub mod scenario;
 pub mod wec;
 
 pub use error::{ConfigError, Origin};
-pub use estimator::{EstimatorConfig, FilterKind, FilterTuning, WaitMode};
+pub use estimator::{EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, WaitMode};
 pub use scenario::{Load, Scenario};
 pub use wec::WecConfig;

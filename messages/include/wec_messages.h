@@ -42,6 +42,7 @@ extern "C" {
 #define WEC_PLANT_TRUTH_TYPE_NAME "wec::PlantTruth.v2"
 #define WEC_ESTIMATOR_STATUS_TYPE_NAME "wec::EstimatorStatus.v2"
 #define WEC_PTO_COMMAND_TYPE_NAME "wec::PtoCommand.v1"
+#define WEC_EXCITATION_FORECAST_TYPE_NAME "wec::ExcitationForecast.v1"
 /* The user header of every service: none (Rust `()`). */
 #define WEC_USER_HEADER_TYPE_NAME "()"
 
@@ -164,6 +165,31 @@ typedef struct WecPtoCommand {
     WEC_CXX_TYPE_NAME(WEC_PTO_COMMAND_TYPE_NAME)
 } WecPtoCommand;
 
+/* Most horizons a WecExcitationForecast carries. */
+#define WEC_FORECAST_MAX_HORIZONS 64u
+
+/*
+ * f_ex of one WEC predicted by one filter's excitation model at the horizons
+ * j * horizon_step_s, j < horizon_count, after the sample seq, with the variance of each;
+ * published on "wec/{id}/forecast/{ekf|kf}" every [forecast] every_samples estimates.
+ * Entries from horizon_count on are 0. Type name "wec::ExcitationForecast.v1", 1080 bytes,
+ * alignment 8.
+ */
+typedef struct WecExcitationForecast {
+    uint64_t seq;                                   /*    0: seq of the sample it starts from */
+    uint64_t sample_time_ns;                        /*    8: ns, that sample's instant (h = 0) */
+    uint64_t sensor_send_time_ns;                   /*   16: ns, that sample's send_time_ns    */
+    uint64_t send_time_ns;                          /*   24: ns, CLOCK_MONOTONIC at send       */
+    double horizon_step_s;                          /*   32: s, spacing of the horizons        */
+    double f_ex_n[WEC_FORECAST_MAX_HORIZONS];       /*   40: N, predicted f_ex per horizon     */
+    double var_f_ex_n2[WEC_FORECAST_MAX_HORIZONS];  /*  552: N^2, variance per horizon         */
+    uint32_t wec_id;                                /* 1064: WEC id                            */
+    uint32_t filter_kind;                           /* 1068: WEC_FILTER_KIND_*                 */
+    uint32_t horizon_count;                         /* 1072: horizons filled, 1..=64           */
+    uint32_t flags;                                 /* 1076: the estimate's WEC_ESTIMATE_* bits */
+    WEC_CXX_TYPE_NAME(WEC_EXCITATION_FORECAST_TYPE_NAME)
+} WecExcitationForecast;
+
 #undef WEC_CXX_TYPE_NAME
 
 /* ------------------------------------------------------------------------------------------ */
@@ -272,6 +298,16 @@ static inline int wec_status_service(char *buf, size_t len, uint32_t wec_id,
     return snprintf(buf, len, "wec/%lu/status/%s", (unsigned long)wec_id, kind);
 }
 
+/* "wec/{id}/forecast/{ekf|kf}", payload WecExcitationForecast; -1 for an unknown filter kind */
+static inline int wec_forecast_service(char *buf, size_t len, uint32_t wec_id,
+                                       uint32_t filter_kind) {
+    const char *kind = wec_filter_kind_str(filter_kind);
+    if (kind == NULL) {
+        return -1;
+    }
+    return snprintf(buf, len, "wec/%lu/forecast/%s", (unsigned long)wec_id, kind);
+}
+
 /* "wec/{id}/pto/command", payload WecPtoCommand */
 static inline int wec_pto_command_service(char *buf, size_t len, uint32_t wec_id) {
     return snprintf(buf, len, "wec/%lu/pto/command", (unsigned long)wec_id);
@@ -306,6 +342,9 @@ WEC_STATIC_ASSERT(offsetof(WecEstimatorStatus, input_rate_hz) == 120, "WecEstima
 WEC_STATIC_ASSERT(sizeof(WecPtoCommand) == 64, "WecPtoCommand must be 64 bytes");
 WEC_STATIC_ASSERT(WEC_ALIGNOF(WecPtoCommand) == 8, "WecPtoCommand must be 8-aligned");
 WEC_STATIC_ASSERT(offsetof(WecPtoCommand, wec_id) == 56, "WecPtoCommand layout");
+WEC_STATIC_ASSERT(sizeof(WecExcitationForecast) == 1080, "WecExcitationForecast must be 1080 bytes");
+WEC_STATIC_ASSERT(WEC_ALIGNOF(WecExcitationForecast) == 8, "WecExcitationForecast must be 8-aligned");
+WEC_STATIC_ASSERT(offsetof(WecExcitationForecast, wec_id) == 1064, "WecExcitationForecast layout");
 
 #undef WEC_STATIC_ASSERT
 #undef WEC_ALIGNOF

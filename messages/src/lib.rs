@@ -309,6 +309,88 @@ pub struct Estimate {
     pub _reserved: u32,
 }
 
+/// Most horizons an [`ExcitationForecast`] carries.
+pub const FORECAST_MAX_HORIZONS: usize = 64;
+
+/// The excitation force f_ex of one WEC predicted by one filter's excitation model at the
+/// horizons `0, horizon_step_s, 2 horizon_step_s, ...` after the sensor sample `seq`, with
+/// the variance of each prediction; published on [`forecast_service`] every
+/// `[forecast] every_samples` estimates (the estimator's config). Entries at and beyond
+/// `horizon_count` are 0. A random-walk excitation model predicts its present value with a
+/// variance growing linearly; the harmonic model rotates its oscillators.
+///
+/// 1,080 bytes, alignment 8, iceoryx2 type name [`ExcitationForecast::TYPE_NAME`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("wec::ExcitationForecast.v1"))]
+pub struct ExcitationForecast {
+    /// `seq` of the sensor sample the forecast starts from (that of the estimate it follows).
+    pub seq: u64,
+    /// `sample_time_ns` of that sample: horizon 0's instant (publisher's time base).
+    pub sample_time_ns: u64,
+    /// `send_time_ns` of that sample (`CLOCK_MONOTONIC` ns).
+    pub sensor_send_time_ns: u64,
+    /// `CLOCK_MONOTONIC` nanoseconds at which the estimator sent this forecast.
+    pub send_time_ns: u64,
+    /// Spacing of the horizons in seconds.
+    pub horizon_step_s: f64,
+    /// Predicted f_ex in newtons at horizon `j * horizon_step_s`, j < `horizon_count`.
+    pub f_ex_n: [f64; FORECAST_MAX_HORIZONS],
+    /// Variance of each prediction in N^2.
+    pub var_f_ex_n2: [f64; FORECAST_MAX_HORIZONS],
+    /// Id of the WEC.
+    pub wec_id: u32,
+    /// [`FilterKind`] wire value: 1 = EKF, 2 = KF.
+    pub filter_kind: u32,
+    /// Number of horizons filled, 1 ..= [`FORECAST_MAX_HORIZONS`].
+    pub horizon_count: u32,
+    /// The flags of the estimate it follows (`ESTIMATE_*`: a converging filter's forecast is
+    /// not to be trusted either).
+    pub flags: u32,
+}
+
+impl Default for ExcitationForecast {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            sample_time_ns: 0,
+            sensor_send_time_ns: 0,
+            send_time_ns: 0,
+            horizon_step_s: 0.0,
+            f_ex_n: [0.0; FORECAST_MAX_HORIZONS],
+            var_f_ex_n2: [0.0; FORECAST_MAX_HORIZONS],
+            wec_id: 0,
+            filter_kind: 0,
+            horizon_count: 0,
+            flags: 0,
+        }
+    }
+}
+
+impl ExcitationForecast {
+    /// The iceoryx2 type name; must equal the `#[type_name]` attribute.
+    pub const TYPE_NAME: &'static str = "wec::ExcitationForecast.v1";
+
+    /// The filter kind of this forecast, `None` for an unknown wire value.
+    pub const fn filter_kind(&self) -> Option<FilterKind> {
+        FilterKind::from_u32(self.filter_kind)
+    }
+
+    /// The filled horizons: (horizon s, f_ex N, variance N^2), at most
+    /// [`FORECAST_MAX_HORIZONS`] whatever `horizon_count` says.
+    pub fn horizons(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+        let n = (self.horizon_count as usize).min(FORECAST_MAX_HORIZONS);
+        (0..n).map(|j| {
+            (
+                j as f64 * self.horizon_step_s,
+                self.f_ex_n[j],
+                self.var_f_ex_n2[j],
+            )
+        })
+    }
+}
+
 /// The plant's ground truth for one sample of one WEC (simulation only), published next to the
 /// sensor sample on [`truth_service`] for evaluation.
 ///
@@ -512,6 +594,8 @@ const _: () = assert!(size_of::<EstimatorStatus>() == 152);
 const _: () = assert!(align_of::<EstimatorStatus>() == 8);
 const _: () = assert!(size_of::<PtoCommand>() == 64);
 const _: () = assert!(align_of::<PtoCommand>() == 8);
+const _: () = assert!(size_of::<ExcitationForecast>() == 1080);
+const _: () = assert!(align_of::<ExcitationForecast>() == 8);
 
 /// Service name of the sensor samples of WEC `wec_id`: `wec/{wec_id}/sensors`
 /// (payload [`SensorSample`]).
@@ -529,6 +613,12 @@ pub fn truth_service(wec_id: u32) -> String {
 /// or `wec/{wec_id}/estimate/kf` (payload [`Estimate`]).
 pub fn estimate_service(wec_id: u32, kind: FilterKind) -> String {
     format!("wec/{wec_id}/estimate/{}", kind.as_str())
+}
+
+/// Service name of the f_ex forecasts of WEC `wec_id` by filter `kind`:
+/// `wec/{wec_id}/forecast/ekf` or `wec/{wec_id}/forecast/kf` (payload [`ExcitationForecast`]).
+pub fn forecast_service(wec_id: u32, kind: FilterKind) -> String {
+    format!("wec/{wec_id}/forecast/{}", kind.as_str())
 }
 
 /// Service name of the power take-off commands of WEC `wec_id`: `wec/{wec_id}/pto/command`
@@ -655,6 +745,38 @@ mod tests {
         assert_eq!(offset_of!(PtoCommand, _reserved), 60);
         assert_eq!(type_name_of::<PtoCommand>(), PtoCommand::TYPE_NAME);
         assert_eq!(PtoCommand::TYPE_NAME, "wec::PtoCommand.v1");
+    }
+
+    #[test]
+    fn excitation_forecast_layout_matches_readme() {
+        assert_eq!(size_of::<ExcitationForecast>(), 1080);
+        assert_eq!(align_of::<ExcitationForecast>(), 8);
+        assert_eq!(offset_of!(ExcitationForecast, horizon_step_s), 32);
+        assert_eq!(offset_of!(ExcitationForecast, f_ex_n), 40);
+        assert_eq!(offset_of!(ExcitationForecast, var_f_ex_n2), 552);
+        assert_eq!(offset_of!(ExcitationForecast, wec_id), 1064);
+        assert_eq!(offset_of!(ExcitationForecast, filter_kind), 1068);
+        assert_eq!(offset_of!(ExcitationForecast, horizon_count), 1072);
+        assert_eq!(offset_of!(ExcitationForecast, flags), 1076);
+        assert_eq!(
+            type_name_of::<ExcitationForecast>(),
+            ExcitationForecast::TYPE_NAME
+        );
+        assert_eq!(ExcitationForecast::TYPE_NAME, "wec::ExcitationForecast.v1");
+    }
+
+    #[test]
+    fn forecast_horizons_stop_at_the_count_and_the_capacity() {
+        let mut f = ExcitationForecast {
+            horizon_step_s: 0.5,
+            horizon_count: 3,
+            ..Default::default()
+        };
+        f.f_ex_n[2] = 7.0;
+        let h: Vec<_> = f.horizons().collect();
+        assert_eq!(h, vec![(0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (1.0, 7.0, 0.0)]);
+        f.horizon_count = u32::MAX;
+        assert_eq!(f.horizons().count(), FORECAST_MAX_HORIZONS);
     }
 
     #[test]

@@ -56,7 +56,7 @@ fn iceoryx_type_name<T: ZeroCopySend>() -> &'static str {
 
 macro_rules! payload {
     ($rust:ident => $c:literal, $macro:literal { $($field:ident),+ $(,)? }) => {{
-        let value = $rust::default();
+        let value = <$rust>::default();
         // Exhaustive on purpose (no `..`): every field of the Rust struct must be listed.
         let $rust { $($field: _),+ } = value;
         Payload {
@@ -93,6 +93,10 @@ fn payloads() -> Vec<Payload> {
             seq, source_seq, sensor_send_time_ns, send_time_ns, force_n, damping_n_s_per_m,
             stiffness_n_per_m, wec_id, _reserved,
         }),
+        payload!(ExcitationForecast => "WecExcitationForecast", "WEC_EXCITATION_FORECAST_TYPE_NAME" {
+            seq, sample_time_ns, sensor_send_time_ns, send_time_ns, horizon_step_s, f_ex_n,
+            var_f_ex_n2, wec_id, filter_kind, horizon_count, flags,
+        }),
         payload!(EstimatorStatus => "WecEstimatorStatus", "WEC_ESTIMATOR_STATUS_TYPE_NAME" {
             send_time_ns, uptime_ns, received, used, rejected, dropped, gap_filled, gated,
             resets, published, last_seq, last_sample_age_ns, proc_p50_ns, proc_p99_ns,
@@ -128,6 +132,7 @@ fn constants() -> Vec<(&'static str, u64)> {
         ("WEC_TRUTH_COMMAND_REJECTED", TRUTH_COMMAND_REJECTED.into()),
         ("WEC_TRUTH_COMMAND_CLAMPED", TRUTH_COMMAND_CLAMPED.into()),
         ("WEC_TRUTH_END_STOP", TRUTH_END_STOP.into()),
+        ("WEC_FORECAST_MAX_HORIZONS", u(FORECAST_MAX_HORIZONS)),
         ("WEC_FILTER_KIND_EKF", FilterKind::Ekf.as_u32().into()),
         ("WEC_FILTER_KIND_KF", FilterKind::Kf.as_u32().into()),
         ("WEC_WAIT_MODE_EVENT", WAIT_MODE_EVENT.into()),
@@ -188,6 +193,7 @@ fn service_names() -> Vec<(String, String)> {
             let k = kind.as_u32();
             names.push((format!("estimate.{id}.{k}"), estimate_service(id, kind)));
             names.push((format!("status.{id}.{k}"), status_service(id, kind)));
+            names.push((format!("forecast.{id}.{k}"), forecast_service(id, kind)));
         }
     }
     names
@@ -201,10 +207,11 @@ fn program(payloads: &[Payload], cxx: bool) -> String {
 #include <stdio.h>
 #include <string.h>
 #ifdef __cplusplus
+#include <type_traits>
 static const char *ty(uint64_t) { return "u64"; }
 static const char *ty(uint32_t) { return "u32"; }
 static const char *ty(double) { return "f64"; }
-#define TY(x) ty(decltype(x){})
+#define TY(x) ty(std::decay<decltype(x)>::type{})
 #define ALIGNOF(t) alignof(t)
 #else
 #define TY(x) _Generic((x), uint64_t: "u64", uint32_t: "u32", double: "f64", default: "?")
@@ -232,11 +239,20 @@ int main(void) {
         }
         for f in &t.fields {
             let name = f.name;
-            writeln!(
-                p,
-                r#"    printf("field {c}.{name} %zu %zu %s\n", offsetof({c}, {name}), sizeof((({c} *)0)->{name}), TY((({c} *)0)->{name}));"#
-            )
-            .unwrap();
+            if f.ty.starts_with('[') {
+                // An array: its element's type and its length, as Rust writes it ("[f64;64]").
+                writeln!(
+                    p,
+                    r#"    printf("field {c}.{name} %zu %zu [%s;%zu]\n", offsetof({c}, {name}), sizeof((({c} *)0)->{name}), TY((({c} *)0)->{name}[0]), sizeof((({c} *)0)->{name}) / sizeof((({c} *)0)->{name}[0]));"#
+                )
+                .unwrap();
+            } else {
+                writeln!(
+                    p,
+                    r#"    printf("field {c}.{name} %zu %zu %s\n", offsetof({c}, {name}), sizeof((({c} *)0)->{name}), TY((({c} *)0)->{name}));"#
+                )
+                .unwrap();
+            }
         }
     }
     let (consts, names) = (constants(), service_names());
@@ -263,6 +279,9 @@ int main(void) {
             ["pto", id] => format!("wec_pto_command_service(buf, sizeof buf, {id}u)"),
             ["estimate", id, k] => format!("wec_estimate_service(buf, sizeof buf, {id}u, {k}u)"),
             ["status", id, k] => format!("wec_status_service(buf, sizeof buf, {id}u, {k}u)"),
+            ["forecast", id, k] => {
+                format!("wec_forecast_service(buf, sizeof buf, {id}u, {k}u)")
+            }
             _ => unreachable!(),
         };
         writeln!(
@@ -383,7 +402,12 @@ fn check(lang: &str, output: &str, payloads: &[Payload], cxx: bool) {
                 "{lang}: sizeof({c}.{})",
                 f.name
             );
-            assert_eq!(line[2], f.ty, "{lang}: type of {c}.{}", f.name);
+            assert_eq!(
+                line[2],
+                f.ty.replace(' ', ""),
+                "{lang}: type of {c}.{}",
+                f.name
+            );
             checked += 1;
         }
         assert_eq!(

@@ -99,12 +99,22 @@ struct RustLayout {
     size: usize,
     align: usize,
     type_name: &'static str,
-    /// (field, offset, size, "u64" | "u32" | "f64")
-    fields: Vec<(&'static str, usize, usize, &'static str)>,
+    /// (field, offset, size, "u64" | "u32" | "f64" | "f64[64]")
+    fields: Vec<(&'static str, usize, usize, String)>,
 }
 
-fn type_of<T>(_: &T) -> &'static str {
-    std::any::type_name::<T>()
+/// The wire type of a field as the Python side and messages/README.md write it: `u64`, `u32`,
+/// `f64`, or an array as `f64[64]` (Rust's `[f64; 64]`).
+fn type_of<T>(_: &T) -> String {
+    let ty = std::any::type_name::<T>();
+    match ty
+        .strip_prefix('[')
+        .and_then(|t| t.strip_suffix(']'))
+        .and_then(|t| t.split_once("; "))
+    {
+        Some((elem, len)) => format!("{elem}[{len}]"),
+        None => ty.to_string(),
+    }
 }
 
 macro_rules! rust_layout {
@@ -168,6 +178,19 @@ fn python_structs_match_rust_layout() {
             f_em_n,
             power_w,
             wec_id,
+            flags
+        }),
+        rust_layout!(ExcitationForecast {
+            seq,
+            sample_time_ns,
+            sensor_send_time_ns,
+            send_time_ns,
+            horizon_step_s,
+            f_ex_n,
+            var_f_ex_n2,
+            wec_id,
+            filter_kind,
+            horizon_count,
             flags
         }),
         rust_layout!(PtoCommand {
@@ -259,6 +282,11 @@ fn python_structs_match_rust_layout() {
         ("sensors_service(3)", sensors_service(3)),
         ("truth_service(3)", truth_service(3)),
         ("pto_command_service(3)", pto_command_service(3)),
+        (
+            "forecast_service(3, 'ekf')",
+            forecast_service(3, FilterKind::Ekf),
+        ),
+        ("FORECAST_MAX_HORIZONS", FORECAST_MAX_HORIZONS.to_string()),
     ];
     // The same script for every constant: `print(<expression>)`, with the QoS dicts flattened.
     let mut script = String::from(
@@ -268,7 +296,8 @@ fn python_structs_match_rust_layout() {
          kinds = {'<u8': 'u64', '<u4': 'u32', '<f8': 'f64'}\n\
          for t in w.PAYLOADS:\n    d = a.DTYPES[t]\n    print('dtypesize', t.__name__, d.itemsize)\n    \
          for f in d.names:\n        ft, off = d.fields[f][:2]\n        \
-         print('dtype', t.__name__ + '.' + f, off, ft.itemsize, kinds.get(ft.str, ft.str))\n\
+         k = kinds[ft.subdtype[0].str] + '[%d]' % ft.shape[0] if ft.subdtype else kinds.get(ft.str, ft.str)\n        \
+         print('dtype', t.__name__ + '.' + f, off, ft.itemsize, k)\n\
          def qos(d):\n    return ' '.join(str(d[k]) for k in ('max_publishers', \
          'max_subscribers', 'max_nodes', 'subscriber_max_buffer_size', \
          'subscriber_max_borrowed_samples', 'history_size', 'enable_safe_overflow'))\n",
@@ -320,7 +349,8 @@ fn python_structs_match_rust_layout() {
             t.name
         );
         let mut end = 0;
-        for &(f, offset, size, ty) in &t.fields {
+        for (f, offset, size, ty) in &t.fields {
+            let (f, offset, size) = (*f, *offset, *size);
             assert_eq!(offset, end, "Rust {}.{f}: padding before it", t.name);
             end = offset + size;
             assert_eq!(

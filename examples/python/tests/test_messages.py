@@ -53,7 +53,7 @@ def readme_layouts() -> Dict[str, Tuple[str, int, int, List[Tuple[int, int, str,
         if line.startswith("#"):
             current = None
             continue
-        m = re.match(r"\|\s*(\d+)\s*\|\s*(\d+)\s*\|\s*`(\w+)`\s*\|\s*`(\w+)`\s*\|", line)
+        m = re.match(r"\|\s*(\d+)\s*\|\s*(\d+)\s*\|\s*`([\w\[\]]+)`\s*\|\s*`(\w+)`\s*\|", line)
         if current and m:
             layouts[current][3].append((int(m.group(1)), int(m.group(2)), m.group(3), m.group(4)))
     return layouts
@@ -63,10 +63,14 @@ def test_structures_and_dtypes_have_the_layout_of_messages_readme() -> None:
     layouts = readme_layouts()
     assert set(layouts) == {t.__name__ for t in PAYLOADS}, layouts.keys()
     kinds = {ctypes.c_uint64: "u64", ctypes.c_uint32: "u32", ctypes.c_double: "f64"}
+
+    def kind(c: object) -> str:
+        return f"{kinds[c._type_]}[{c._length_}]" if hasattr(c, "_length_") else kinds[c]
+
     for t in PAYLOADS:
         type_name, size, align, fields = layouts[t.__name__]
         assert (t.type_name(), ctypes.sizeof(t), ctypes.alignment(t)) == (type_name, size, align)
-        ours = [(getattr(t, n).offset, getattr(t, n).size, kinds[c], n) for n, c in t._fields_]
+        ours = [(getattr(t, n).offset, getattr(t, n).size, kind(c), n) for n, c in t._fields_]
         assert ours == fields, t.__name__
         dtype = DTYPES[t]
         assert dtype.itemsize == size
@@ -74,7 +78,11 @@ def test_structures_and_dtypes_have_the_layout_of_messages_readme() -> None:
             (o, s, f) for o, s, _, f in fields
         ]
         for o, s, k, f in fields:
-            assert dtype.fields[f][0] == np.dtype({"u64": "<u8", "u32": "<u4", "f64": "<f8"}[k])
+            base, _, length = k.partition("[")
+            want = np.dtype({"u64": "<u8", "u32": "<u4", "f64": "<f8"}[base])
+            if length:
+                want = np.dtype((want, (int(length.rstrip("]")),)))
+            assert dtype.fields[f][0] == want
     assert ESTIMATE_DTYPE is DTYPES[Estimate] or ESTIMATE_DTYPE == DTYPES[Estimate]
     assert ESTIMATE_DTYPE.fields["f_ex_n"][1] == 40 and ESTIMATE_DTYPE.itemsize == 120
 

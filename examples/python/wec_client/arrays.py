@@ -38,7 +38,10 @@ def dtype_of(payload: Type[ctypes.Structure]) -> np.dtype:
     names, formats, offsets = [], [], []
     for name, ctype in fields_of(payload):
         names.append(name)
-        formats.append(_FORMATS[ctype])
+        if hasattr(ctype, "_length_"):  # a fixed array: a numpy subarray of its elements
+            formats.append((_FORMATS[ctype._type_], (ctype._length_,)))
+        else:
+            formats.append(_FORMATS[ctype])
         offsets.append(getattr(payload, name).offset)
     return np.dtype(
         {"names": names, "formats": formats, "offsets": offsets, "itemsize": ctypes.sizeof(payload)}

@@ -34,11 +34,13 @@ from .messages import (
     STREAM_QOS,
     Estimate,
     EstimatorStatus,
+    ExcitationForecast,
     PlantTruth,
     SensorSample,
     check_prefix,
     check_wec_id,
     estimate_service,
+    forecast_service,
     sensor_flags,
     sensors_service,
     status_service,
@@ -255,6 +257,21 @@ class Deployment:
             f"on {sensors_service(wec)}?"
         )
         return Stream(self, Estimate, service, STREAM_QOS, timeout, "estimate", hint)
+
+    def forecasts(
+        self, wec: int = 0, filter: str = "ekf", timeout: Optional[float] = None
+    ) -> "Stream[ExcitationForecast]":
+        """Subscribes to ``wec/{wec}/forecast/{filter}``; like :meth:`estimates`, yielding
+        :class:`~wec_client.messages.ExcitationForecast` (f_ex at the horizons
+        ``j * horizon_step_s`` with their variances; ``forecast.horizons()`` lists them). The
+        estimator sends one every ``[forecast] every_samples`` estimates (default 10)."""
+        service = forecast_service(wec, filter)
+        hint = (
+            f"is a wec-estimator running with --prefix {self.prefix} serving WEC {wec} (--wecs) "
+            f"with the {filter} filter and [forecast] enabled, and is a plant publishing on "
+            f"{sensors_service(wec)}?"
+        )
+        return Stream(self, ExcitationForecast, service, HEARTBEAT_QOS, timeout, "forecast", hint)
 
     def status(
         self, wec: int = 0, filter: str = "ekf", timeout: Optional[float] = None

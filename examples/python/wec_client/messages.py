@@ -26,6 +26,8 @@ __all__ = [
     "PlantTruth",
     "EstimatorStatus",
     "PtoCommand",
+    "ExcitationForecast",
+    "FORECAST_MAX_HORIZONS",
     "PAYLOADS",
     "Payload",
     "SENSOR_Z_VALID",
@@ -209,6 +211,42 @@ class PtoCommand(ctypes.Structure):
         return "wec::PtoCommand.v1"
 
 
+#: Most horizons an :class:`ExcitationForecast` carries.
+FORECAST_MAX_HORIZONS = 64
+
+
+class ExcitationForecast(ctypes.Structure):
+    """f_ex of one WEC predicted by one filter's excitation model at the horizons
+    ``j * horizon_step_s``, ``j < horizon_count``, from the sample ``seq`` on, with the variance
+    of each; on ``wec/{id}/forecast/{ekf|kf}``. 1080 bytes, alignment 8. Entries from
+    ``horizon_count`` on are 0."""
+
+    _fields_ = [
+        ("seq", _u64),  # seq of the sensor sample it starts from
+        ("sample_time_ns", _u64),  # that sample's instant: horizon 0
+        ("sensor_send_time_ns", _u64),  # that sample's send_time_ns
+        ("send_time_ns", _u64),  # CLOCK_MONOTONIC at the estimator's send
+        ("horizon_step_s", _f64),  # s, spacing of the horizons
+        ("f_ex_n", _f64 * FORECAST_MAX_HORIZONS),  # N, predicted f_ex per horizon
+        ("var_f_ex_n2", _f64 * FORECAST_MAX_HORIZONS),  # N^2, variance per horizon
+        ("wec_id", _u32),
+        ("filter_kind", _u32),  # FILTER_KIND_*
+        ("horizon_count", _u32),  # horizons filled, 1..=64
+        ("flags", _u32),  # the estimate's ESTIMATE_* bits
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name (the Rust ``#[type_name]``)."""
+        return "wec::ExcitationForecast.v1"
+
+    def horizons(self) -> List[Tuple[float, float, float]]:
+        """``(horizon s, f_ex N, variance N^2)`` of the filled horizons (at most
+        ``FORECAST_MAX_HORIZONS``, whatever ``horizon_count`` says)."""
+        n = min(int(self.horizon_count), FORECAST_MAX_HORIZONS)
+        return [(j * self.horizon_step_s, self.f_ex_n[j], self.var_f_ex_n2[j]) for j in range(n)]
+
+
 #: Every payload of the wire contract.
 PAYLOADS: Tuple[Type[ctypes.Structure], ...] = (
     SensorSample,
@@ -216,9 +254,10 @@ PAYLOADS: Tuple[Type[ctypes.Structure], ...] = (
     PlantTruth,
     EstimatorStatus,
     PtoCommand,
+    ExcitationForecast,
 )
 #: Any of the payload structures.
-Payload = Union[SensorSample, Estimate, PlantTruth, EstimatorStatus, PtoCommand]
+Payload = Union[SensorSample, Estimate, PlantTruth, EstimatorStatus, PtoCommand, ExcitationForecast]
 
 # SensorSample.flags
 SENSOR_Z_VALID = 0x1
@@ -345,6 +384,13 @@ def status_service(wec_id: int, kind: str) -> str:
     return f"wec/{check_wec_id(wec_id)}/status/{kind}"
 
 
+def forecast_service(wec_id: int, kind: str) -> str:
+    """``wec/{id}/forecast/{kind}``: the f_ex forecasts of filter ``kind`` for WEC ``wec_id``
+    (heartbeat QoS)."""
+    filter_kind(kind)
+    return f"wec/{check_wec_id(wec_id)}/forecast/{kind}"
+
+
 def pto_command_service(wec_id: int) -> str:
     """``wec/{id}/pto/command``: the power take-off commands of WEC ``wec_id``."""
     return f"wec/{check_wec_id(wec_id)}/pto/command"
@@ -361,6 +407,14 @@ def fields_of(payload: Type[ctypes.Structure]) -> List[Tuple[str, Any]]:
     return [(f[0], f[1]) for f in payload._fields_]
 
 
+def _wire_kind(ctype: Any) -> str:
+    """A field's type as messages/README.md writes it: ``u64``, ``u32``, ``f64``, ``f64[64]``."""
+    names = {_u64: "u64", _u32: "u32", _f64: "f64"}
+    if hasattr(ctype, "_length_"):
+        return f"{names[ctype._type_]}[{ctype._length_}]"
+    return names.get(ctype, ctype.__name__)
+
+
 def layout() -> str:
     """Every payload's size, alignment, type name and field offsets, one line each (for the
     layout test: ``python -c 'import wec_client.messages as m; print(m.layout())'``)."""
@@ -368,7 +422,7 @@ def layout() -> str:
     for t in PAYLOADS:
         lines.append(f"type {t.__name__} {ctypes.sizeof(t)} {ctypes.alignment(t)} {type_name_of(t)}")
         for name, ctype in fields_of(t):
-            kind = {_u64: "u64", _u32: "u32", _f64: "f64"}.get(ctype, ctype.__name__)
+            kind = _wire_kind(ctype)
             lines.append(
                 f"field {t.__name__}.{name} {getattr(t, name).offset} {getattr(t, name).size} {kind}"
             )

@@ -1,5 +1,6 @@
 //! The estimator daemon's event loop: subscribe to each WEC's sensors, run its channels (one per
-//! filter), publish estimates and a status heartbeat, log a summary periodically.
+//! filter), publish estimates, their f_ex forecasts every `[forecast] every_samples` and a
+//! status heartbeat, log a summary periodically.
 //!
 //! Per sample the loop takes the sample, runs the channel (input guard and filter step), stamps
 //! and sends the estimate, and records the processing time in a fixed-bucket histogram: no
@@ -10,9 +11,9 @@ use std::time::Duration;
 use hdrhistogram::Histogram;
 use wec_config::{EstimatorConfig, WecConfig};
 use wec_messages::{
-    Estimate as EstimateMsg, EstimatorStatus, FilterKind, STATUS_CONVERGING, STATUS_RT_DEGRADED,
-    STATUS_SHUTTING_DOWN, STATUS_STALE_INPUT, SensorSample, estimate_service, sensors_service,
-    status_service,
+    Estimate as EstimateMsg, EstimatorStatus, ExcitationForecast, FilterKind, STATUS_CONVERGING,
+    STATUS_RT_DEGRADED, STATUS_SHUTTING_DOWN, STATUS_STALE_INPUT, SensorSample, estimate_service,
+    forecast_service, sensors_service, status_service,
 };
 use wec_transport::{
     Shutdown, TopicPublisher, TopicSubscriber, WaitConfig, WaitMode, WaitOutcome, Waiter,
@@ -42,9 +43,39 @@ pub struct RunSummary {
     pub channels: Vec<(u32, FilterKind, Counters)>,
 }
 
+/// One channel's forecast publisher and its decimation.
+struct ForecastOutput {
+    publisher: TopicPublisher<ExcitationForecast>,
+    every: u64,
+    step_s: f64,
+    count: usize,
+    /// Estimates since the last forecast (starts at `every - 1`: the first estimate has one).
+    since_last: u64,
+}
+
+impl ForecastOutput {
+    /// Sends the forecast following `estimate` when one is due (the first estimate, then every
+    /// `every`-th), written straight into the loaned sample.
+    fn after(&mut self, channel: &Channel, estimate: &EstimateMsg) -> anyhow::Result<()> {
+        self.since_last += 1;
+        if self.since_last < self.every {
+            return Ok(());
+        }
+        self.since_last = 0;
+        let (step_s, count) = (self.step_s, self.count);
+        self.publisher.send_with(|slot| {
+            channel.write_forecast(estimate, step_s, count, slot);
+            slot.send_time_ns = monotonic_ns();
+        })?;
+        Ok(())
+    }
+}
+
 struct Output {
     channel: Channel,
     estimates: TopicPublisher<EstimateMsg>,
+    /// The f_ex forecasts (`[forecast] enabled`).
+    forecast: Option<ForecastOutput>,
     status: TopicPublisher<EstimatorStatus>,
     /// Receipt to estimate sent, ns, over the current status period.
     processing_ns: Histogram<u64>,
@@ -163,6 +194,16 @@ fn open_channels(
             outputs.push(Output {
                 channel: Channel::new(id, filter, est.input.clone()),
                 estimates: TopicPublisher::open(node, &estimate_service(id, kind))?,
+                forecast: match &est.forecast {
+                    f if f.enabled => Some(ForecastOutput {
+                        publisher: TopicPublisher::open(node, &forecast_service(id, kind))?,
+                        every: u64::from(f.every_samples),
+                        step_s: f.horizon_step_s,
+                        count: f.horizon_count(),
+                        since_last: u64::from(f.every_samples) - 1,
+                    }),
+                    _ => None,
+                },
                 status: TopicPublisher::open(node, &status_service(id, kind))?,
                 processing_ns: wec_process::latency::latency_histogram(),
                 received_at_last_status: 0,
@@ -233,6 +274,10 @@ fn serve(
                         })?;
                         out.processing_ns
                             .saturating_record(send_ns.saturating_sub(receive_ns).max(1));
+                        // After the estimate (its latency is not the forecast's).
+                        if let Some(f) = &mut out.forecast {
+                            f.after(&out.channel, &estimate)?;
+                        }
                     }
                 }
             }

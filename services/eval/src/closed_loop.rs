@@ -100,7 +100,7 @@ pub fn simulate(
         _ => builder.active_pto(feed::OFFLINE_WEC_ID).build()?,
     };
     let model = modelled_wec(wec, scenario);
-    let mut channel = feed::channel(LOOP_FILTER, &model, &settings.estimator)?;
+    let mut channel = feed::channel(LOOP_FILTER, &model, &settings.hydro, &settings.estimator)?;
     let mut law: Option<Box<dyn Controller>> = match driver {
         Driver::Law(kind) => {
             Some(kind.build_tuned(wec, &settings.hydro, feed::OFFLINE_WEC_ID, tuning))

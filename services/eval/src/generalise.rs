@@ -55,6 +55,20 @@ pub struct SeedRow {
     pub nmse_fex: Spread,
     pub nmse_v: Spread,
     pub ied: Spread,
+    /// The forecast's NMSE of f_ex 1 s and 2 s ahead.
+    pub forecast_1s: Spread,
+    pub forecast_2s: Spread,
+}
+
+/// The forecast NMSE of filter `f` at `horizon_s` in a run (NaN where that horizon is not
+/// configured).
+fn forecast_at(run: &ScenarioRun, f: FilterKind, horizon_s: f64) -> f64 {
+    run.forecasts
+        .iter()
+        .find(|x| x.filter == f)
+        .and_then(|x| x.at(horizon_s))
+        .filter(|h| (h.horizon_s - horizon_s).abs() < 1e-9)
+        .map_or(f64::NAN, |h| h.nmse_fex)
 }
 
 /// Runs every scenario at buoy indices `first .. first + count` and summarises each filter.
@@ -86,6 +100,8 @@ pub fn seeds(
                 nmse_fex: Spread::of(scores.iter().map(|s| s.nmse_fex)),
                 nmse_v: Spread::of(scores.iter().map(|s| s.nmse_v)),
                 ied: Spread::of(scores.iter().map(|s| s.ied)),
+                forecast_1s: Spread::of(mine.iter().map(|r| forecast_at(r, f, 1.0))),
+                forecast_2s: Spread::of(mine.iter().map(|r| forecast_at(r, f, 2.0))),
             });
         }
     }
@@ -95,17 +111,19 @@ pub fn seeds(
 /// The seeds table in Markdown: mean [min, max] per cell.
 pub fn seeds_table(rows: &[SeedRow]) -> String {
     let mut o = String::from(
-        "| scenario | filter | NMSE f_ex | NMSE v | IED |\n|---|---|---:|---:|---:|\n",
+        "| scenario | filter | NMSE f_ex | NMSE v | IED | forecast 1 s | forecast 2 s |\n|---|---|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             label(&r.scenario),
             r.filter.as_str().to_uppercase(),
             r.nmse_fex.cell(),
             r.nmse_v.cell(),
-            r.ied.cell()
+            r.ied.cell(),
+            r.forecast_1s.cell(),
+            r.forecast_2s.cell()
         );
     }
     o

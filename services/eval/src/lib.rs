@@ -32,6 +32,7 @@ pub mod batch;
 pub mod closed_loop;
 pub mod csv;
 pub mod feed;
+pub mod forecast;
 pub mod generalise;
 pub mod plot;
 pub mod power_plot;

@@ -422,6 +422,13 @@ fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
     println!();
     print!("{}", table::text_table(&runs));
     println!();
+    let f = &settings.estimator.forecast;
+    println!(
+        "forecast of f_ex: NMSE (percent) against the horizon, the estimate held (naive) in parentheses; every {} samples after the transient",
+        f.every_samples
+    );
+    print!("{}", wec_eval::forecast::text_table(&runs));
+    println!();
     if !settings.is_target_setting() {
         println!(
             "note: the targets are defined for the built-in configuration, 630 s scored after 30 s; these checks are indicative"

@@ -1,7 +1,8 @@
 //! What an evaluation writes into its output directory: `summary.json` (`scores`: one object
-//! per scenario and filter; `power`: one per scenario and controller of the closed loop),
-//! `report.md` (the tables, the settings, the method, the target checks) and the figures
-//! (`fig_<scenario>.png`, `power_<scenario>.png`).
+//! per scenario and filter; `forecast`: one per scenario, filter and horizon; `power`: one per
+//! scenario and controller of the closed loop), `report.md` (the tables, the settings, the
+//! method, the target checks) and the figures (`fig_<scenario>.png`, `forecast_<scenario>.png`,
+//! `power_<scenario>.png`).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -95,6 +96,8 @@ pub struct SummaryRow {
 pub struct Summary {
     /// The estimators' scores, scenario by scenario, EKF then KF.
     pub scores: Vec<SummaryRow>,
+    /// The forecast's NMSE per scenario, filter and horizon.
+    pub forecast: Vec<crate::forecast::ForecastRow>,
     /// The closed loop's power per scenario and controller (empty when not run).
     pub power: Vec<PowerRow>,
 }
@@ -238,6 +241,7 @@ pub fn markdown(
     results_section(&mut o, runs, settings);
     targets_section(&mut o, runs, settings, checks);
     figures_section(&mut o, runs);
+    crate::forecast::markdown_section(&mut o, runs, &settings.estimator.forecast);
     if !power.is_empty() {
         closed_loop::markdown_section(&mut o, power, settings);
     }
@@ -490,6 +494,7 @@ pub fn write(
     let summary = dir.join(SUMMARY_FILE);
     let all = Summary {
         scores: summary_rows(runs, settings),
+        forecast: crate::forecast::summary_rows(runs),
         power: power.iter().flat_map(|p| p.rows.iter().cloned()).collect(),
     };
     let json = serde_json::to_string_pretty(&all)
@@ -499,6 +504,11 @@ pub fn write(
     for run in runs {
         let path = dir.join(figure_file(&run.scenario));
         plot::figure(&path, &figure_title(run), &run.trace)?;
+        figures.push(path);
+    }
+    for run in runs {
+        let path = dir.join(crate::forecast::forecast_figure_file(run));
+        crate::forecast::forecast_figure(&path, run)?;
         figures.push(path);
     }
     for p in power {

@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use wec_config::{EstimatorConfig, FilterKind, Scenario, WecConfig};
 
-use wec_filters::channel::Counters;
+use wec_filters::channel::{Channel, Counters};
 use wec_filters::{BuildError, modelled_wec};
 use wec_messages::{ESTIMATE_CONVERGING, Estimate};
 use wec_model::HydroTable;
@@ -20,6 +20,7 @@ use wec_plant::record::{PowerStatistics, sample_count};
 use wec_plant::{Plant, PlantError, PlantSample};
 
 use crate::feed;
+use crate::forecast::{ForecastRun, ForecastScorer};
 use crate::score::{Scorer, Scores};
 
 /// Default simulated duration, s (10 minutes scored after the transient).
@@ -219,6 +220,8 @@ pub struct ScenarioRun {
     pub filters: Vec<FilterRun>,
     /// The plant's power over the whole record.
     pub power: PowerStatistics,
+    /// The filters' forecast scores, in [`FILTERS`] order.
+    pub forecasts: Vec<ForecastRun>,
     /// The figures' window.
     pub trace: Trace,
     /// Wall-clock time of the scenario, s.
@@ -233,13 +236,14 @@ impl ScenarioRun {
 }
 
 /// Runs the plant of `scenario` for the settings' duration and both filters ([`FILTERS`]) on
-/// its samples, handing every sample and the two estimates to `observe`. Returns the counters
+/// its samples, handing every sample, the two estimates and the two channels (their filters
+/// after the update) to `observe`. Returns the counters
 /// of the two channels. The lowest layer: [`run_scenario`] scores through it, tests compare its
 /// estimates with the batch tool's.
 pub fn simulate(
     scenario: &Scenario,
     settings: &EvalSettings,
-    mut observe: impl FnMut(&PlantSample, &[Estimate; 2]),
+    mut observe: impl FnMut(&PlantSample, &[Estimate; 2], &[Channel; 2]),
 ) -> Result<[Counters; 2], EvalError> {
     let plant_wec = settings.plant_wec.as_ref().unwrap_or(&settings.wec);
     let mut plant = Plant::new(plant_wec, scenario, &settings.hydro)?;
@@ -264,7 +268,7 @@ pub fn simulate(
                 seq: p.seq,
             })?;
         }
-        observe(&p, &est);
+        observe(&p, &est, &channels);
     }
     Ok([*channels[0].counters(), *channels[1].counters()])
 }
@@ -296,9 +300,14 @@ pub fn run_scenario(
             .collect(),
         ..Trace::default()
     };
-    let counters = simulate(scenario, settings, |p, est| {
+    let mut forecasters = FILTERS
+        .map(|f| ForecastScorer::new(f, &settings.estimator.forecast, ts, settings.transient_s, n));
+    let counters = simulate(scenario, settings, |p, est, channels| {
         let t = &p.truth;
         power.push(t);
+        for (fc, ch) in forecasters.iter_mut().zip(channels) {
+            fc.push(p.t_s, t.f_ex_n, ch.filter());
+        }
         for k in 0..2 {
             scorers[k].push(p.t_s, t.f_ex_n, t.v_mps, est[k].f_ex_n, est[k].v_mps);
             if converged[k].is_none() && est[k].flags & ESTIMATE_CONVERGING == 0 {
@@ -330,12 +339,24 @@ pub fn run_scenario(
             converged_at_s: converged[k],
         });
     }
+    let forecasts = forecasters
+        .iter()
+        .map(|f| {
+            f.scores().ok_or_else(|| {
+                EvalError::Settings(format!(
+                    "scenario `{}`: no forecast to score after the transient (the record is shorter than the transient plus [forecast] horizon_max_s)",
+                    scenario.name
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(ScenarioRun {
         scenario: scenario.clone(),
         samples: n as u64,
         period_s: ts,
         filters,
         power,
+        forecasts,
         trace,
         wall_s: start.elapsed().as_secs_f64(),
     })

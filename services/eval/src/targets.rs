@@ -3,7 +3,9 @@
 //! - NMSE of f_ex at least the paper's EKF in every scenario S1..S4, and at least 97 in S1 and
 //!   S2; NMSE of v at least 99 in S1..S4;
 //! - |IED| below the paper's EKF value in every scenario S1..S4;
-//! - the EKF better than the KF in NMSE of f_ex and in |IED| in every scenario with friction.
+//! - the EKF better than the KF in NMSE of f_ex and in |IED| in every scenario with friction;
+//! - the EKF's forecast of f_ex in S1: NMSE at least 90 at 1 s and 65 at 2 s ahead
+//!   ([`FORECAST_TARGETS`]).
 //!
 //! [`checks`] evaluates those that apply to the scenarios of a run.
 
@@ -21,6 +23,9 @@ pub const HIGH_NMSE_SCENARIOS: [&str; 2] = ["s1", "s2"];
 pub const MIN_NMSE_FEX_S1_S2: f64 = 97.0;
 /// EKF NMSE of v at least this in S1..S4, percent.
 pub const MIN_NMSE_V: f64 = 99.0;
+
+/// The forecast targets: (scenario, horizon s, minimum EKF forecast NMSE of f_ex, percent).
+pub const FORECAST_TARGETS: [(&str, f64, f64); 2] = [("s1", 1.0, 90.0), ("s1", 2.0, 65.0)];
 
 /// One target in one scenario.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -97,6 +102,22 @@ pub fn checks(runs: &[ScenarioRun]) -> Vec<Check> {
                 format!("|{:.2}| < |{:.2}|", e.ied, k.ied),
                 e.ied.abs() < k.ied.abs(),
             );
+        }
+        let forecast = run.forecasts.iter().find(|f| f.filter == FilterKind::Ekf);
+        for (scenario, h, min) in FORECAST_TARGETS {
+            if let Some(sc) = forecast
+                .and_then(|f| f.at(h))
+                .filter(|sc| scenario == name && (sc.horizon_s - h).abs() < 1e-9)
+            {
+                check(
+                    format!("EKF forecast NMSE of f_ex {h} s ahead >= {min:.0}"),
+                    format!(
+                        "{:.2} >= {min:.2} (naive: {:.2})",
+                        sc.nmse_fex, sc.naive_nmse_fex
+                    ),
+                    sc.nmse_fex >= min,
+                );
+            }
         }
     }
     out

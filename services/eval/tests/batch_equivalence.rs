@@ -30,7 +30,7 @@ fn batch_on_a_record_equals_the_in_process_run() {
 
     let mut t_s = Vec::new();
     let mut in_process: [Vec<Estimate>; 2] = [Vec::new(), Vec::new()];
-    simulate(&s1, &settings, |p, est| {
+    simulate(&s1, &settings, |p, est, _| {
         t_s.push(p.t_s);
         in_process[0].push(est[0]);
         in_process[1].push(est[1]);

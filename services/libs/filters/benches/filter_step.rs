@@ -1,5 +1,6 @@
 //! One filter step (predict + update) of the EKF and of the KF, in steady state on a
-//! pseudo-random heave signal. `cargo bench -p wec-estimator --bench filter_step`.
+//! pseudo-random heave signal, and one forecast of f_ex at the shipped `[forecast]` horizons
+//! (33: 0 to 8 s every 0.25 s). `cargo bench -p wec-filters --bench filter_step`.
 
 use std::hint::black_box;
 
@@ -86,7 +87,36 @@ fn filter_step(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, filter_step);
+/// One `ExcitationForecast`'s worth of predictions from a filter in steady state.
+fn forecast(c: &mut Criterion) {
+    let wec = WecConfig::default();
+    let hydro = HydroTable::default();
+    let ts = wec.sensors.period_s;
+    let est = EstimatorConfig::default();
+    let n = est.forecast.horizon_count();
+    let step = est.forecast.horizon_step_s;
+    for kind in [FilterKind::Ekf, FilterKind::Kf] {
+        let mut filter = Filter::new(kind, &wec, &hydro, est.tuning(kind), ts).unwrap();
+        let mut u_prev = 0.0;
+        for &(z, u) in &samples() {
+            filter.predict(u_prev);
+            filter.update(z, f64::INFINITY);
+            u_prev = u;
+        }
+        let (mut mean, mut var) = (vec![0.0; n], vec![0.0; n]);
+        c.bench_function(
+            &format!("forecast {} default, {n} horizons", kind.as_str()),
+            |b| {
+                b.iter(|| {
+                    filter.forecast_into(black_box(step), &mut mean, &mut var);
+                    black_box(mean[n - 1])
+                })
+            },
+        );
+    }
+}
+
+criterion_group!(benches, filter_step, forecast);
 
 fn main() {
     println!(

@@ -23,8 +23,8 @@
 use wec_config::estimator::InputRules;
 use wec_messages::{
     ESTIMATE_CONVERGING, ESTIMATE_FILTER_RESET, ESTIMATE_GAP_FILLED, ESTIMATE_SAMPLE_REJECTED,
-    ESTIMATE_STALE_INPUT, ESTIMATE_UPDATE_GATED, Estimate as EstimateMsg, FilterKind,
-    SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample,
+    ESTIMATE_STALE_INPUT, ESTIMATE_UPDATE_GATED, Estimate as EstimateMsg, ExcitationForecast,
+    FORECAST_MAX_HORIZONS, FilterKind, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample,
 };
 
 use crate::{Filter, StateEstimator};
@@ -128,6 +128,36 @@ impl Channel {
     pub fn is_stale(&self, now_ns: u64) -> bool {
         self.last_receive_ns
             .is_some_and(|t| now_ns.saturating_sub(t) > self.stale_after_ns)
+    }
+
+    /// Writes the forecast that follows `estimate` (this channel's latest) into `slot`: f_ex at
+    /// `horizon_count` horizons `horizon_step_s` apart (at most [`FORECAST_MAX_HORIZONS`]),
+    /// the later entries zeroed; `send_time_ns` is left 0 for the publisher to stamp.
+    /// Allocation-free: the daemon writes straight into the loaned shared-memory sample.
+    pub fn write_forecast(
+        &self,
+        estimate: &EstimateMsg,
+        horizon_step_s: f64,
+        horizon_count: usize,
+        slot: &mut ExcitationForecast,
+    ) {
+        let n = horizon_count.clamp(1, FORECAST_MAX_HORIZONS);
+        slot.seq = estimate.seq;
+        slot.sample_time_ns = estimate.sample_time_ns;
+        slot.sensor_send_time_ns = estimate.sensor_send_time_ns;
+        slot.send_time_ns = 0;
+        slot.horizon_step_s = horizon_step_s;
+        self.filter.forecast_into(
+            horizon_step_s,
+            &mut slot.f_ex_n[..n],
+            &mut slot.var_f_ex_n2[..n],
+        );
+        slot.f_ex_n[n..].fill(0.0);
+        slot.var_f_ex_n2[n..].fill(0.0);
+        slot.wec_id = self.wec_id;
+        slot.filter_kind = self.kind.as_u32();
+        slot.horizon_count = n as u32;
+        slot.flags = estimate.flags;
     }
 
     /// Whether the filter is still in its initial transient.

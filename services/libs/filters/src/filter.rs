@@ -116,6 +116,16 @@ impl Filter {
     pub fn forecast(&self, horizon_s: f64) -> (f64, f64) {
         delegate!(self, f => f.forecast(horizon_s))
     }
+
+    /// [`Filter::forecast`] at the horizons `0, step_s, 2 step_s, ...`, one per element of
+    /// `f_ex_n` (and of `var_f_ex_n2`, which must be as long): what an `ExcitationForecast`
+    /// carries. Allocation-free.
+    pub fn forecast_into(&self, step_s: f64, f_ex_n: &mut [f64], var_f_ex_n2: &mut [f64]) {
+        debug_assert_eq!(f_ex_n.len(), var_f_ex_n2.len());
+        for (j, (m, v)) in f_ex_n.iter_mut().zip(var_f_ex_n2.iter_mut()).enumerate() {
+            (*m, *v) = self.forecast(j as f64 * step_s);
+        }
+    }
 }
 
 impl StateEstimator for Filter {

@@ -13,7 +13,9 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{Node, ServiceName, ZeroCopySend, ipc};
-use wec_messages::{Estimate, EstimatorStatus, PlantTruth, PtoCommand, SensorSample};
+use wec_messages::{
+    Estimate, EstimatorStatus, ExcitationForecast, PlantTruth, PtoCommand, SensorSample,
+};
 
 use crate::error::{Result, TransportError};
 
@@ -93,6 +95,12 @@ impl Topic for EstimatorStatus {
 }
 impl Topic for PtoCommand {
     const QOS: TopicSpec = TopicSpec::STREAM;
+}
+/// Forecasts come at a tenth of the sample rate by default and a subscriber wants the newest,
+/// so the heartbeat's 64-sample queue: at 1,080 bytes a forecast, the stream's 4096 would be
+/// 70 MB of shared memory per topic.
+impl Topic for ExcitationForecast {
+    const QOS: TopicSpec = TopicSpec::HEARTBEAT;
 }
 
 fn service_name(name: &str) -> Result<ServiceName> {
