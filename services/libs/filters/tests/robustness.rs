@@ -4,25 +4,25 @@
 mod common;
 
 use common::surrogate::{SeaOptions, simulate};
-use wec_config::{EstimatorConfig, FilterKind, WecConfig};
+use wec_config::{EstimatorConfig, FilterKind, FilterTuning, WecConfig};
 use wec_filters::{BuildError, Filter, HealthError, StateEstimator, Z};
 
 /// Both filters with the shipped (harmonic) tuning and with the random walk.
 fn filters() -> Vec<Filter> {
+    tuned_filters().into_iter().map(|(f, _)| f).collect()
+}
+
+/// As [`filters`], each with the tuning it was built from (the two configurations' converging
+/// thresholds differ).
+fn tuned_filters() -> Vec<(Filter, FilterTuning)> {
     let wec = WecConfig::default();
     let mut out = Vec::new();
     for est in [EstimatorConfig::default(), EstimatorConfig::random_walk()] {
         for c in [FilterKind::Ekf, FilterKind::Kf] {
-            out.push(
-                Filter::new(
-                    c,
-                    &wec,
-                    &wec_model::HydroTable::default(),
-                    est.tuning(c),
-                    1e-3,
-                )
-                .unwrap(),
-            );
+            let tuning = est.tuning(c).clone();
+            let filter =
+                Filter::new(c, &wec, &wec_model::HydroTable::default(), &tuning, 1e-3).unwrap();
+            out.push((filter, tuning));
         }
     }
     out
@@ -149,10 +149,9 @@ fn gate_skips_outliers_and_reports_the_innovation() {
 #[test]
 fn converging_flag_until_f_ex_variance_settles_and_again_after_reset() {
     let wec = WecConfig::default();
-    let est = EstimatorConfig::default();
     let rec = simulate(&wec, &SeaOptions::s1(20.0));
-    for mut f in filters() {
-        let tuning = est.tuning(f.kind());
+    for (mut f, tuning) in tuned_filters() {
+        let tuning = &tuning;
         assert!(f.estimate().converging);
         let mut u_prev = 0.0;
         let mut settled_at = None;
