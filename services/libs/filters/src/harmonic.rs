@@ -311,6 +311,53 @@ impl<const N: usize> Oscillators<N> {
     }
 }
 
+/// The `TransitionModel` methods both harmonic models share, through their oscillator bank
+/// (`osc`) and the heave rows that couple to it (`ho_rows[..ho_len]`): the block covariance
+/// propagation, the noise and initial variances, f_ex and its variance, the state names, the
+/// forecast.
+macro_rules! oscillator_methods {
+    () => {
+        #[inline]
+        fn propagate_covariance(
+            &self,
+            p: &SMatrix<f64, N, N>,
+            f: &SMatrix<f64, N, N>,
+        ) -> Option<SMatrix<f64, N, N>> {
+            Some(self.osc.propagate(p, f, &self.ho_rows[..self.ho_len]))
+        }
+
+        fn process_noise(&self) -> SVector<f64, N> {
+            self.osc.q
+        }
+
+        fn initial_variances(&self) -> SVector<f64, N> {
+            self.osc.p0
+        }
+
+        #[inline]
+        fn excitation(&self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> (f64, f64) {
+            (
+                self.osc.excitation_force_n(x),
+                self.osc.excitation_variance(p),
+            )
+        }
+
+        fn state_name(index: usize) -> &'static str {
+            state_name(index)
+        }
+
+        fn forecast(
+            &self,
+            x: &SVector<f64, N>,
+            p: &SMatrix<f64, N, N>,
+            horizon_s: f64,
+            ts_s: f64,
+        ) -> (f64, f64) {
+            self.osc.forecast(x, p, horizon_s, ts_s)
+        }
+    };
+}
+
 /// The EKF over the heave model and C oscillators (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct HarmonicEkfModel<const N: usize> {
@@ -434,44 +481,7 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
         next
     }
 
-    #[inline]
-    fn propagate_covariance(
-        &self,
-        p: &SMatrix<f64, N, N>,
-        f: &SMatrix<f64, N, N>,
-    ) -> Option<SMatrix<f64, N, N>> {
-        Some(self.osc.propagate(p, f, &self.ho_rows[..self.ho_len]))
-    }
-
-    fn process_noise(&self) -> SVector<f64, N> {
-        self.osc.q
-    }
-
-    fn initial_variances(&self) -> SVector<f64, N> {
-        self.osc.p0
-    }
-
-    #[inline]
-    fn excitation(&self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> (f64, f64) {
-        (
-            self.osc.excitation_force_n(x),
-            self.osc.excitation_variance(p),
-        )
-    }
-
-    fn state_name(index: usize) -> &'static str {
-        state_name(index)
-    }
-
-    fn forecast(
-        &self,
-        x: &SVector<f64, N>,
-        p: &SMatrix<f64, N, N>,
-        horizon_s: f64,
-        ts_s: f64,
-    ) -> (f64, f64) {
-        self.osc.forecast(x, p, horizon_s, ts_s)
-    }
+    oscillator_methods!();
 }
 
 /// The KF over the linear heave model and C oscillators, discretised exactly (module docs).
@@ -583,44 +593,7 @@ where
         self.a_l * x + self.b_l * u_n
     }
 
-    #[inline]
-    fn propagate_covariance(
-        &self,
-        p: &SMatrix<f64, N, N>,
-        f: &SMatrix<f64, N, N>,
-    ) -> Option<SMatrix<f64, N, N>> {
-        Some(self.osc.propagate(p, f, &self.ho_rows[..self.ho_len]))
-    }
-
-    fn process_noise(&self) -> SVector<f64, N> {
-        self.osc.q
-    }
-
-    fn initial_variances(&self) -> SVector<f64, N> {
-        self.osc.p0
-    }
-
-    #[inline]
-    fn excitation(&self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> (f64, f64) {
-        (
-            self.osc.excitation_force_n(x),
-            self.osc.excitation_variance(p),
-        )
-    }
-
-    fn state_name(index: usize) -> &'static str {
-        state_name(index)
-    }
-
-    fn forecast(
-        &self,
-        x: &SVector<f64, N>,
-        p: &SMatrix<f64, N, N>,
-        horizon_s: f64,
-        ts_s: f64,
-    ) -> (f64, f64) {
-        self.osc.forecast(x, p, horizon_s, ts_s)
-    }
+    oscillator_methods!();
 }
 
 #[cfg(test)]
