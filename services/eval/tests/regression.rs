@@ -1,13 +1,8 @@
 //! Accuracy regression guard on the real plant: S1 and S3 over 120 s, scored after 30 s.
 //!
-//! Measured at the current tuning (config/estimator.toml, q_f = 4e10), percent:
-//!
-//! | 120 s | EKF NMSE f_ex | EKF NMSE v | EKF IED | KF NMSE f_ex | KF IED |
-//! |---|---|---|---|---|---|
-//! | S1 | 95.59 | 99.76 | 2.71 | 91.94 | 78.85 |
-//! | S3 | 96.39 | 99.94 | -9.20 | 92.20 | 65.16 |
-//!
-//! (The full 630 s runs give S1 97.38 / 99.85 / 1.87, S3 96.13 / 99.94 / -8.97.) The thresholds
+//! The thresholds were set for the paper-era random walk (S1 EKF 95.59 / 99.76 / 2.71 over
+//! 120 s). The harmonic default clears them by a wide margin (S3 over 120 s: EKF NMSE f_ex
+//! 99.81, NMSE v 99.99, IED 2.99, converged at 4-6 s on the tuning records). The thresholds
 //! sit a few points below, so that a retuning that keeps the targets passes and a broken filter,
 //! feed or metric does not.
 
