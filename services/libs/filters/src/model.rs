@@ -113,6 +113,40 @@ impl LinearModel {
     }
 }
 
+/// The `TransitionModel` methods both random-walk models share (their `q` and `p0`, f_ex the
+/// state F_EX, the state names, the random walk's forecast: the present value held).
+macro_rules! random_walk_methods {
+    () => {
+        fn process_noise(&self) -> StateVector {
+            self.q
+        }
+
+        fn initial_variances(&self) -> StateVector {
+            self.p0
+        }
+
+        #[inline]
+        fn excitation(&self, x: &StateVector, p: &StateMatrix) -> (f64, f64) {
+            (x[F_EX], p[(F_EX, F_EX)])
+        }
+
+        fn state_name(index: usize) -> &'static str {
+            STATE_NAMES.get(index).copied().unwrap_or("?")
+        }
+
+        fn forecast(
+            &self,
+            x: &StateVector,
+            p: &StateMatrix,
+            horizon_s: f64,
+            ts_s: f64,
+        ) -> (f64, f64) {
+            // The random walk's best prediction is its present value.
+            (x[F_EX], p[(F_EX, F_EX)] + self.q[F_EX] / ts_s * horizon_s)
+        }
+    };
+}
+
 impl TransitionModel<STATE_DIM> for LinearModel {
     const KIND: FilterKind = FilterKind::Kf;
 
@@ -140,27 +174,7 @@ impl TransitionModel<STATE_DIM> for LinearModel {
         self.a_l * x + self.b_l * u_n
     }
 
-    fn process_noise(&self) -> StateVector {
-        self.q
-    }
-
-    fn initial_variances(&self) -> StateVector {
-        self.p0
-    }
-
-    #[inline]
-    fn excitation(&self, x: &StateVector, p: &StateMatrix) -> (f64, f64) {
-        (x[F_EX], p[(F_EX, F_EX)])
-    }
-
-    fn state_name(index: usize) -> &'static str {
-        STATE_NAMES.get(index).copied().unwrap_or("?")
-    }
-
-    fn forecast(&self, x: &StateVector, p: &StateMatrix, horizon_s: f64, ts_s: f64) -> (f64, f64) {
-        // The random walk's best prediction is its present value.
-        (x[F_EX], p[(F_EX, F_EX)] + self.q[F_EX] / ts_s * horizon_s)
-    }
+    random_walk_methods!();
 }
 
 /// The EKF's model (paper section 3.3, eq. 14 and 21, corrected by docs/model.md section 8): the
@@ -250,25 +264,5 @@ impl TransitionModel<STATE_DIM> for NonlinearModel {
         x + self.continuous_derivative(x, u_n) * self.ts_s
     }
 
-    fn process_noise(&self) -> StateVector {
-        self.q
-    }
-
-    fn initial_variances(&self) -> StateVector {
-        self.p0
-    }
-
-    #[inline]
-    fn excitation(&self, x: &StateVector, p: &StateMatrix) -> (f64, f64) {
-        (x[F_EX], p[(F_EX, F_EX)])
-    }
-
-    fn state_name(index: usize) -> &'static str {
-        STATE_NAMES.get(index).copied().unwrap_or("?")
-    }
-
-    fn forecast(&self, x: &StateVector, p: &StateMatrix, horizon_s: f64, ts_s: f64) -> (f64, f64) {
-        // The random walk's best prediction is its present value.
-        (x[F_EX], p[(F_EX, F_EX)] + self.q[F_EX] / ts_s * horizon_s)
-    }
+    random_walk_methods!();
 }
