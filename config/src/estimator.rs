@@ -80,6 +80,46 @@ pub struct Daemon {
     pub log_period_s: f64,
     /// In predictive mode: wake this long before the next sample is due.
     pub predictive_margin_s: f64,
+    /// What wakes the daemon: the sensors' tick (default) or each WEC's own topic.
+    #[serde(default)]
+    pub wake: Wake,
+    /// Threads the WECs are spread over (each its own wait, pinned where permitted); 1 to
+    /// [`MAX_DAEMON_THREADS`].
+    #[serde(default = "one_thread")]
+    pub threads: u32,
+}
+
+/// Most threads of one daemon.
+pub const MAX_DAEMON_THREADS: u32 = 64;
+
+fn one_thread() -> u32 {
+    1
+}
+
+/// What wakes the estimator daemon (`daemon.wake`): `messages/README.md`, "Ticks".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Wake {
+    /// One notification per period on `wec/tick/sensors`, sent by the publisher after the
+    /// period's last sample, wakes the daemon, which then drains every WEC's sensors: one
+    /// wake-up per period whatever the number of WECs. Every publisher of ours sends it; a
+    /// publisher that does not is still read, at the wait's timeout (at most 10 sensor
+    /// periods or 100 ms later), so it should use `per-topic`.
+    #[default]
+    Tick,
+    /// Each WEC's own topic notifications wake the daemon (one wake-up per sample, at most
+    /// 256 WECs per thread): for publishers that do not send the tick.
+    PerTopic,
+}
+
+impl Wake {
+    /// The name used in files and on command lines.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Wake::Tick => "tick",
+            Wake::PerTopic => "per-topic",
+        }
+    }
 }
 
 /// What the daemon accepts as a sample.
@@ -452,6 +492,18 @@ impl EstimatorConfig {
             "must not repeat a filter",
         )?;
         validate_prefix(&v, "daemon.ipc_prefix", &d.ipc_prefix)?;
+        v.check(
+            (1..=MAX_DAEMON_THREADS).contains(&d.threads),
+            "daemon.threads",
+            d.threads,
+            &format!("must be within 1 ..= {MAX_DAEMON_THREADS}"),
+        )?;
+        v.check(
+            d.threads as usize <= d.wecs.len(),
+            "daemon.threads",
+            d.threads,
+            &format!("must not exceed the number of WECs ({})", d.wecs.len()),
+        )?;
         v.within("daemon.status_period_s", d.status_period_s, 0.01, 60.0, "s")?;
         v.within("daemon.log_period_s", d.log_period_s, 0.1, 3600.0, "s")?;
         v.within(
@@ -687,6 +739,27 @@ mod tests {
             e.to_string().contains("`forecast.horizon_step_s` = 0"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn wake_and_threads_rules_and_defaults() {
+        let d = EstimatorConfig::default().daemon;
+        assert_eq!((d.wake, d.threads), (Wake::Tick, 1));
+        // Absent keys: the defaults (files written before they existed still load).
+        let old = with(|t| t.replace("wake = \"tick\"", "").replace("threads = 1 ", "")).unwrap();
+        assert_eq!((old.daemon.wake, old.daemon.threads), (Wake::Tick, 1));
+        let per_topic = with(|t| t.replace("wake = \"tick\"", "wake = \"per-topic\"")).unwrap();
+        assert_eq!(per_topic.daemon.wake, Wake::PerTopic);
+        let e = with(|t| t.replace("wake = \"tick\"", "wake = \"each\"")).unwrap_err();
+        assert!(e.to_string().contains("each"), "{e}");
+        let e = with(|t| t.replace("threads = 1 ", "threads = 2 ")).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`daemon.threads` = 2: must not exceed the number of WECs (1)"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("threads = 1 ", "threads = 0 ")).unwrap_err();
+        assert!(e.to_string().contains("`daemon.threads` = 0"), "{e}");
     }
 
     #[test]

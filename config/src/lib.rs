@@ -16,6 +16,8 @@ pub mod scenario;
 pub mod wec;
 
 pub use error::{ConfigError, Origin};
-pub use estimator::{EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, WaitMode};
+pub use estimator::{
+    EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, MAX_DAEMON_THREADS, WaitMode, Wake,
+};
 pub use scenario::{Load, Scenario};
 pub use wec::WecConfig;

@@ -633,6 +633,17 @@ pub fn status_service(wec_id: u32, kind: FilterKind) -> String {
     format!("wec/{wec_id}/status/{}", kind.as_str())
 }
 
+/// The sensors' tick: an event service (no payload) that a publisher of many WECs' sensor
+/// samples notifies once per period, after that period's last sample is sent. The estimator
+/// daemon sleeps on it alone and then drains every WEC's `wec/{id}/sensors`, instead of being
+/// woken once per WEC (`messages/README.md`, "Ticks").
+pub const SENSORS_TICK_SERVICE: &str = "wec/tick/sensors";
+
+/// The estimates' tick: the estimator daemon notifies it once per wake-up, after the last
+/// estimate (and forecast) of that wake-up is sent; a reader of many WECs' estimates (a farm
+/// controller, a probe, a gateway) sleeps on it and drains every `wec/{id}/estimate/{filter}`.
+pub const ESTIMATES_TICK_SERVICE: &str = "wec/tick/estimates";
+
 #[cfg(test)]
 mod enum_tests {
     use super::*;

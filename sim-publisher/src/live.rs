@@ -4,7 +4,9 @@
 //! Pacing uses absolute deadlines (`start + k Ts / speed`, slept with an absolute
 //! `clock_nanosleep`), so the period does not drift however long the run. Every send is
 //! followed by a notification, so subscribers can sleep in a WaitSet. Per sample: no allocation,
-//! no lock, no log; lateness is counted and logged periodically.
+//! no lock, no log; lateness is counted and logged periodically. After each period's last
+//! sample the plant notifies the sensors' tick (`wec/tick/sensors`) once, for a reader of every
+//! buoy (the estimator daemon) to wake once per period.
 //!
 //! With the active power take-off ([`LiveOptions::pto`]) each buoy's converter follows the
 //! commands of `wec/{id}/pto/command`, received between the deadlines ([`crate::pto`]); the
@@ -13,10 +15,13 @@
 use wec_config::{Scenario, WecConfig};
 
 use wec_messages::{
-    PlantTruth, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample, sensors_service, truth_service,
+    PlantTruth, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE, SensorSample,
+    sensors_service, truth_service,
 };
 use wec_model::HydroTable;
-use wec_transport::{Shutdown, TopicPublisher, monotonic_ns, open_node, sleep_until_monotonic_ns};
+use wec_transport::{
+    Shutdown, TickNotifier, TopicPublisher, monotonic_ns, open_node, sleep_until_monotonic_ns,
+};
 
 use wec_plant::{Plant, PlantError, PlantSample, PtoCounters, Transition};
 use wec_transport::WaitMode;
@@ -117,7 +122,12 @@ struct Buoy {
 
 /// Runs the plant live until the duration is over or `shutdown` is requested.
 pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveError> {
+    if let Err(e) = wec_process::raise_open_file_limit() {
+        tracing::warn!("keeping the open-file limit: {e}");
+    }
     let node = open_node(&opts.prefix, "wec-sim")?;
+    // One notification per period for all buoys, after the period's last sample.
+    let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE)?;
     let mut buoys = Vec::with_capacity(opts.wecs as usize);
     for i in 0..opts.wecs {
         let id = opts.first_id + i;
@@ -210,6 +220,7 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
             publish(b, &s)?;
             log_transition(b);
         }
+        tick.notify()?;
         k += 1;
         let now = monotonic_ns();
         if now >= next_log_ns {

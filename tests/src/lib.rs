@@ -332,19 +332,21 @@ pub fn compare_with_record<'a>(
     textual
 }
 
-/// Starts `wec-estimator` (WEC 0, EKF) and, once it runs, `wec-record` of its estimates into
-/// `out`, labelled `estimator` and `record`; waits until the recorder has subscribed.
-pub fn start_estimator_and_recorder(d: &mut Deployment, out: &Path) {
-    d.start(
-        "estimator",
-        "wec-estimator",
-        &["--wec-ids", "0", "--filter", "ekf"],
-    );
+/// Starts `wec-estimator` with `args`, labelled `estimator`, and waits (up to 2 minutes) until
+/// it serves: every thread has opened its topics and it logged `estimator running`.
+pub fn start_estimator(d: &mut Deployment, args: &[&str]) {
+    d.start("estimator", "wec-estimator", args);
     assert!(
-        d.wait_for_log("estimator", "estimator running", Duration::from_secs(60)),
+        d.wait_for_log("estimator", "estimator running", Duration::from_secs(120)),
         "wec-estimator did not log `estimator running`\n{}",
         d.log("estimator")
     );
+}
+
+/// Starts `wec-estimator` (WEC 0, EKF) and, once it runs, `wec-record` of its estimates into
+/// `out`, labelled `estimator` and `record`; waits until the recorder has subscribed.
+pub fn start_estimator_and_recorder(d: &mut Deployment, out: &Path) {
+    start_estimator(d, &["--wec-ids", "0", "--filter", "ekf"]);
     let out = out.to_str().expect("a UTF-8 path");
     d.start(
         "record",

@@ -4,21 +4,11 @@
 use std::time::{Duration, Instant};
 
 use wec_messages::{ESTIMATE_STALE_INPUT, Estimate, FilterKind, estimate_service};
-use wec_tests::{Csv, Deployment, bin, wait_until};
+use wec_tests::{Csv, Deployment, bin, start_estimator, wait_until};
 use wec_transport::{Shutdown, TopicSubscriber, WaitConfig, Waiter, open_node};
 
 const LONG: Duration = Duration::from_secs(120);
 const STOP: Duration = Duration::from_secs(10);
-
-/// Starts the estimator and waits until it serves.
-fn start_estimator(d: &mut Deployment, args: &[&str]) {
-    d.start("estimator", "wec-estimator", args);
-    assert!(
-        d.wait_for_log("estimator", "estimator running", LONG),
-        "estimator did not start\n{}",
-        d.log("estimator")
-    );
-}
 
 /// Starts a recorder and waits until it has subscribed.
 fn start_recorder(d: &mut Deployment, label: &str, args: &[&str]) {

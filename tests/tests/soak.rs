@@ -60,3 +60,38 @@ fn soak_at_1khz_loses_nothing() {
     assert!(png.len() > 1000, "soak.png is only {} bytes", png.len());
     println!("{}", d.stdout("soak"));
 }
+
+#[test]
+fn soak_with_its_floor_reports_the_ratio_to_a_bare_relay() {
+    let mut d = Deployment::new("soakfloor");
+    let out = d.path("report");
+    let out_arg = out.display().to_string();
+    d.start(
+        "soak",
+        "wec-soak",
+        &[
+            "--duration",
+            "3",
+            "--wec-count",
+            "4",
+            "--threads",
+            "2",
+            "--baseline",
+            "--out",
+            &out_arg,
+        ],
+    );
+    d.expect_success("soak", Duration::from_secs(180));
+    let json = std::fs::read_to_string(out.join("soak.json")).expect("soak.json");
+    let floor = std::fs::read_to_string(out.join("baseline").join("soak.json"))
+        .expect("the floor's own soak.json");
+    assert_eq!(top_level_u64(&json, "lost"), 0, "{}", d.stdout("soak"));
+    assert_eq!(top_level_u64(&floor, "lost"), 0, "{}", d.stdout("soak"));
+    assert!(floor.contains("bare relay"), "the floor ran the relay");
+    for key in ["\"baseline\": {", "\"p50_ratio\"", "\"p999_ratio\""] {
+        assert!(json.contains(key), "no {key} in soak.json");
+    }
+    let stdout = d.stdout("soak");
+    assert!(stdout.contains("against the floor"), "{stdout}");
+    assert!(stdout.contains("2 thread(s)"), "{stdout}");
+}

@@ -12,7 +12,7 @@ use wec_bridge::{
     sleep_until_or_shutdown, wait_for_subscribers,
 };
 use wec_formats::SensorsCsvReader;
-use wec_messages::{SensorSample, sensors_service};
+use wec_messages::{SENSORS_TICK_SERVICE, SensorSample, sensors_service};
 use wec_process::CommonArgs;
 use wec_process::cli::{self, Failure};
 use wec_transport::{Shutdown, TopicPublisher, duration_ns, monotonic_ns, open_node};
@@ -130,7 +130,9 @@ fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
     let mut rows = SensorsCsvReader::open(&args.file).map_err(|e| Failure::Usage(e.into()))?;
     let service = sensors_service(args.wec);
     let node = open_node(&args.common.prefix, &format!("wec-bridge-csv-{}", args.wec))?;
-    let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?;
+    // One WEC per bridge: the sensors' tick follows every sample.
+    let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?
+        .with_tick(&node, SENSORS_TICK_SERVICE)?;
 
     if args.wait_subscribers > 0 {
         tracing::info!(
@@ -236,7 +238,9 @@ fn run_udp_bridge(args: &UdpArgs) -> Result<(), Failure> {
     let shutdown = Shutdown::install()?;
     let service = sensors_service(args.wec);
     let node = open_node(&args.common.prefix, &format!("wec-bridge-udp-{}", args.wec))?;
-    let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?;
+    // One WEC per bridge: the sensors' tick follows every sample.
+    let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?
+        .with_tick(&node, SENSORS_TICK_SERVICE)?;
     let socket = wec_bridge::udp::bind(args.listen)?;
     tracing::info!(
         listen = %args.listen,

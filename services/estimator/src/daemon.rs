@@ -9,15 +9,16 @@
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
-use wec_config::{EstimatorConfig, WecConfig};
+use wec_config::{EstimatorConfig, Wake, WecConfig};
 use wec_messages::{
-    Estimate as EstimateMsg, EstimatorStatus, ExcitationForecast, FilterKind, STATUS_CONVERGING,
-    STATUS_RT_DEGRADED, STATUS_SHUTTING_DOWN, STATUS_STALE_INPUT, SensorSample, estimate_service,
-    forecast_service, sensors_service, status_service,
+    ESTIMATES_TICK_SERVICE, Estimate as EstimateMsg, EstimatorStatus, ExcitationForecast,
+    FilterKind, SENSORS_TICK_SERVICE, STATUS_CONVERGING, STATUS_RT_DEGRADED, STATUS_SHUTTING_DOWN,
+    STATUS_STALE_INPUT, SensorSample, estimate_service, forecast_service, sensors_service,
+    status_service,
 };
 use wec_transport::{
-    Shutdown, TopicPublisher, TopicSubscriber, WaitConfig, WaitMode, WaitOutcome, Waiter,
-    monotonic_ns, open_node,
+    Shutdown, TickGroup, TickNotifier, TopicPublisher, TopicSubscriber, WaitConfig, WaitMode,
+    WaitOutcome, Waitable, Waiter, monotonic_ns, open_node,
 };
 
 use wec_filters::channel::{Channel, Counters};
@@ -85,49 +86,177 @@ struct Output {
     reported_stale: bool,
 }
 
-/// The outputs of one WEC (one per filter); `sensors[i]` feeds `wecs[i]`.
+/// The outputs of one WEC (one per filter).
 type WecOutputs = Vec<Output>;
 
-/// Runs the daemon until `shutdown` is requested: real-time setup, open every topic, tell
-/// systemd it serves, then the event loop ([`serve`]), then a last heartbeat per channel.
+/// Runs the daemon until `shutdown` is requested: the WECs are split into `daemon.threads`
+/// contiguous shares, each served by its own thread ([`serve_share`]: real-time setup, its own
+/// node and topics, the event loop, a last heartbeat per channel); systemd hears READY once
+/// every thread has opened its topics.
 pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<RunSummary> {
-    let rt_degraded = realtime_setup(settings);
     let d = &settings.estimator.daemon;
-    let node = open_node(&d.ipc_prefix, "wec-estimator")?;
-    let (sensors, mut wecs) = open_channels(settings, &node)?;
-    let mut waiter = Waiter::new(wait_config(settings))?;
-    // Listeners attached once for the whole run, not per blocking wait (with many WECs the
-    // per-wait attach and detach cost more than the wake-up).
-    let mut waiter = waiter.attach(&sensors)?;
+    let shares = shares(&d.wecs, d.threads as usize);
+    match wec_process::raise_open_file_limit() {
+        Ok(limit) => tracing::debug!(limit, "open files"),
+        Err(e) => tracing::warn!("keeping the open-file limit: {e}"),
+    }
     tracing::info!(
-        wecs = ?d.wecs,
+        wecs = d.wecs.len(),
+        threads = shares.len(),
         filters = ?d.filters,
         wait = d.wait.as_str(),
+        wake = d.wake.as_str(),
         prefix = %d.ipc_prefix,
         period_s = settings.wec.sensors.period_s,
-        "estimator running"
+        "estimator starting"
     );
-    // Every service is open: tell systemd (Type=notify) that the daemon serves; the loop feeds
-    // its watchdog from now on (it wakes at least every 100 ms).
-    wec_process::systemd::ready(&format!(
-        "serving {} WEC(s), {} filter(s) each, prefix {}",
-        d.wecs.len(),
-        d.filters.len(),
-        d.ipc_prefix
-    ));
+    let (opened_tx, opened_rx) = std::sync::mpsc::channel::<()>();
+    // Opening nodes and services one thread at a time: each opening removes the stale files of
+    // dead nodes, which two threads must not do at once.
+    let opening = std::sync::Mutex::new(());
+    let results = std::thread::scope(|scope| {
+        let handles: Vec<_> = shares
+            .iter()
+            .enumerate()
+            .map(|(k, ids)| {
+                let opened = opened_tx.clone();
+                let opening = &opening;
+                std::thread::Builder::new()
+                    .name(format!("estimator-{k}"))
+                    .spawn_scoped(scope, move || {
+                        serve_share(settings, k, ids, shutdown, opening, opened)
+                    })
+            })
+            .collect();
+        drop(opened_tx);
+        // Every thread has opened its topics (or failed, dropping its sender): systemd hears
+        // READY once, the threads feed the watchdog from then on.
+        let opened = opened_rx.iter().take(shares.len()).count();
+        if opened == shares.len() {
+            tracing::info!(threads = shares.len(), "estimator running");
+            wec_process::systemd::ready(&format!(
+                "serving {} WEC(s) on {} thread(s), {} filter(s) each, prefix {}",
+                d.wecs.len(),
+                shares.len(),
+                d.filters.len(),
+                d.ipc_prefix
+            ));
+        } else {
+            // A thread failed to open: stop the others, report its error below.
+            shutdown.request();
+        }
+        handles
+            .into_iter()
+            .map(|h| match h {
+                Ok(h) => h
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("an estimator thread panicked"))),
+                Err(e) => Err(anyhow::anyhow!("spawning an estimator thread: {e}")),
+            })
+            .collect::<Vec<_>>()
+    });
+    wec_process::systemd::stopping();
+    let mut channels = Vec::with_capacity(d.wecs.len() * d.filters.len());
+    let mut first_error = None;
+    for r in results {
+        match r {
+            Ok(summary) => channels.extend(summary.channels),
+            Err(e) => {
+                shutdown.request();
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(RunSummary { channels }),
+    }
+}
+
+/// `wecs` split into `threads` contiguous shares of sizes differing by at most one.
+fn shares(wecs: &[u32], threads: usize) -> Vec<&[u32]> {
+    let threads = threads.clamp(1, wecs.len().max(1));
+    let (base, extra) = (wecs.len() / threads, wecs.len() % threads);
+    let mut out = Vec::with_capacity(threads);
+    let mut at = 0;
+    for k in 0..threads {
+        let n = base + usize::from(k < extra);
+        out.push(&wecs[at..at + n]);
+        at += n;
+    }
+    out
+}
+
+/// One thread's share of the WECs: real-time setup (thread k pinned to `cpu + k`, or to CPU k
+/// with several threads), its own node and topics, the event loop until shutdown, then a last
+/// heartbeat per channel.
+fn serve_share(
+    settings: &DaemonSettings,
+    k: usize,
+    ids: &[u32],
+    shutdown: &Shutdown,
+    opening: &std::sync::Mutex<()>,
+    opened: std::sync::mpsc::Sender<()>,
+) -> anyhow::Result<RunSummary> {
+    let d = &settings.estimator.daemon;
+    let cpu = match (settings.cpu, d.threads) {
+        (Some(cpu), _) => Some(cpu + k),
+        (None, n) if n > 1 => Some(k % wec_process::available_cpus()),
+        (None, _) => None,
+    };
+    let rt_degraded = realtime_setup(cpu, settings.fifo_priority);
     let status_flags = if rt_degraded { STATUS_RT_DEGRADED } else { 0 };
+    let guard = opening.lock().unwrap_or_else(|e| e.into_inner());
+    let name = if d.threads > 1 {
+        format!("wec-estimator-{k}")
+    } else {
+        "wec-estimator".to_owned()
+    };
+    let node = open_node(&d.ipc_prefix, &name)?;
+    let mut wecs = open_channels(settings, &node, ids)?;
+    let ticks = TickNotifier::open(&node, ESTIMATES_TICK_SERVICE)?;
+    let mut waiter = Waiter::new(wait_config(settings))?;
     let start_ns = monotonic_ns();
-    let last_status_ns = serve(
+    let loop_ = Loop {
         settings,
-        &sensors,
-        &mut wecs,
-        &mut waiter,
+        ticks: &ticks,
         shutdown,
         start_ns,
         status_flags,
-    )?;
-
-    wec_process::systemd::stopping();
+        thread: k,
+    };
+    // Every topic is open: the next thread may open its own, and (once all have) systemd hears
+    // READY.
+    let serving = move || {
+        drop(guard);
+        let _ = opened.send(());
+    };
+    // Listeners attached once for the whole run, not per blocking wait (with many WECs the
+    // per-wait attach and detach cost more than the wake-up).
+    let (last_status_ns, stats) = match d.wake {
+        Wake::Tick => {
+            let names: Vec<String> = ids.iter().map(|&id| sensors_service(id)).collect();
+            let group = [TickGroup::<SensorSample>::open(
+                &node,
+                SENSORS_TICK_SERVICE,
+                &names,
+            )?];
+            let mut waiter = waiter.attach(&group)?;
+            serving();
+            let last = loop_.serve(group[0].subscribers(), &mut wecs, &mut waiter)?;
+            (last, waiter.stats())
+        }
+        Wake::PerTopic => {
+            let sensors = ids
+                .iter()
+                .map(|&id| TopicSubscriber::<SensorSample>::open(&node, &sensors_service(id)))
+                .collect::<Result<Vec<_>, _>>()?;
+            let mut waiter = waiter.attach(&sensors)?;
+            serving();
+            let last = loop_.serve(&sensors, &mut wecs, &mut waiter)?;
+            (last, waiter.stats())
+        }
+    };
     let now = monotonic_ns();
     for out in wecs.iter_mut().flatten() {
         publish_status(
@@ -140,8 +269,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
         )?;
     }
     log_summary(&wecs, now);
-    let stats = waiter.stats();
-    tracing::info!(?stats, "estimator stopped");
+    tracing::info!(thread = k, ?stats, "estimator thread stopped");
     Ok(RunSummary {
         channels: wecs
             .iter()
@@ -153,15 +281,15 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
 
 /// CPU pinning and SCHED_FIFO where asked for; true if either was refused (the daemon runs on,
 /// degraded, and says so in its heartbeat).
-fn realtime_setup(settings: &DaemonSettings) -> bool {
+fn realtime_setup(cpu: Option<usize>, fifo_priority: Option<i32>) -> bool {
     let mut rt_degraded = false;
-    if let Some(cpu) = settings.cpu
+    if let Some(cpu) = cpu
         && let Err(e) = wec_process::pin_to_cpu(cpu)
     {
         tracing::warn!("cannot pin to CPU {cpu}: {e}; running unpinned");
         rt_degraded = true;
     }
-    if let Some(prio) = settings.fifo_priority
+    if let Some(prio) = fifo_priority
         && let Err(e) = wec_process::set_sched_fifo(prio)
     {
         tracing::warn!("cannot use SCHED_FIFO priority {prio}: {e}; running SCHED_OTHER");
@@ -170,24 +298,19 @@ fn realtime_setup(settings: &DaemonSettings) -> bool {
     rt_degraded
 }
 
-/// One sensor subscriber per WEC and, per WEC and filter, the channel and its estimate and
-/// status publishers; `sensors[i]` feeds `wecs[i]`.
+/// Per WEC of `ids` and filter, the channel and its estimate, forecast and status publishers.
 fn open_channels(
     settings: &DaemonSettings,
     node: &wec_transport::IpcNode,
-) -> anyhow::Result<(Vec<TopicSubscriber<SensorSample>>, Vec<WecOutputs>)> {
+    ids: &[u32],
+) -> anyhow::Result<Vec<WecOutputs>> {
     let est = &settings.estimator;
     let d = &est.daemon;
     let period_s = settings.wec.sensors.period_s;
     // The shipped floater's hydrodynamic table: the harmonic models' excitation coefficients.
     let hydro = wec_model::HydroTable::default();
-    let mut sensors = Vec::with_capacity(d.wecs.len());
-    let mut wecs: Vec<WecOutputs> = Vec::with_capacity(d.wecs.len());
-    for &id in &d.wecs {
-        sensors.push(TopicSubscriber::<SensorSample>::open(
-            node,
-            &sensors_service(id),
-        )?);
+    let mut wecs: Vec<WecOutputs> = Vec::with_capacity(ids.len());
+    for &id in ids {
         let mut outputs = Vec::with_capacity(d.filters.len());
         for &kind in &d.filters {
             let filter = Filter::new(kind, &settings.wec, &hydro, est.tuning(kind), period_s)?;
@@ -212,7 +335,7 @@ fn open_channels(
         }
         wecs.push(outputs);
     }
-    Ok((sensors, wecs))
+    Ok(wecs)
 }
 
 /// The wait: the configured mode at the sensor period, waking at least once per stale limit
@@ -233,77 +356,104 @@ fn wait_config(settings: &DaemonSettings) -> WaitConfig {
     wait_cfg
 }
 
-/// The event loop: wait, drain every WEC's sensors through its channels and publish the
-/// estimates; heartbeats every status period (and at once when an input goes stale), a summary
-/// log line every log period, the systemd watchdog. Returns when `shutdown` is requested, with
-/// the time of the last heartbeat.
-#[allow(clippy::too_many_arguments)]
-fn serve(
-    settings: &DaemonSettings,
-    sensors: &[TopicSubscriber<SensorSample>],
-    wecs: &mut [WecOutputs],
-    waiter: &mut wec_transport::AttachedWaiter<'_, TopicSubscriber<SensorSample>>,
-    shutdown: &Shutdown,
+/// What one thread's event loop works with.
+struct Loop<'a> {
+    settings: &'a DaemonSettings,
+    /// Notified once per pass that published an estimate.
+    ticks: &'a TickNotifier,
+    shutdown: &'a Shutdown,
     start_ns: u64,
     status_flags: u32,
-) -> anyhow::Result<u64> {
-    let d = &settings.estimator.daemon;
-    let mut watchdog = wec_process::systemd::Watchdog::from_env(start_ns);
-    let status_period_ns = (d.status_period_s * 1e9) as u64;
-    let log_period_ns = (d.log_period_s * 1e9) as u64;
-    let mut next_status_ns = start_ns + status_period_ns;
-    let mut last_status_ns = start_ns;
-    let mut next_log_ns = start_ns + log_period_ns;
-    loop {
-        if waiter.wait(shutdown)? == WaitOutcome::Shutdown {
-            return Ok(last_status_ns);
-        }
-        for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
-            while let Some(sample) = sub.try_recv()? {
-                let receive_ns = monotonic_ns();
-                for out in outputs.iter_mut() {
-                    if let Some(estimate) = out.channel.on_sample(&sample, receive_ns) {
-                        // The heartbeat's processing percentiles are of exactly what a client
-                        // reads on each estimate: send_time_ns - receive_time_ns (not the
-                        // publish and the notification after the stamp).
-                        let mut send_ns = receive_ns;
-                        out.estimates.send_with(|slot| {
-                            *slot = estimate;
-                            send_ns = monotonic_ns();
-                            slot.send_time_ns = send_ns;
-                        })?;
-                        out.processing_ns
-                            .saturating_record(send_ns.saturating_sub(receive_ns).max(1));
-                        // After the estimate (its latency is not the forecast's).
-                        if let Some(f) = &mut out.forecast {
-                            f.after(&out.channel, &estimate)?;
-                        }
-                    }
+    thread: usize,
+}
+
+impl Loop<'_> {
+    /// The event loop: wait, drain every WEC's sensors through its channels and publish the
+    /// estimates, then one estimates tick; heartbeats every status period (and at once when an
+    /// input goes stale), a summary log line every log period, the systemd watchdog (thread 0).
+    /// Returns when shutdown is requested, with the time of the last heartbeat.
+    /// `sensors[i]` feeds the channels of `wecs[i]`.
+    fn serve<W: Waitable>(
+        &self,
+        sensors: &[TopicSubscriber<SensorSample>],
+        wecs: &mut [WecOutputs],
+        waiter: &mut wec_transport::AttachedWaiter<'_, W>,
+    ) -> anyhow::Result<u64> {
+        let d = &self.settings.estimator.daemon;
+        let start_ns = self.start_ns;
+        let mut watchdog = wec_process::systemd::Watchdog::from_env(start_ns);
+        let status_period_ns = (d.status_period_s * 1e9) as u64;
+        let log_period_ns = (d.log_period_s * 1e9) as u64;
+        let mut next_status_ns = start_ns + status_period_ns;
+        let mut last_status_ns = start_ns;
+        let mut next_log_ns = start_ns + log_period_ns;
+        loop {
+            if waiter.wait(self.shutdown)? == WaitOutcome::Shutdown {
+                return Ok(last_status_ns);
+            }
+            let mut published = false;
+            for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
+                while let Some(sample) = sub.try_recv()? {
+                    published |= process(&sample, outputs)?;
                 }
             }
-        }
-        let now = monotonic_ns();
-        watchdog.feed(now);
-        // A channel whose input just went stale reports it at once, between heartbeats.
-        let mut stale_now = false;
-        for out in wecs.iter_mut().flatten() {
-            let stale = out.channel.is_stale(now);
-            stale_now |= stale && !out.reported_stale;
-            out.reported_stale = stale;
-        }
-        if now >= next_status_ns || stale_now {
-            let elapsed_s = now.saturating_sub(last_status_ns) as f64 * 1e-9;
-            for out in wecs.iter_mut().flatten() {
-                publish_status(out, now, start_ns, elapsed_s, d.wait, status_flags)?;
+            if published {
+                self.ticks.notify()?;
             }
-            last_status_ns = now;
-            next_status_ns = now + status_period_ns;
-        }
-        if now >= next_log_ns {
-            log_summary(wecs, now);
-            next_log_ns = now + log_period_ns;
+            let now = monotonic_ns();
+            if self.thread == 0 {
+                watchdog.feed(now);
+            }
+            // A channel whose input just went stale reports it at once, between heartbeats.
+            let mut stale_now = false;
+            for out in wecs.iter_mut().flatten() {
+                let stale = out.channel.is_stale(now);
+                stale_now |= stale && !out.reported_stale;
+                out.reported_stale = stale;
+            }
+            if now >= next_status_ns || stale_now {
+                let elapsed_s = now.saturating_sub(last_status_ns) as f64 * 1e-9;
+                for out in wecs.iter_mut().flatten() {
+                    publish_status(out, now, start_ns, elapsed_s, d.wait, self.status_flags)?;
+                }
+                last_status_ns = now;
+                next_status_ns = now + status_period_ns;
+            }
+            if now >= next_log_ns {
+                log_summary(wecs, now);
+                next_log_ns = now + log_period_ns;
+            }
         }
     }
+}
+
+/// One sample through every channel of its WEC: the estimate sent (and its forecast when
+/// due), the processing time recorded. True if an estimate was published.
+#[inline]
+fn process(sample: &SensorSample, outputs: &mut [Output]) -> anyhow::Result<bool> {
+    let receive_ns = monotonic_ns();
+    let mut published = false;
+    for out in outputs.iter_mut() {
+        if let Some(estimate) = out.channel.on_sample(sample, receive_ns) {
+            // The heartbeat's processing percentiles are of exactly what a client reads on
+            // each estimate: send_time_ns - receive_time_ns (not the publish and the
+            // notification after the stamp).
+            let mut send_ns = receive_ns;
+            out.estimates.send_with(|slot| {
+                *slot = estimate;
+                send_ns = monotonic_ns();
+                slot.send_time_ns = send_ns;
+            })?;
+            out.processing_ns
+                .saturating_record(send_ns.saturating_sub(receive_ns).max(1));
+            // After the estimate (its latency is not the forecast's).
+            if let Some(f) = &mut out.forecast {
+                f.after(&out.channel, &estimate)?;
+            }
+            published = true;
+        }
+    }
+    Ok(published)
 }
 
 fn publish_status(

@@ -17,6 +17,9 @@
 //!   end-to-end and per-stage latencies in HdrHistograms ([`hist`]) and accounts for every
 //!   sequence number.
 //!
+//! * [`relay`]: `wec-soak relay`, the bare relay of `wec-soak --baseline`: the estimator's
+//!   transport without its work, the floor the run is compared with.
+//!
 //! The roles are hidden subcommands of the one binary, so a soak needs only `wec-soak`,
 //! `wec-estimator` and (for `--source plant`) `wec-sim` side by side.
 
@@ -26,6 +29,7 @@ pub mod plot;
 pub mod probe;
 pub mod procstat;
 pub mod publish;
+pub mod relay;
 pub mod report;
 
 /// Pins the calling thread to `cpu` and switches it to SCHED_FIFO at `fifo`, as asked; each

@@ -10,6 +10,7 @@ use wec_process::{LogFormat, init_logging};
 use wec_soak::orchestrate::{self, SoakArgs};
 use wec_soak::probe::{self, ProbeArgs};
 use wec_soak::publish::{self, PublishArgs};
+use wec_soak::relay::{self, RelayArgs};
 use wec_transport::Shutdown;
 
 /// wec-soak: soak-tests the real-time pipeline: a sensor publisher, the estimator daemon and a latency
@@ -36,6 +37,9 @@ enum Role {
     /// The latency probe.
     #[command(hide = true)]
     Probe(ProbeArgs),
+    /// The bare relay of `--baseline`.
+    #[command(hide = true)]
+    Relay(RelayArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +49,7 @@ fn main() -> ExitCode {
     cli::exit_code(match &cli.role {
         Some(Role::Publish(args)) => publish::main(args).map_err(Failure::Runtime),
         Some(Role::Probe(args)) => probe::main(args).map_err(Failure::Runtime),
+        Some(Role::Relay(args)) => relay::main(args).map_err(Failure::Runtime),
         None => soak(&cli.soak),
     })
 }

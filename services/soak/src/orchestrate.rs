@@ -23,17 +23,17 @@ use wec_messages::{
 };
 use wec_process::supervise::{Child, sibling};
 use wec_transport::{
-    DEFAULT_PREFIX, IpcNode, MAX_WAIT_SUBSCRIBERS, Shutdown, TopicSubscriber, cleanup_dead_nodes,
-    monotonic_ns, open_node, remove_prefix_files, sleep_until_monotonic_ns,
+    DEFAULT_PREFIX, IpcNode, Shutdown, TopicSubscriber, cleanup_dead_nodes, monotonic_ns,
+    open_node, remove_prefix_files, sleep_until_monotonic_ns,
 };
 
 use crate::hist::{Percentiles, decode};
-use crate::probe::ProbeReport;
+use crate::probe::{MAX_SOAK_WECS, ProbeReport};
 use crate::procstat::{self, ProcTrack};
 use crate::publish::PublishSummary;
 use crate::report::{
-    Bucket, LossByStage, Machine, Processes, Report, RunConfig, SeriesPoint, Stages, WecLine,
-    machine_identity,
+    Baseline, Bucket, LossByStage, Machine, Processes, Report, RunConfig, SeriesPoint, Stages,
+    WecLine, machine_identity,
 };
 
 /// Where the sensor samples come from.
@@ -62,9 +62,9 @@ pub struct SoakArgs {
     /// Sensor samples per second per WEC, 100 ..= 10000.
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(100..=10_000))]
     pub rate: u32,
-    /// WECs served by the one estimator daemon, 1 ..= 256 (ids 0..N-1).
+    /// WECs served by the one estimator daemon, 1 ..= 10000 (ids 0..N-1).
     /// (Formerly `--wecs`.)
-    #[arg(long = "wec-count", alias = "wecs", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=MAX_WAIT_SUBSCRIBERS as i64))]
+    #[arg(long = "wec-count", alias = "wecs", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=MAX_SOAK_WECS as i64))]
     pub wecs: u32,
     /// Seconds to publish (the run takes about 3 s more for start-up and drain).
     #[arg(long, default_value_t = 60.0)]
@@ -101,6 +101,23 @@ pub struct SoakArgs {
     /// Milliseconds between the publisher's last sample and stopping the estimator and probe.
     #[arg(long, default_value_t = 200)]
     pub drain_ms: u64,
+    /// The estimator's configuration (its filters' tuning and excitation model); default: the
+    /// built-in config/estimator.toml (harmonic). `config/estimator-random-walk.toml` is the
+    /// paper's random-walk EKF.
+    #[arg(long, value_name = "FILE")]
+    pub estimator_config: Option<PathBuf>,
+    /// Threads of the estimator (`wec-estimator --threads`).
+    #[arg(long, default_value_t = 1)]
+    pub threads: u32,
+    /// What wakes the estimator: `tick` (one notification per period for all WECs) or
+    /// `per-topic` (each WEC's own; at most 256 WECs per thread).
+    #[arg(long, default_value = "tick", value_parser = ["tick", "per-topic"])]
+    pub wake: String,
+    /// First run the floor: the same publisher and probe around a bare relay (`wec-soak relay`:
+    /// the estimator's transport without its work) for the same duration, then the real run;
+    /// the report gives the real run's end-to-end p50 and p99.9 as ratios to the floor's.
+    #[arg(long)]
+    pub baseline: bool,
 }
 
 /// The built-in WEC configuration with the sensor period of `rate_hz`, written to `path` and
@@ -232,14 +249,40 @@ fn nap_until(deadline_ns: u64, shutdown: &Shutdown) {
 /// [`prepare`], [`start`] (which waits until the estimator and the probe are ready, then starts
 /// the publisher), [`sample`] (until the publisher is done), [`drain_and_stop`],
 /// [`assemble_report`] and [`write_report`].
+///
+/// With `--baseline`, the floor runs first (a bare relay in the estimator's place, its report
+/// in `--out`/baseline), then the real run, whose report carries the comparison.
 pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
+    let floor = if args.baseline {
+        let mut bare = args.clone();
+        bare.out = args.out.join("baseline");
+        bare.prefix = args.prefix.as_ref().map(|p| format!("{p}b"));
+        println!("wec-soak: the floor first (a bare relay in the estimator's place)");
+        let floor = run_once(&bare, true, shutdown)?;
+        print!("{}", floor.table());
+        println!("\nwec-soak: now the estimator");
+        Some(floor)
+    } else {
+        None
+    };
+    let mut report = run_once(args, false, shutdown)?;
+    if let Some(floor) = floor {
+        report.baseline = Some(Baseline::compare(&report, &floor));
+        write_report(&args.out, &report)?;
+    }
+    Ok(report)
+}
+
+/// One run: the estimator (or, `relay`, the bare relay) between the publisher and the probe.
+fn run_once(args: &SoakArgs, relay: bool, shutdown: &Shutdown) -> anyhow::Result<Report> {
     let mut plan = prepare(args)?;
+    plan.relay = relay;
     let mut dep = start(&mut plan, shutdown)?;
     let mut end = sample(&plan, &mut dep, shutdown)?;
     drain_and_stop(&plan, &mut dep, &mut end)?;
     let report = assemble_report(&mut plan, &dep, end)?;
     dep.remove(&plan);
-    write_report(&plan, &report)?;
+    write_report(&plan.args.out, &report)?;
     Ok(report)
 }
 
@@ -258,10 +301,15 @@ struct Plan {
     warnings: Vec<String>,
     cpu_model: String,
     cores: usize,
+    /// The bare relay instead of the estimator (`--baseline`'s floor).
+    relay: bool,
 }
 
 /// Checks the arguments, finds the binaries, writes the run's `wec.toml`.
 fn prepare(args: &SoakArgs) -> anyhow::Result<Plan> {
+    if let Err(e) = wec_process::raise_open_file_limit() {
+        tracing::warn!("keeping the open-file limit: {e}");
+    }
     if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 7.0 * 86_400.0) {
         bail!(
             "--duration {}: must be a number of seconds > 0 (at most a week)",
@@ -304,6 +352,7 @@ fn prepare(args: &SoakArgs) -> anyhow::Result<Plan> {
         warnings,
         cpu_model,
         cores,
+        relay: false,
     })
 }
 
@@ -352,6 +401,28 @@ fn flag_values(args: &mut Vec<String>, flag: &str, value: Option<impl ToString>)
     }
 }
 
+/// The arguments of `wec-soak`'s own role `role` (`probe`, `relay`): the deployment, the
+/// WECs, the rate, the wait, the CPU and the priority (`wec_soak::probe::RoleArgs`).
+fn role_args(plan: &Plan, role: &str, cpu: Option<usize>) -> Vec<String> {
+    let a = &plan.args;
+    let mut args: Vec<String> = [
+        role,
+        "--prefix",
+        &plan.prefix,
+        "--wec-count",
+        &a.wecs.to_string(),
+        "--rate",
+        &a.rate.to_string(),
+        "--wait",
+        a.wait.as_str(),
+    ]
+    .map(str::to_string)
+    .into();
+    flag_values(&mut args, "--cpu", cpu);
+    flag_values(&mut args, "--fifo", a.fifo);
+    args
+}
+
 /// Subscribes to the heartbeats, starts the estimator and the probe, waits until both are
 /// ready (the estimator's first heartbeat, the probe's `ready`), then starts the publisher.
 fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
@@ -359,8 +430,11 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     let s = |x: &str| x.to_string();
     let node = open_node(&plan.prefix, "wec-soak")?;
     let mut heartbeats = Heartbeats {
+        // Polled once a second: no listeners (a socket each) needed.
         subs: (0..a.wecs)
-            .map(|id| TopicSubscriber::open(&node, &status_service(id, FilterKind::Ekf)))
+            .map(|id| {
+                TopicSubscriber::open_without_listener(&node, &status_service(id, FilterKind::Ekf))
+            })
             .collect::<Result<Vec<_>, _>>()?,
         last: vec![None; a.wecs as usize],
         rt_degraded: false,
@@ -376,25 +450,28 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
         s(a.wait.as_str()),
         s("--wec-config"),
         plan.wec_toml.display().to_string(),
+        s("--threads"),
+        a.threads.to_string(),
+        s("--wake"),
+        a.wake.clone(),
     ];
+    flag_values(
+        &mut est_args,
+        "--estimator-config",
+        a.estimator_config.as_ref().map(|p| p.display()),
+    );
     flag_values(&mut est_args, "--cpu", a.cpu_estimator);
     flag_values(&mut est_args, "--fifo", a.fifo);
-    let mut estimator = Child::start("estimator", command(&plan.estimator_bin, &est_args), &a.out)?;
-    let mut probe_args = vec![
-        s("probe"),
-        s("--prefix"),
-        plan.prefix.clone(),
-        s("--wec-count"),
-        a.wecs.to_string(),
-        s("--rate"),
-        a.rate.to_string(),
-        s("--wait"),
-        s(a.wait.as_str()),
-        s("--out"),
-        plan.probe_json.display().to_string(),
-    ];
-    flag_values(&mut probe_args, "--cpu", a.cpu_probe);
-    flag_values(&mut probe_args, "--fifo", a.fifo);
+    let estimator_cmd = if plan.relay {
+        let mut relay_args = role_args(plan, "relay", a.cpu_estimator);
+        relay_args.extend([s("--wake"), a.wake.clone()]);
+        command(&plan.me, &relay_args)
+    } else {
+        command(&plan.estimator_bin, &est_args)
+    };
+    let mut estimator = Child::start("estimator", estimator_cmd, &a.out)?;
+    let mut probe_args = role_args(plan, "probe", a.cpu_probe);
+    probe_args.extend([s("--out"), plan.probe_json.display().to_string()]);
     let mut probe = Child::start("probe", command(&plan.me, &probe_args), &a.out)?;
     wait_until_ready(&mut heartbeats, &mut estimator, &mut probe, shutdown)?;
     let load_start = procstat::load_average().unwrap_or(0.0);
@@ -828,7 +905,18 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
             prefix: plan.prefix.clone(),
             cpus: [a.cpu_publisher, a.cpu_estimator, a.cpu_probe],
             fifo: a.fifo,
+            estimator: if plan.relay {
+                "bare relay (the floor)".to_string()
+            } else {
+                a.estimator_config.as_ref().map_or_else(
+                    || "built-in config/estimator.toml".to_string(),
+                    |p| p.display().to_string(),
+                )
+            },
+            threads: a.threads,
+            wake: a.wake.clone(),
         },
+        baseline: None,
         machine: Machine {
             cpu: plan.cpu_model.clone(),
             cores: plan.cores,
@@ -865,12 +953,12 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
     })
 }
 
-/// `soak.json` and `soak.png` in `--out` (a warning if the figure cannot be drawn).
-fn write_report(plan: &Plan, report: &Report) -> anyhow::Result<()> {
-    let json = plan.args.out.join("soak.json");
+/// `soak.json` and `soak.png` in `out` (a warning if the figure cannot be drawn).
+fn write_report(out: &Path, report: &Report) -> anyhow::Result<()> {
+    let json = out.join("soak.json");
     std::fs::write(&json, serde_json::to_string_pretty(report)?)
         .with_context(|| format!("writing {}", json.display()))?;
-    let png = plan.args.out.join("soak.png");
+    let png = out.join("soak.png");
     if let Err(e) = crate::plot::draw(report, &png) {
         tracing::warn!("no figure: {e:#}");
     }

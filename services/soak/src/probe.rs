@@ -24,24 +24,26 @@ use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use wec_config::{EstimatorConfig, WaitMode};
 use wec_messages::{
-    ESTIMATE_FILTER_RESET, ESTIMATE_GAP_FILLED, ESTIMATE_SAMPLE_REJECTED, Estimate, FilterKind,
-    estimate_service,
+    ESTIMATE_FILTER_RESET, ESTIMATE_GAP_FILLED, ESTIMATE_SAMPLE_REJECTED, ESTIMATES_TICK_SERVICE,
+    Estimate, FilterKind, estimate_service,
 };
 use wec_transport::{
-    MAX_WAIT_SUBSCRIBERS, Shutdown, TopicSubscriber, WaitConfig, WaitOutcome, WaitStats, Waiter,
-    monotonic_ns, open_node,
+    Shutdown, TickGroup, WaitConfig, WaitOutcome, WaitStats, Waiter, monotonic_ns, open_node,
 };
 
 use crate::apply_realtime;
 use crate::hist::{encode, interval_histogram, latency_histogram};
 
+/// Most WECs one soak run serves.
+pub const MAX_SOAK_WECS: u32 = 10_000;
+
 /// Sequence numbers remembered behind the highest one seen, per WEC, to tell a late sample
 /// (reordered) from a second copy (duplicate). Older arrivals are counted as `too_late`.
 pub const SEQ_WINDOW: u64 = 1 << 16;
 
-/// `wec-soak probe`: the latency probe (started by `wec-soak`, not by hand).
+/// What every role of the pipeline started by `wec-soak` is told (the probe, the bare relay).
 #[derive(Debug, Clone, clap::Args)]
-pub struct ProbeArgs {
+pub struct RoleArgs {
     /// iceoryx2 prefix of the deployment.
     #[arg(long)]
     pub prefix: String,
@@ -51,7 +53,7 @@ pub struct ProbeArgs {
     /// Samples per second per WEC (the predictive wait's period).
     #[arg(long)]
     pub rate: u32,
-    /// How to wait for estimates.
+    /// How to wait for input.
     #[arg(long, value_parser = wec_process::cli::wait_mode_parser())]
     pub wait: WaitMode,
     /// Pin to this CPU (a warning if not permitted).
@@ -60,6 +62,14 @@ pub struct ProbeArgs {
     /// SCHED_FIFO priority (a warning if not permitted).
     #[arg(long)]
     pub fifo: Option<i32>,
+}
+
+/// `wec-soak probe`: the latency probe (started by `wec-soak`, not by hand).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProbeArgs {
+    /// Where, how many, how fast, how it waits.
+    #[command(flatten)]
+    pub role: RoleArgs,
     /// Write the measurements to this JSON file at exit.
     #[arg(long)]
     pub out: PathBuf,
@@ -373,19 +383,30 @@ pub fn wait_config(mode: WaitMode, rate_hz: u32) -> WaitConfig {
 }
 
 /// Runs until `shutdown`, then returns the measurements.
-pub fn run(args: &ProbeArgs, shutdown: &Shutdown) -> anyhow::Result<ProbeReport> {
+pub fn run(probe: &ProbeArgs, shutdown: &Shutdown) -> anyhow::Result<ProbeReport> {
+    let args = &probe.role;
     anyhow::ensure!(
-        args.wecs > 0 && args.wecs as usize <= MAX_WAIT_SUBSCRIBERS,
-        "--wec-count {}: must be within 1 ..= {MAX_WAIT_SUBSCRIBERS}",
+        args.wecs > 0 && args.wecs <= MAX_SOAK_WECS,
+        "--wec-count {}: must be within 1 ..= {MAX_SOAK_WECS}",
         args.wecs
     );
     let rt_degraded = apply_realtime("probe", args.cpu, args.fifo);
+    if let Err(e) = wec_process::raise_open_file_limit() {
+        tracing::warn!("keeping the open-file limit: {e}");
+    }
     let node = open_node(&args.prefix, "wec-soak-probe")?;
-    let subs = (0..args.wecs)
-        .map(|id| TopicSubscriber::<Estimate>::open(&node, &estimate_service(id, FilterKind::Ekf)))
-        .collect::<Result<Vec<_>, _>>()?;
+    // Woken once per estimator pass by the estimates' tick, whatever the number of WECs.
+    let names: Vec<String> = (0..args.wecs)
+        .map(|id| estimate_service(id, FilterKind::Ekf))
+        .collect();
+    let group = [TickGroup::<Estimate>::open(
+        &node,
+        ESTIMATES_TICK_SERVICE,
+        &names,
+    )?];
+    let subs = group[0].subscribers();
     let mut waiter = Waiter::new(wait_config(args.wait, args.rate))?;
-    let mut waiter = waiter.attach(&subs)?;
+    let mut waiter = waiter.attach(&group)?;
     let mut rec = Recorder::new(args.wecs, 4 * 3600);
     tracing::info!(
         wecs = args.wecs,

@@ -7,7 +7,8 @@
 //! `clock_nanosleep`, 1 us timer slack); above it, it sleeps until `spin` before the deadline
 //! and spins the rest, because a sleep's wake-up latency (tens of microseconds on a loaded
 //! machine) is a large part of a 100 us period. A late tick sends at once, so a stall is caught
-//! up with a burst and the mean rate holds. Per tick every WEC gets one sample, in id order.
+//! up with a burst and the mean rate holds. Per tick every WEC gets one sample, in id order, and
+//! then the sensors' tick one notification.
 //!
 //! At exit (the planned number of ticks, or SIGTERM) it writes how many samples it sent per WEC
 //! as JSON: the orchestrator's loss count is sent minus the probe's matched estimates.
@@ -16,9 +17,12 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
-use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample, sensors_service};
+use wec_messages::{
+    SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE, SensorSample, sensors_service,
+};
 use wec_transport::{
-    Shutdown, TopicPublisher, monotonic_ns, open_node, set_timer_slack_ns, sleep_until_monotonic_ns,
+    Shutdown, TickNotifier, TopicPublisher, monotonic_ns, open_node, set_timer_slack_ns,
+    sleep_until_monotonic_ns,
 };
 
 use crate::apply_realtime;
@@ -104,10 +108,14 @@ pub fn run(args: &PublishArgs, shutdown: &Shutdown) -> anyhow::Result<PublishSum
     if let Err(e) = set_timer_slack_ns(1_000) {
         tracing::warn!("keeping the default timer slack (pacing is coarser): {e}");
     }
+    if let Err(e) = wec_process::raise_open_file_limit() {
+        tracing::warn!("keeping the open-file limit: {e}");
+    }
     let node = open_node(&args.prefix, "wec-soak-publish")?;
     let publishers = (0..args.wecs)
         .map(|id| TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)))
         .collect::<Result<Vec<_>, _>>()?;
+    let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE)?;
     let period_ns = 1_000_000_000 / u64::from(args.rate);
     let ticks = (args.duration * f64::from(args.rate)).round() as u64;
     let spin_ns = 1_000
@@ -151,6 +159,8 @@ pub fn run(args: &PublishArgs, shutdown: &Shutdown) -> anyhow::Result<PublishSum
                 slot.send_time_ns = monotonic_ns();
             })?;
         }
+        // One wake-up per tick for all WECs (messages/README.md, "Ticks").
+        tick.notify()?;
         k += 1;
     }
     let summary = PublishSummary {

@@ -28,6 +28,42 @@ pub struct RunConfig {
     pub cpus: [Option<usize>; 3],
     /// SCHED_FIFO priority of all three (if asked for).
     pub fifo: Option<i32>,
+    /// What ran in the estimator's place: its configuration file, or the bare relay.
+    pub estimator: String,
+    /// The estimator's threads.
+    pub threads: u32,
+    /// What woke the estimator: `tick` or `per-topic`.
+    pub wake: String,
+}
+
+/// The run against its floor (`wec-soak --baseline`): the same publisher, probe, rate, WECs,
+/// payload sizes and wait mode around a bare relay instead of the estimator.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Baseline {
+    /// The floor's end to end, us.
+    pub e2e_us: Percentiles,
+    /// Samples the floor lost.
+    pub lost: u64,
+    /// The floor relay's CPU, % of one core.
+    pub relay_cpu_avg_pct: Option<f64>,
+    /// This run's end-to-end median over the floor's.
+    pub p50_ratio: f64,
+    /// This run's end-to-end p99.9 over the floor's.
+    pub p999_ratio: f64,
+}
+
+impl Baseline {
+    /// `run` compared with `floor`.
+    pub fn compare(run: &Report, floor: &Report) -> Self {
+        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+        Self {
+            e2e_us: floor.e2e_us,
+            lost: floor.lost,
+            relay_cpu_avg_pct: floor.processes.estimator.as_ref().map(|p| p.cpu_avg_pct),
+            p50_ratio: ratio(run.e2e_us.p50, floor.e2e_us.p50),
+            p999_ratio: ratio(run.e2e_us.p999, floor.e2e_us.p999),
+        }
+    }
 }
 
 /// The machine during the run.
@@ -154,6 +190,8 @@ pub struct Report {
     pub reordered: u64,
     /// Where the lost ones were lost (if the estimator's last heartbeat arrived).
     pub loss_by_stage: Option<LossByStage>,
+    /// The run against its floor (`--baseline`).
+    pub baseline: Option<Baseline>,
     /// End to end (sensor send to probe receipt), us.
     pub e2e_us: Percentiles,
     /// Per stage, us.
@@ -256,9 +294,19 @@ impl Report {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "wec-soak: {} WEC(s) x {} Hz, {:.0} s ({:.1} s wall), wait {}, source {}, prefix {}",
-            c.wecs, c.rate_hz, c.duration_s, self.wall_s, c.wait, c.source, c.prefix
+            "wec-soak: {} WEC(s) x {} Hz, {:.0} s ({:.1} s wall), wait {}, wake {}, {} thread(s), \
+             source {}, prefix {}",
+            c.wecs,
+            c.rate_hz,
+            c.duration_s,
+            self.wall_s,
+            c.wait,
+            c.wake,
+            c.threads,
+            c.source,
+            c.prefix
         );
+        let _ = writeln!(out, "estimator: {}", c.estimator);
         let _ = writeln!(
             out,
             "machine: {}, {} cores; load {:.2} -> {:.2}; busy {:.0} % of all cores, {:.0} % by \
@@ -273,6 +321,21 @@ impl Report {
             ("estimate -> probe", &s.estimate_to_probe),
             ("end to end", &self.e2e_us),
         ])));
+        if let Some(b) = &self.baseline {
+            let _ = writeln!(
+                out,
+                "\n  against the floor (a bare relay, same publisher, probe and wait): end to end \
+                 p50 {:.1} us vs {:.1} us = {:.2}x, p99.9 {:.1} us vs {:.1} us = {:.2}x; the \
+                 floor lost {}",
+                self.e2e_us.p50,
+                b.e2e_us.p50,
+                b.p50_ratio,
+                self.e2e_us.p999,
+                b.e2e_us.p999,
+                b.p999_ratio,
+                b.lost
+            );
+        }
         let _ = writeln!(
             out,
             "\n  samples: sent {}, received {}, lost {}, duplicates {}, reordered {}",

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
-use wec_config::{ConfigError, EstimatorConfig, FilterKind, WaitMode, WecConfig};
+use wec_config::{ConfigError, EstimatorConfig, FilterKind, WaitMode, Wake, WecConfig};
 use wec_estimator::daemon::{DaemonSettings, run};
 use wec_process::cli::{self, Failure};
 use wec_process::{LogFormat, init_logging};
@@ -21,6 +21,15 @@ enum FilterArg {
     Kf,
     /// Both, side by side on separate topics.
     Both,
+}
+
+/// What wakes the daemon (`daemon.wake`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum WakeArg {
+    /// One notification per period for all WECs (`wec/tick/sensors`), from the publisher.
+    Tick,
+    /// Each WEC's own topic notifications.
+    PerTopic,
 }
 
 /// wec-estimator: the estimator daemon. Subscribes to wec/{id}/sensors, runs the EKF (or KF)
@@ -50,7 +59,16 @@ struct Args {
     /// iceoryx2 prefix of the deployment, overriding `daemon.ipc_prefix`.
     #[arg(long, value_name = "PREFIX")]
     prefix: Option<String>,
-    /// Pin the event loop to this CPU (a warning if not permitted).
+    /// What wakes the daemon, overriding `daemon.wake`: `tick` (one notification per period
+    /// for all WECs, from the publisher) or `per-topic` (each WEC's own notifications).
+    #[arg(long, value_enum)]
+    wake: Option<WakeArg>,
+    /// Threads to spread the WECs over, overriding `daemon.threads`; thread k is pinned to CPU
+    /// `--cpu + k` (or k) where permitted.
+    #[arg(long, value_name = "N")]
+    threads: Option<u32>,
+    /// Pin the event loop (with `--threads`, the first thread) to this CPU (a warning if not
+    /// permitted).
     #[arg(long, value_name = "CPU")]
     cpu: Option<usize>,
     /// Run under SCHED_FIFO at this priority, 1-99 (a warning if not permitted).
@@ -110,6 +128,15 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
     }
     if let Some(p) = &args.prefix {
         estimator.daemon.ipc_prefix = p.clone();
+    }
+    if let Some(w) = args.wake {
+        estimator.daemon.wake = match w {
+            WakeArg::Tick => Wake::Tick,
+            WakeArg::PerTopic => Wake::PerTopic,
+        };
+    }
+    if let Some(n) = args.threads {
+        estimator.daemon.threads = n;
     }
     estimator.validate(&cli)?;
     Ok(DaemonSettings {

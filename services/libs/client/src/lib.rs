@@ -258,7 +258,15 @@ impl WecSubscription {
             if now >= deadline {
                 return Ok(Waited::Timeout);
             }
-            match self.estimates.listener().timed_wait(|_| {}, deadline - now) {
+            // Opened with `TopicSubscriber::open`, so the listener is there.
+            let Some(listener) = self.estimates.listener() else {
+                return Err(fail!(
+                    WEC_CLIENT_IPC_ERROR,
+                    "{func}: `{}` has no listener",
+                    self.service_name()
+                ));
+            };
+            match listener.timed_wait(|_| {}, deadline - now) {
                 Ok(_) => {}
                 Err(ListenerWaitError::InterruptSignal) => {
                     // a last look: the signal may have come with a sample

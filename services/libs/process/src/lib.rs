@@ -26,4 +26,7 @@ pub mod supervise;
 pub mod systemd;
 
 pub use logging::{CommonArgs, LogFormat, init_logging};
-pub use rt::{lock_memory, pin_to_cpu, set_sched_fifo, set_timer_slack_ns};
+pub use rt::{
+    available_cpus, lock_memory, pin_to_cpu, raise_open_file_limit, set_sched_fifo,
+    set_timer_slack_ns,
+};

@@ -88,6 +88,37 @@ pub fn lock_memory() -> Result<()> {
 
 pub use wec_transport::set_timer_slack_ns;
 
+/// CPUs this process may run on (1 if unknown).
+pub fn available_cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Raises the soft limit of open files to the hard limit, and returns the new soft limit.
+///
+/// Every iceoryx2 port and service holds file descriptors (shared-memory segments, sockets of
+/// listeners), a dozen or more per WEC in the estimator: with hundreds of WECs the usual soft
+/// limit of 1,024 is too low, so every process that serves many WECs raises it first.
+pub fn raise_open_file_limit() -> Result<u64> {
+    let op = || "setrlimit(RLIMIT_NOFILE, hard limit)".to_string();
+    // SAFETY: getrlimit/setrlimit are given a valid, initialized rlimit.
+    unsafe {
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) != 0 {
+            return Err(os_error(op()));
+        }
+        if lim.rlim_cur < lim.rlim_max {
+            lim.rlim_cur = lim.rlim_max;
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
+                return Err(os_error(op()));
+            }
+        }
+        Ok(lim.rlim_cur)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -111,5 +142,18 @@ mod tests {
         })
         .join()
         .unwrap();
+    }
+
+    #[test]
+    fn the_open_file_limit_is_raised_to_the_hard_limit() {
+        let soft = raise_open_file_limit().unwrap();
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: a valid rlimit to fill.
+        assert_eq!(unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) }, 0);
+        assert_eq!((lim.rlim_cur, soft), (lim.rlim_max, lim.rlim_max));
+        assert!(available_cpus() >= 1);
     }
 }

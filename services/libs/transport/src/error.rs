@@ -175,6 +175,14 @@ pub enum TransportError {
         /// The iceoryx2 cause.
         source: WaitSetAttachmentError,
     },
+    /// A subscriber without a listener was given to a blocking wait.
+    #[error(
+        "`{service}` has no listener (opened without one): only a busy-polling wait can wait on it; wait on its tick group instead"
+    )]
+    NoListener {
+        /// The service name.
+        service: String,
+    },
     /// Waiting on the WaitSet failed.
     #[error("waiting on the iceoryx2 WaitSet: {0}")]
     WaitSetRun(WaitSetRunError),

@@ -84,7 +84,10 @@ pub use node::{
     iceoryx_config, iceoryx_root_dir, open_node, remove_prefix_files,
 };
 pub use shutdown::Shutdown;
-pub use topic::{Topic, TopicPublisher, TopicSpec, TopicSubscriber, Waitable};
+pub use topic::{
+    TICK_MAX_LISTENERS, TICK_MAX_NODES, TICK_MAX_NOTIFIERS, TickGroup, TickNotifier, Topic,
+    TopicPublisher, TopicSpec, TopicSubscriber, Waitable,
+};
 pub use wait::{
     AttachedWaiter, DEFAULT_PREDICTIVE_LATE, DEFAULT_PREDICTIVE_MARGIN, DEFAULT_WAIT_TIMEOUT,
     MAX_PROJECTED_PERIODS, MAX_WAIT_SUBSCRIBERS, WaitConfig, WaitMode, WaitOutcome, WaitStats,

@@ -119,9 +119,24 @@ fn open_services<T: Topic>(
     name: &str,
     spec: &TopicSpec,
 ) -> Result<(PubSubFactory<T>, EventFactory)> {
+    let pubsub = open_pubsub::<T>(node, name, spec)?;
+    let event = open_event(
+        node,
+        name,
+        spec.max_publishers,
+        spec.max_subscribers,
+        spec.max_nodes,
+    )?;
+    Ok((pubsub, event))
+}
+
+fn open_pubsub<T: Topic>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    spec: &TopicSpec,
+) -> Result<PubSubFactory<T>> {
     let service = service_name(name)?;
-    let pubsub = node
-        .service_builder(&service)
+    node.service_builder(&service)
         .publish_subscribe::<T>()
         .max_publishers(spec.max_publishers)
         .max_subscribers(spec.max_subscribers)
@@ -134,19 +149,46 @@ fn open_services<T: Topic>(
         .map_err(|source| TransportError::OpenPubSub {
             service: name.to_owned(),
             source,
-        })?;
-    let event = node
-        .service_builder(&service)
+        })
+}
+
+fn open_event(
+    node: &Node<ipc::Service>,
+    name: &str,
+    max_notifiers: usize,
+    max_listeners: usize,
+    max_nodes: usize,
+) -> Result<EventFactory> {
+    node.service_builder(&service_name(name)?)
         .event()
-        .max_notifiers(spec.max_publishers)
-        .max_listeners(spec.max_subscribers)
-        .max_nodes(spec.max_nodes)
+        .max_notifiers(max_notifiers)
+        .max_listeners(max_listeners)
+        .max_nodes(max_nodes)
         .open_or_create()
         .map_err(|source| TransportError::OpenEvent {
             service: name.to_owned(),
             source,
-        })?;
-    Ok((pubsub, event))
+        })
+}
+
+fn create_notifier(event: &EventFactory, service: &str) -> Result<Notifier<ipc::Service>> {
+    event
+        .notifier_builder()
+        .create()
+        .map_err(|source| TransportError::CreateNotifier {
+            service: service.to_owned(),
+            source,
+        })
+}
+
+fn create_listener(event: &EventFactory, service: &str) -> Result<Listener<ipc::Service>> {
+    event
+        .listener_builder()
+        .create()
+        .map_err(|source| TransportError::CreateListener {
+            service: service.to_owned(),
+            source,
+        })
 }
 
 /// Sending side of a topic: a publisher and a notifier on the service of the same name.
@@ -158,6 +200,8 @@ pub struct TopicPublisher<T: Topic> {
     factory: PubSubFactory<T>,
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    /// Notified after each sample too ([`with_tick`](Self::with_tick)).
+    tick: Option<TickNotifier>,
 }
 
 impl<T: Topic> Debug for TopicPublisher<T> {
@@ -187,20 +231,23 @@ impl<T: Topic> TopicPublisher<T> {
                 source,
             }
         })?;
-        let notifier =
-            event
-                .notifier_builder()
-                .create()
-                .map_err(|source| TransportError::CreateNotifier {
-                    service: service.to_owned(),
-                    source,
-                })?;
+        let notifier = create_notifier(&event, service)?;
         Ok(Self {
             service: service.to_owned(),
             factory: pubsub,
             publisher,
             notifier,
+            tick: None,
         })
+    }
+
+    /// The same publisher, notifying the tick `tick_service` after every sample as well: for a
+    /// publisher of one WEC (a bridge) whose samples a tick reader (the estimator daemon) must
+    /// see at once. A publisher of many WECs sends their samples and notifies one
+    /// [`TickNotifier`] after the batch instead.
+    pub fn with_tick(mut self, node: &Node<ipc::Service>, tick_service: &str) -> Result<Self> {
+        self.tick = Some(TickNotifier::open(node, tick_service)?);
+        Ok(self)
     }
 
     /// The service name.
@@ -258,7 +305,11 @@ impl<T: Topic> TopicPublisher<T> {
             .map_err(|source| TransportError::Notify {
                 service: self.service.clone(),
                 source,
-            })
+            })?;
+        match &self.tick {
+            Some(tick) => tick.notify(),
+            None => Ok(()),
+        }
     }
 
     #[cold]
@@ -278,13 +329,14 @@ impl<T: Topic> TopicPublisher<T> {
     }
 }
 
-/// Receiving side of a topic: a subscriber and a listener on the service of the same name.
+/// Receiving side of a topic: a subscriber and (unless opened
+/// [`without_listener`](Self::open_without_listener)) a listener on the service of the same name.
 ///
 /// Not `Send`: create it on the thread that uses it.
 pub struct TopicSubscriber<T: Topic> {
     service: String,
     subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    listener: Option<Listener<ipc::Service>>,
 }
 
 impl<T: Topic> Debug for TopicSubscriber<T> {
@@ -317,18 +369,33 @@ impl<T: Topic> TopicSubscriber<T> {
                 service: service.to_owned(),
                 source,
             })?;
-        let listener =
-            event
-                .listener_builder()
-                .create()
-                .map_err(|source| TransportError::CreateListener {
-                    service: service.to_owned(),
-                    source,
-                })?;
+        let listener = create_listener(&event, service)?;
         Ok(Self {
             service: service.to_owned(),
             subscriber,
-            listener,
+            listener: Some(listener),
+        })
+    }
+
+    /// Opens (or creates) topic `service` with the payload's [`Topic::QOS`] but no listener:
+    /// for a reader woken by a tick ([`TickGroup`]) instead of the topic's own notifications.
+    /// The publisher's per-sample notification then finds no listener of ours and costs no
+    /// system call, and the reader holds one socket less per topic.
+    pub fn open_without_listener(node: &Node<ipc::Service>, service: &str) -> Result<Self> {
+        let spec = &T::QOS;
+        let pubsub = open_pubsub::<T>(node, service, spec)?;
+        let subscriber = pubsub
+            .subscriber_builder()
+            .buffer_size(spec.subscriber_max_buffer_size)
+            .create()
+            .map_err(|source| TransportError::CreateSubscriber {
+                service: service.to_owned(),
+                source,
+            })?;
+        Ok(Self {
+            service: service.to_owned(),
+            subscriber,
+            listener: None,
         })
     }
 
@@ -361,21 +428,20 @@ impl<T: Topic> TopicSubscriber<T> {
             })
     }
 
-    /// The event listener of the topic, for attaching to a WaitSet of one's own.
-    pub fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
+    /// The event listener of the topic, for attaching to a WaitSet of one's own (`None` if
+    /// opened without one).
+    pub fn listener(&self) -> Option<&Listener<ipc::Service>> {
+        self.listener.as_ref()
     }
 
     /// Consumes the pending notifications of the listener without blocking (one non-blocking
     /// system call when notifications are pending). Returns how many notifications were
-    /// pending. Samples are not touched.
+    /// pending (0 without a listener). Samples are not touched.
     pub fn drain_events(&self) -> Result<u64> {
-        self.listener
-            .try_wait(|_| {})
-            .map_err(|source| TransportError::ListenerWait {
-                service: self.service.clone(),
-                source,
-            })
+        match &self.listener {
+            Some(listener) => drain_listener(listener, &self.service),
+            None => Ok(0),
+        }
     }
 
     #[cold]
@@ -385,6 +451,15 @@ impl<T: Topic> TopicSubscriber<T> {
             source,
         }
     }
+}
+
+fn drain_listener(listener: &Listener<ipc::Service>, service: &str) -> Result<u64> {
+    listener
+        .try_wait(|_| {})
+        .map_err(|source| TransportError::ListenerWait {
+            service: service.to_owned(),
+            source,
+        })
 }
 
 /// What a [`Waiter`](crate::Waiter) needs from a subscriber: a non-consuming data check, the
@@ -397,8 +472,9 @@ pub trait Waitable {
     fn service_name(&self) -> &str;
     /// True if at least one sample is queued.
     fn has_samples(&self) -> Result<bool>;
-    /// The listener notified after each send.
-    fn listener(&self) -> &Listener<ipc::Service>;
+    /// The listener notified after each send (or each tick); `None` if there is none, which
+    /// only a busy-polling waiter accepts.
+    fn listener(&self) -> Option<&Listener<ipc::Service>>;
     /// Consumes pending notifications without blocking.
     fn drain_events(&self) -> Result<u64>;
 }
@@ -411,7 +487,7 @@ impl<T: Topic> Waitable for TopicSubscriber<T> {
     fn has_samples(&self) -> Result<bool> {
         TopicSubscriber::has_samples(self)
     }
-    fn listener(&self) -> &Listener<ipc::Service> {
+    fn listener(&self) -> Option<&Listener<ipc::Service>> {
         TopicSubscriber::listener(self)
     }
     fn drain_events(&self) -> Result<u64> {
@@ -427,10 +503,165 @@ impl<W: Waitable + ?Sized> Waitable for &W {
     fn has_samples(&self) -> Result<bool> {
         (**self).has_samples()
     }
-    fn listener(&self) -> &Listener<ipc::Service> {
+    fn listener(&self) -> Option<&Listener<ipc::Service>> {
         (**self).listener()
     }
     fn drain_events(&self) -> Result<u64> {
         (**self).drain_events()
+    }
+}
+
+/// Quality of service of a tick event service ([`TickNotifier`], [`TickGroup`]): several
+/// publishers may serve parts of one farm (a plant per string of buoys), several readers may
+/// wait on one tick (the daemon's threads, a probe, a recorder).
+pub const TICK_MAX_NOTIFIERS: usize = 16;
+/// See [`TICK_MAX_NOTIFIERS`].
+pub const TICK_MAX_LISTENERS: usize = 32;
+/// See [`TICK_MAX_NOTIFIERS`].
+pub const TICK_MAX_NODES: usize = 64;
+
+fn open_tick(node: &Node<ipc::Service>, service: &str) -> Result<EventFactory> {
+    open_event(
+        node,
+        service,
+        TICK_MAX_NOTIFIERS,
+        TICK_MAX_LISTENERS,
+        TICK_MAX_NODES,
+    )
+}
+
+/// The sending side of a tick: one notification after a batch of samples on many topics (one
+/// per WEC), so a reader of all of them wakes once per batch, not once per topic
+/// (`messages/README.md`, "Ticks"). Pair it with [`TickGroup`] on the reading side.
+pub struct TickNotifier {
+    service: String,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl Debug for TickNotifier {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("TickNotifier")
+            .field("service", &self.service)
+            .finish_non_exhaustive()
+    }
+}
+
+impl TickNotifier {
+    /// Opens (or creates) the tick event service `service`.
+    pub fn open(node: &Node<ipc::Service>, service: &str) -> Result<Self> {
+        let event = open_tick(node, service)?;
+        let notifier = create_notifier(&event, service)?;
+        Ok(Self {
+            service: service.to_owned(),
+            notifier,
+        })
+    }
+
+    /// The service name.
+    pub fn service_name(&self) -> &str {
+        &self.service
+    }
+
+    /// Wakes every listener of the tick (one unix-datagram send per listener whose previous
+    /// notification was consumed; none without listeners). Call it after the batch's last
+    /// send.
+    #[inline]
+    pub fn notify(&self) -> Result<()> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|source| TransportError::Notify {
+                service: self.service.clone(),
+                source,
+            })
+    }
+}
+
+/// Many topics of one payload read together, woken by one tick: the topics' subscribers are
+/// opened [without listeners](TopicSubscriber::open_without_listener) and the group listens on
+/// the tick event service instead. As a [`Waitable`] it is one entry of a wait, whatever the
+/// number of topics, so a daemon serving 1,000 WECs sleeps on one listener and wakes once per
+/// tick.
+///
+/// ```no_run
+/// # use wec_transport::*;
+/// # use wec_messages::*;
+/// # fn run(node: &IpcNode, shutdown: &Shutdown) -> Result<()> {
+/// let names: Vec<String> = (0..1000).map(sensors_service).collect();
+/// let group = TickGroup::<SensorSample>::open(node, SENSORS_TICK_SERVICE, &names)?;
+/// let groups = [group];
+/// let mut waiter = Waiter::new(WaitConfig::event())?;
+/// let mut waiter = waiter.attach(&groups)?;
+/// while waiter.wait(shutdown)? != WaitOutcome::Shutdown {
+///     for sub in groups[0].subscribers() {
+///         while let Some(sample) = sub.try_recv()? {
+///             # let _ = sample;
+///         }
+///     }
+/// }
+/// # Ok(())
+/// # }
+/// ```
+pub struct TickGroup<T: Topic> {
+    service: String,
+    subscribers: Vec<TopicSubscriber<T>>,
+    listener: Listener<ipc::Service>,
+}
+
+impl<T: Topic> Debug for TickGroup<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("TickGroup")
+            .field("tick", &self.service)
+            .field("topics", &self.subscribers.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Topic> TickGroup<T> {
+    /// Opens the tick `tick_service`'s listener and a listener-less subscriber per topic of
+    /// `topics`, in that order.
+    pub fn open<S: AsRef<str>>(
+        node: &Node<ipc::Service>,
+        tick_service: &str,
+        topics: &[S],
+    ) -> Result<Self> {
+        let subscribers = topics
+            .iter()
+            .map(|name| TopicSubscriber::open_without_listener(node, name.as_ref()))
+            .collect::<Result<Vec<_>>>()?;
+        let event = open_tick(node, tick_service)?;
+        let listener = create_listener(&event, tick_service)?;
+        Ok(Self {
+            service: tick_service.to_owned(),
+            subscribers,
+            listener,
+        })
+    }
+
+    /// The topics' subscribers, in the order given to [`open`](Self::open).
+    pub fn subscribers(&self) -> &[TopicSubscriber<T>] {
+        &self.subscribers
+    }
+}
+
+impl<T: Topic> Waitable for TickGroup<T> {
+    fn service_name(&self) -> &str {
+        &self.service
+    }
+    /// Any topic of the group has a sample (a scan of shared-memory reads, no system call).
+    #[inline]
+    fn has_samples(&self) -> Result<bool> {
+        for sub in &self.subscribers {
+            if sub.has_samples()? {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+    fn listener(&self) -> Option<&Listener<ipc::Service>> {
+        Some(&self.listener)
+    }
+    fn drain_events(&self) -> Result<u64> {
+        drain_listener(&self.listener, &self.service)
     }
 }

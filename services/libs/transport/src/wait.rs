@@ -435,8 +435,11 @@ fn attach<'w, W: Waitable>(
     waitset: &'w WaitSet<ipc::Service>,
     sub: &'w W,
 ) -> Result<WaitSetGuard<'w, 'w, ipc::Service>> {
+    let listener = sub.listener().ok_or_else(|| TransportError::NoListener {
+        service: sub.service_name().to_owned(),
+    })?;
     waitset
-        .attach_notification(sub.listener())
+        .attach_notification(listener)
         .map_err(|source| TransportError::WaitSetAttach {
             service: sub.service_name().to_owned(),
             source,
@@ -787,6 +790,63 @@ mod tests {
         assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Shutdown);
         drop(attached);
         drop(subs);
+        drop(node);
+        let _ = remove_prefix_files(&prefix);
+    }
+
+    #[test]
+    fn a_tick_group_is_woken_by_the_tick_after_a_batch_on_many_topics() {
+        use crate::{TickGroup, TickNotifier, TopicPublisher, open_node, remove_prefix_files};
+        use wec_messages::{SENSORS_TICK_SERVICE, SensorSample, sensors_service};
+        const N: u32 = 300; // more topics than a waiter takes one by one
+        let prefix = format!("wu{}tick_", std::process::id());
+        let node = open_node(&prefix, "tick_test").unwrap();
+        let names: Vec<String> = (0..N).map(sensors_service).collect();
+        let group = [TickGroup::<SensorSample>::open(&node, SENSORS_TICK_SERVICE, &names).unwrap()];
+        assert_eq!(group[0].subscribers().len(), N as usize);
+        let shutdown = Shutdown::new();
+        {
+            let mut waiter =
+                Waiter::new(WaitConfig::event().with_timeout(Duration::from_millis(5_000)))
+                    .unwrap();
+            let mut attached = waiter.attach(&group).unwrap();
+            let p = prefix.clone();
+            let sender = std::thread::spawn(move || {
+                let node = open_node(&p, "tick_test_pub").unwrap();
+                let pubs: Vec<_> = (0..N)
+                    .map(|id| {
+                        TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)).unwrap()
+                    })
+                    .collect();
+                let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE).unwrap();
+                std::thread::sleep(Duration::from_millis(50));
+                for p in &pubs {
+                    p.send(&SensorSample::default()).unwrap();
+                }
+                tick.notify().unwrap();
+                // keep the publishers until the samples were taken
+                std::thread::sleep(Duration::from_millis(1_000));
+            });
+            let t0 = std::time::Instant::now();
+            let mut got = 0;
+            while got < N as usize && t0.elapsed() < Duration::from_secs(20) {
+                assert_ne!(attached.wait(&shutdown).unwrap(), WaitOutcome::Shutdown);
+                for s in group[0].subscribers() {
+                    while s.try_recv().unwrap().is_some() {
+                        got += 1;
+                    }
+                }
+            }
+            assert_eq!(got, N as usize, "every topic's sample, after the tick");
+            let stats = attached.stats();
+            assert!(stats.event_wakeups + stats.ready_on_entry >= 1, "{stats:?}");
+            sender.join().unwrap();
+        }
+        // a group cannot be waited on by topic: its subscribers have no listener
+        let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+        let err = waiter.attach(&group[0].subscribers()[..3]).unwrap_err();
+        assert!(err.to_string().contains("has no listener"), "{err}");
+        drop(group);
         drop(node);
         let _ = remove_prefix_files(&prefix);
     }

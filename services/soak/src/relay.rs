@@ -1,0 +1,218 @@
+//! The bare relay (`wec-soak relay`, started by `wec-soak --baseline`): the estimator's place in
+//! the pipeline with nothing of the estimator but its transport, to measure the floor the
+//! pipeline's latency is compared with.
+//!
+//! It waits exactly as the daemon does (the same [`Waiter`], wait mode and tick), takes each
+//! sensor sample and sends an `Estimate` (the same payload, size and topic) carrying the
+//! sample's sequence number and time stamps and no estimate, then notifies the estimates' tick
+//! once per wake-up. It publishes a heartbeat per WEC each second, so the harness sees it come
+//! up and counts what it received and published. What the real run costs beyond this is the
+//! estimator's own work: input checks, the filter step, the forecast, the bookkeeping.
+
+use wec_messages::{
+    ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, FilterKind, SENSORS_TICK_SERVICE,
+    STATUS_SHUTTING_DOWN, SensorSample, estimate_service, sensors_service, status_service,
+};
+use wec_transport::{
+    Shutdown, TickGroup, TickNotifier, TopicPublisher, TopicSubscriber, WaitOutcome, Waiter,
+    monotonic_ns, open_node,
+};
+
+use crate::apply_realtime;
+use crate::probe::{MAX_SOAK_WECS, RoleArgs};
+
+/// `wec-soak relay`: the bare relay (started by `wec-soak --baseline`, not by hand).
+#[derive(Debug, Clone, clap::Args)]
+pub struct RelayArgs {
+    /// Where, how many, how fast, how it waits (as the estimator would).
+    #[command(flatten)]
+    pub role: RoleArgs,
+    /// What wakes it, as the estimator: `tick` or `per-topic`.
+    #[arg(long, default_value = "tick", value_parser = ["tick", "per-topic"])]
+    pub wake: String,
+}
+
+/// Per WEC: its estimate and heartbeat publishers and counts.
+struct Lane {
+    id: u32,
+    estimates: TopicPublisher<Estimate>,
+    status: TopicPublisher<EstimatorStatus>,
+    received: u64,
+    last_seq: u64,
+}
+
+/// The estimate a bare relay sends for `s`: its sequence number and time stamps, no values.
+#[inline]
+fn relayed(s: &SensorSample, receive_ns: u64) -> Estimate {
+    Estimate {
+        seq: s.seq,
+        sample_time_ns: s.sample_time_ns,
+        sensor_send_time_ns: s.send_time_ns,
+        receive_time_ns: receive_ns,
+        wec_id: s.wec_id,
+        filter_kind: FilterKind::Ekf.as_u32(),
+        ..Estimate::default()
+    }
+}
+
+/// Relays until `shutdown`.
+pub fn run(relay: &RelayArgs, shutdown: &Shutdown) -> anyhow::Result<()> {
+    let args = &relay.role;
+    anyhow::ensure!(
+        args.wecs > 0 && args.wecs <= MAX_SOAK_WECS,
+        "--wec-count {}: must be within 1 ..= {MAX_SOAK_WECS}",
+        args.wecs
+    );
+    let rt_degraded = apply_realtime("relay", args.cpu, args.fifo);
+    if rt_degraded {
+        tracing::warn!("relay runs without the real-time setup asked for");
+    }
+    if let Err(e) = wec_process::raise_open_file_limit() {
+        tracing::warn!("keeping the open-file limit: {e}");
+    }
+    let node = open_node(&args.prefix, "wec-soak-relay")?;
+    let mut lanes = (0..args.wecs)
+        .map(|id| {
+            Ok(Lane {
+                id,
+                estimates: TopicPublisher::open(&node, &estimate_service(id, FilterKind::Ekf))?,
+                status: TopicPublisher::open(&node, &status_service(id, FilterKind::Ekf))?,
+                received: 0,
+                last_seq: 0,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let tick = TickNotifier::open(&node, ESTIMATES_TICK_SERVICE)?;
+    let mut waiter = Waiter::new(crate::probe::wait_config(args.wait, args.rate))?;
+    tracing::info!(
+        wecs = args.wecs,
+        wait = args.wait.as_str(),
+        wake = %relay.wake,
+        "bare relay running"
+    );
+    let start_ns = monotonic_ns();
+    if relay.wake == "per-topic" {
+        let subs = (0..args.wecs)
+            .map(|id| TopicSubscriber::<SensorSample>::open(&node, &sensors_service(id)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut waiter = waiter.attach(&subs)?;
+        relay_loop(&subs, &mut lanes, &tick, shutdown, start_ns, || {
+            waiter.wait(shutdown)
+        })?;
+    } else {
+        let names: Vec<String> = (0..args.wecs).map(sensors_service).collect();
+        let group = [TickGroup::<SensorSample>::open(
+            &node,
+            SENSORS_TICK_SERVICE,
+            &names,
+        )?];
+        let mut waiter = waiter.attach(&group)?;
+        relay_loop(
+            group[0].subscribers(),
+            &mut lanes,
+            &tick,
+            shutdown,
+            start_ns,
+            || waiter.wait(shutdown),
+        )?;
+    }
+    for lane in &lanes {
+        heartbeat(lane, start_ns, STATUS_SHUTTING_DOWN)?;
+    }
+    tracing::info!("bare relay stopped");
+    Ok(())
+}
+
+fn relay_loop(
+    subs: &[TopicSubscriber<SensorSample>],
+    lanes: &mut [Lane],
+    tick: &TickNotifier,
+    shutdown: &Shutdown,
+    start_ns: u64,
+    mut wait: impl FnMut() -> wec_transport::Result<WaitOutcome>,
+) -> anyhow::Result<()> {
+    const HEARTBEAT_NS: u64 = 1_000_000_000;
+    let mut next_heartbeat_ns = start_ns;
+    while !shutdown.requested() {
+        if wait()? == WaitOutcome::Shutdown {
+            break;
+        }
+        let mut any = false;
+        for (sub, lane) in subs.iter().zip(lanes.iter_mut()) {
+            while let Some(s) = sub.try_recv()? {
+                let receive_ns = monotonic_ns();
+                let e = relayed(&s, receive_ns);
+                lane.estimates.send_with(|slot| {
+                    *slot = e;
+                    slot.send_time_ns = monotonic_ns();
+                })?;
+                lane.received += 1;
+                lane.last_seq = s.seq;
+                any = true;
+            }
+        }
+        if any {
+            tick.notify()?;
+        }
+        let now = monotonic_ns();
+        if now >= next_heartbeat_ns {
+            for lane in lanes.iter() {
+                heartbeat(lane, start_ns, 0)?;
+            }
+            next_heartbeat_ns = now + HEARTBEAT_NS;
+        }
+    }
+    Ok(())
+}
+
+fn heartbeat(lane: &Lane, start_ns: u64, flags: u32) -> anyhow::Result<()> {
+    let now = monotonic_ns();
+    lane.status.send_with(|s| {
+        *s = EstimatorStatus {
+            uptime_ns: now.saturating_sub(start_ns),
+            received: lane.received,
+            used: lane.received,
+            published: lane.received,
+            last_seq: lane.last_seq,
+            wec_id: lane.id,
+            filter_kind: FilterKind::Ekf.as_u32(),
+            flags,
+            ..EstimatorStatus::default()
+        };
+        s.send_time_ns = monotonic_ns();
+    })?;
+    Ok(())
+}
+
+/// `wec-soak relay`: runs until SIGTERM.
+pub fn main(args: &RelayArgs) -> anyhow::Result<()> {
+    let shutdown = Shutdown::install()?;
+    run(args, &shutdown)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_relayed_estimate_keeps_the_samples_identity_and_stamps() {
+        let s = SensorSample {
+            seq: 42,
+            sample_time_ns: 42_000_000,
+            send_time_ns: 7,
+            wec_id: 3,
+            ..SensorSample::default()
+        };
+        let e = relayed(&s, 9);
+        assert_eq!(
+            (
+                e.seq,
+                e.sample_time_ns,
+                e.sensor_send_time_ns,
+                e.receive_time_ns
+            ),
+            (42, 42_000_000, 7, 9)
+        );
+        assert_eq!((e.wec_id, e.filter_kind), (3, FilterKind::Ekf.as_u32()));
+    }
+}
