@@ -111,8 +111,8 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
         "estimator starting"
     );
     let (opened_tx, opened_rx) = std::sync::mpsc::channel::<()>();
-    // Opening nodes and services one thread at a time: each opening removes the stale files of
-    // dead nodes, which two threads must not do at once.
+    // Opening one thread at a time: each node's opening removes the stale files of dead nodes,
+    // which two threads must not do at once, and the services open faster one after the other.
     let opening = std::sync::Mutex::new(());
     let results = std::thread::scope(|scope| {
         let handles: Vec<_> = shares
@@ -225,8 +225,9 @@ fn serve_share(
         status_flags,
         thread: k,
     };
-    // Every topic is open: the next thread may open its own, and (once all have) systemd hears
-    // READY.
+    // Every topic is open: the next thread may open its own (one at a time: measured with
+    // 1,000 WECs, two threads creating iceoryx2 services side by side took over ten times
+    // longer than one after the other), and once all have, systemd hears READY.
     let serving = move || {
         drop(guard);
         let _ = opened.send(());

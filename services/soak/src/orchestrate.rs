@@ -106,6 +106,9 @@ pub struct SoakArgs {
     /// paper's random-walk EKF.
     #[arg(long, value_name = "FILE")]
     pub estimator_config: Option<PathBuf>,
+    /// The estimator publishes no forecasts (`wec-estimator --no-forecast`).
+    #[arg(long)]
+    pub no_forecast: bool,
     /// Threads of the estimator (`wec-estimator --threads`).
     #[arg(long, default_value_t = 1)]
     pub threads: u32,
@@ -213,8 +216,26 @@ fn log_buckets(h: &hdrhistogram::Histogram<u64>) -> Vec<Bucket> {
         .collect()
 }
 
-/// The estimator's heartbeats, latest per WEC.
+/// Most WECs whose heartbeats the harness reads; above it, an even sample of them. Each
+/// subscription is a shared-memory connection, i.e. a file descriptor in the estimator too,
+/// and at 1,000 WECs the estimator's are close to the usual hard limit of 20,000.
+const MAX_HEARTBEAT_WECS: u32 = 250;
+
+/// The WECs whose heartbeats the harness reads: all of `0..wecs`, or an even sample of
+/// [`MAX_HEARTBEAT_WECS`] of them (always WEC 0).
+fn heartbeat_ids(wecs: u32) -> Vec<u32> {
+    if wecs <= MAX_HEARTBEAT_WECS {
+        (0..wecs).collect()
+    } else {
+        (0..MAX_HEARTBEAT_WECS)
+            .map(|i| (u64::from(i) * u64::from(wecs) / u64::from(MAX_HEARTBEAT_WECS)) as u32)
+            .collect()
+    }
+}
+
+/// The estimator's heartbeats, latest per WEC read ([`heartbeat_ids`]; `None` for the others).
 struct Heartbeats {
+    ids: Vec<u32>,
     subs: Vec<TopicSubscriber<EstimatorStatus>>,
     last: Vec<Option<EstimatorStatus>>,
     rt_degraded: bool,
@@ -223,7 +244,8 @@ struct Heartbeats {
 impl Heartbeats {
     fn drain(&mut self) -> anyhow::Result<bool> {
         let mut any = false;
-        for (sub, last) in self.subs.iter().zip(self.last.iter_mut()) {
+        for (sub, &id) in self.subs.iter().zip(&self.ids) {
+            let last = &mut self.last[id as usize];
             while let Some(s) = sub.try_recv()? {
                 self.rt_degraded |= s.flags & STATUS_RT_DEGRADED != 0;
                 *last = Some(s);
@@ -429,13 +451,16 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     let a = &plan.args;
     let s = |x: &str| x.to_string();
     let node = open_node(&plan.prefix, "wec-soak")?;
+    let ids = heartbeat_ids(a.wecs);
     let mut heartbeats = Heartbeats {
         // Polled once a second: no listeners (a socket each) needed.
-        subs: (0..a.wecs)
-            .map(|id| {
+        subs: ids
+            .iter()
+            .map(|&id| {
                 TopicSubscriber::open_without_listener(&node, &status_service(id, FilterKind::Ekf))
             })
             .collect::<Result<Vec<_>, _>>()?,
+        ids,
         last: vec![None; a.wecs as usize],
         rt_degraded: false,
     };
@@ -462,6 +487,9 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     );
     flag_values(&mut est_args, "--cpu", a.cpu_estimator);
     flag_values(&mut est_args, "--fifo", a.fifo);
+    if a.no_forecast {
+        est_args.push(s("--no-forecast"));
+    }
     let estimator_cmd = if plan.relay {
         let mut relay_args = role_args(plan, "relay", a.cpu_estimator);
         relay_args.extend([s("--wake"), a.wake.clone()]);
@@ -473,7 +501,13 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     let mut probe_args = role_args(plan, "probe", a.cpu_probe);
     probe_args.extend([s("--out"), plan.probe_json.display().to_string()]);
     let mut probe = Child::start("probe", command(&plan.me, &probe_args), &a.out)?;
-    wait_until_ready(&mut heartbeats, &mut estimator, &mut probe, shutdown)?;
+    wait_until_ready(
+        &mut heartbeats,
+        &mut estimator,
+        &mut probe,
+        a.wecs,
+        shutdown,
+    )?;
     let load_start = procstat::load_average().unwrap_or(0.0);
 
     let duration = format!("{}", a.duration);
@@ -556,17 +590,23 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     })
 }
 
-/// How long the estimator and the probe may take to come up.
-const READY_TIMEOUT_NS: u64 = 30_000_000_000;
+/// How long the estimator and the probe may take to come up: 30 s, and 150 ms more per WEC
+/// (creating a WEC's services and ports takes tens of milliseconds, most of it sizing and
+/// initialising the publishers' shared memory).
+fn ready_timeout_ns(wecs: u32) -> u64 {
+    30_000_000_000 + u64::from(wecs) * 150_000_000
+}
 
 /// Waits for the estimator's first heartbeat and the probe's `ready`, failing if either exits.
 fn wait_until_ready(
     heartbeats: &mut Heartbeats,
     estimator: &mut Child,
     probe: &mut Child,
+    wecs: u32,
     shutdown: &Shutdown,
 ) -> anyhow::Result<()> {
-    let deadline = monotonic_ns() + READY_TIMEOUT_NS;
+    let timeout_ns = ready_timeout_ns(wecs);
+    let deadline = monotonic_ns() + timeout_ns;
     let (mut estimator_up, mut probe_up) = (false, false);
     while !(estimator_up && probe_up) {
         estimator_up |= heartbeats.drain()?;
@@ -585,8 +625,9 @@ fn wait_until_ready(
         }
         if monotonic_ns() > deadline {
             bail!(
-                "not up within 30 s (estimator heartbeat: {estimator_up}, probe ready: \
+                "not up within {} s (estimator heartbeat: {estimator_up}, probe ready: \
                  {probe_up}): {}\n{}",
+                timeout_ns / 1_000_000_000,
                 estimator.log_tail(5),
                 probe.log_tail(5)
             );
@@ -908,10 +949,15 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
             estimator: if plan.relay {
                 "bare relay (the floor)".to_string()
             } else {
-                a.estimator_config.as_ref().map_or_else(
+                let file = a.estimator_config.as_ref().map_or_else(
                     || "built-in config/estimator.toml".to_string(),
                     |p| p.display().to_string(),
-                )
+                );
+                if a.no_forecast {
+                    format!("{file}, no forecast")
+                } else {
+                    file
+                }
             },
             threads: a.threads,
             wake: a.wake.clone(),

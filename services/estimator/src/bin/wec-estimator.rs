@@ -63,6 +63,11 @@ struct Args {
     /// for all WECs, from the publisher) or `per-topic` (each WEC's own notifications).
     #[arg(long, value_enum)]
     wake: Option<WakeArg>,
+    /// Publish no f_ex forecasts (`[forecast] enabled = false`): a WEC then holds 17 file
+    /// descriptors instead of 24, which on a machine whose hard open-file limit is 20,000 is
+    /// the difference between 800 and 1,000 WECs.
+    #[arg(long)]
+    no_forecast: bool,
     /// Threads to spread the WECs over, overriding `daemon.threads`; thread k is pinned to CPU
     /// `--cpu + k` (or k) where permitted.
     #[arg(long, value_name = "N")]
@@ -134,6 +139,9 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
             WakeArg::Tick => Wake::Tick,
             WakeArg::PerTopic => Wake::PerTopic,
         };
+    }
+    if args.no_forecast {
+        estimator.forecast.enabled = false;
     }
     if let Some(n) = args.threads {
         estimator.daemon.threads = n;

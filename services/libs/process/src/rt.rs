@@ -93,13 +93,20 @@ pub fn available_cpus() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// Raises the soft limit of open files to the hard limit, and returns the new soft limit.
+/// Raises the limit of open files as far as permitted and returns the new soft limit: the hard
+/// limit itself up to the kernel's `fs.nr_open` where the process may (root, or
+/// `CAP_SYS_RESOURCE`), then the soft limit to the hard one.
 ///
-/// Every iceoryx2 port and service holds file descriptors (shared-memory segments, sockets of
-/// listeners), a dozen or more per WEC in the estimator: with hundreds of WECs the usual soft
-/// limit of 1,024 is too low, so every process that serves many WECs raises it first.
+/// Every iceoryx2 port and service holds file descriptors (shared-memory segments, port tags,
+/// static configurations, listeners' sockets): the estimator holds about 24 per WEC with the
+/// forecast on, so 1,000 WECs need more than the usual hard limit of 20,000, and the usual
+/// soft limit of 1,024 is too low for 50. Every process that serves many WECs raises it first.
 pub fn raise_open_file_limit() -> Result<u64> {
-    let op = || "setrlimit(RLIMIT_NOFILE, hard limit)".to_string();
+    let op = || "setrlimit(RLIMIT_NOFILE)".to_string();
+    let nr_open: u64 = std::fs::read_to_string("/proc/sys/fs/nr_open")
+        .ok()
+        .and_then(|t| t.trim().parse().ok())
+        .unwrap_or(0);
     // SAFETY: getrlimit/setrlimit are given a valid, initialized rlimit.
     unsafe {
         let mut lim = libc::rlimit {
@@ -108,6 +115,16 @@ pub fn raise_open_file_limit() -> Result<u64> {
         };
         if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) != 0 {
             return Err(os_error(op()));
+        }
+        if nr_open > lim.rlim_max {
+            let wider = libc::rlimit {
+                rlim_cur: nr_open,
+                rlim_max: nr_open,
+            };
+            // Refused without the privilege: the hard limit stays.
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &wider) == 0 {
+                return Ok(nr_open);
+            }
         }
         if lim.rlim_cur < lim.rlim_max {
             lim.rlim_cur = lim.rlim_max;
@@ -145,7 +162,7 @@ mod tests {
     }
 
     #[test]
-    fn the_open_file_limit_is_raised_to_the_hard_limit() {
+    fn the_open_file_limit_is_raised_to_the_hard_limit_or_beyond() {
         let soft = raise_open_file_limit().unwrap();
         let mut lim = libc::rlimit {
             rlim_cur: 0,
@@ -154,6 +171,8 @@ mod tests {
         // SAFETY: a valid rlimit to fill.
         assert_eq!(unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) }, 0);
         assert_eq!((lim.rlim_cur, soft), (lim.rlim_max, lim.rlim_max));
+        // a second call keeps what the first reached
+        assert_eq!(raise_open_file_limit().unwrap(), soft);
         assert!(available_cpus() >= 1);
     }
 }
