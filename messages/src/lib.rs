@@ -29,6 +29,7 @@ use core::str::FromStr;
 #[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 
+pub mod frame;
 pub mod seq;
 pub use seq::{SeqEvent, SeqTracker};
 

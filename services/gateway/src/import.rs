@@ -1,0 +1,260 @@
+//! Import: Zenoh keys -> iceoryx2 services of this deployment.
+//!
+//! One Zenoh subscriber per import pattern (remote samples only, so a gateway never imports
+//! its own exports) hands each sample to the importer thread through a bounded queue. Each
+//! sample is checked — key of the contract, WEC served, frame well formed, type and version
+//! known, the key's payload type, the payload's WEC id — then published on the local topic of
+//! the key's name, opened on its first valid sample. Rejected samples are counted by reason,
+//! never logged one by one (the first of each reason is logged once).
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::time::{Duration, Instant};
+
+use wec_messages::frame::{Payload, PayloadKind, decode, frame_kind};
+use wec_messages::{
+    Estimate, EstimatorStatus, ExcitationForecast, PlantTruth, PtoCommand, SensorSample,
+};
+use wec_transport::{IpcNode, Shutdown, Topic, TopicPublisher, open_node};
+use zenoh::Wait;
+use zenoh::sample::{Locality, Sample};
+
+use crate::config::{Direction, GatewayConfig};
+use crate::counters::{Counters, Reject};
+use crate::pattern::parse_service;
+use crate::{GatewayError, Result};
+
+/// Why an accepted frame was not published.
+enum Outcome {
+    Published,
+    Rejected(Reject),
+    Dropped,
+}
+
+trait ImportPort {
+    /// Decodes `frame` (its kind already checked), checks its WEC id, publishes it.
+    fn publish(&self, frame: &[u8], key_wec: u32) -> Outcome;
+}
+
+struct Port<T: Topic + Payload> {
+    publisher: TopicPublisher<T>,
+}
+
+impl<T: Topic + Payload> ImportPort for Port<T> {
+    #[inline]
+    fn publish(&self, frame: &[u8], key_wec: u32) -> Outcome {
+        let value: T = match decode(frame) {
+            Ok(v) => v,
+            Err(e) => return Outcome::Rejected(e.into()),
+        };
+        if value.wec_id() != key_wec {
+            return Outcome::Rejected(Reject::KeyWecMismatch);
+        }
+        match self.publisher.send(&value) {
+            Ok(()) => Outcome::Published,
+            Err(_) => Outcome::Dropped,
+        }
+    }
+}
+
+fn open_port<T: Topic + Payload>(node: &IpcNode, service: &str) -> Result<Box<dyn ImportPort>> {
+    Ok(Box::new(Port {
+        publisher: TopicPublisher::<T>::open(node, service)?,
+    }))
+}
+
+fn open_any(node: &IpcNode, service: &str, kind: PayloadKind) -> Result<Box<dyn ImportPort>> {
+    match kind {
+        PayloadKind::SensorSample => open_port::<SensorSample>(node, service),
+        PayloadKind::PlantTruth => open_port::<PlantTruth>(node, service),
+        PayloadKind::Estimate => open_port::<Estimate>(node, service),
+        PayloadKind::EstimatorStatus => open_port::<EstimatorStatus>(node, service),
+        PayloadKind::PtoCommand => open_port::<PtoCommand>(node, service),
+        PayloadKind::ExcitationForecast => open_port::<ExcitationForecast>(node, service),
+    }
+}
+
+/// The checks and the local publishers of the import side, independent of Zenoh (the unit
+/// tests feed it keys and byte slices).
+pub struct Importer<'a> {
+    config: &'a GatewayConfig,
+    counters: &'a Counters,
+    node: IpcNode,
+    /// `None`: opening failed; retried after `discovery_interval`.
+    ports: HashMap<String, Option<Box<dyn ImportPort>>>,
+    logged: u32,
+    last_retry: Instant,
+}
+
+impl<'a> Importer<'a> {
+    /// An importer publishing into `config.prefix`.
+    pub fn new(config: &'a GatewayConfig, counters: &'a Counters) -> Result<Self> {
+        Ok(Self {
+            config,
+            counters,
+            node: open_node(&config.prefix, "wec-gateway-import")?,
+            ports: HashMap::new(),
+            logged: 0,
+            last_retry: Instant::now(),
+        })
+    }
+
+    fn reject(&mut self, why: Reject, key: &str, detail: &dyn std::fmt::Display) {
+        self.counters.reject(why);
+        let bit = 1u32 << (why as u32);
+        if self.logged & bit == 0 {
+            self.logged |= bit;
+            tracing::warn!(
+                key,
+                reason = why.name(),
+                "rejected a Zenoh sample ({detail}); further `{}` rejections are only counted",
+                why.name()
+            );
+        }
+    }
+
+    /// Handles one Zenoh sample of key `key` carrying `frame`. Never panics; allocates only
+    /// for the first sample of a topic (its name and its publisher).
+    pub fn handle(&mut self, key: &str, frame: &[u8]) {
+        let Some(service) = self.config.service_of(key) else {
+            return self.reject(Reject::BadKey, key, &"outside the key prefix");
+        };
+        let Some(topic) = parse_service(service) else {
+            return self.reject(Reject::BadKey, key, &"not a topic of the wire contract");
+        };
+        if !self.config.serves(topic.wec_id) {
+            return self.reject(
+                Reject::WecNotServed,
+                key,
+                &format_args!("WEC {} is not in --wec-ids", topic.wec_id),
+            );
+        }
+        let kind = match frame_kind(frame) {
+            Ok(kind) => kind,
+            Err(e) => return self.reject(e.into(), key, &e),
+        };
+        if kind != topic.kind {
+            return self.reject(
+                Reject::KeyTypeMismatch,
+                key,
+                &format_args!("the key's topic carries {}, the frame {kind}", topic.kind),
+            );
+        }
+        if !self.ports.contains_key(service) {
+            if self.ports.len() >= self.config.max_topics {
+                return self.reject(
+                    Reject::TooManyTopics,
+                    key,
+                    &format_args!("gateway.max_topics = {}", self.config.max_topics),
+                );
+            }
+            let port = match open_any(&self.node, service, kind) {
+                Ok(p) => {
+                    tracing::info!(service, key, payload = kind.type_name(), "importing {service}");
+                    Counters::add(&self.counters.import_topics, 1);
+                    Some(p)
+                }
+                Err(e) => {
+                    tracing::warn!(service, "cannot publish {service}: {e}");
+                    None
+                }
+            };
+            self.ports.insert(service.to_owned(), port);
+        }
+        let outcome = match self.ports.get(service) {
+            Some(Some(port)) => port.publish(frame, topic.wec_id),
+            _ => Outcome::Dropped,
+        };
+        match outcome {
+            Outcome::Published => Counters::add(&self.counters.imported, 1),
+            Outcome::Dropped => Counters::add(&self.counters.import_dropped, 1),
+            Outcome::Rejected(why) => self.reject(
+                why,
+                key,
+                &format_args!("payload wec_id differs from the key's {}", topic.wec_id),
+            ),
+        }
+    }
+
+    /// Forgets the topics that could not be opened, so their next sample tries again (called
+    /// once per `discovery_interval`).
+    pub fn retry_failed(&mut self) {
+        if self.last_retry.elapsed() >= self.config.discovery_interval {
+            self.last_retry = Instant::now();
+            self.ports.retain(|_, p| p.is_some());
+        }
+    }
+}
+
+/// Declares the Zenoh subscribers of the import routes; their samples go to the returned
+/// queue. Keep the subscribers: dropping one undeclares it.
+pub fn subscribe(
+    config: &GatewayConfig,
+    session: &zenoh::Session,
+    counters: Arc<Counters>,
+) -> Result<(Vec<zenoh::pubsub::Subscriber<()>>, Receiver<Sample>)> {
+    let (tx, rx): (SyncSender<Sample>, Receiver<Sample>) = sync_channel(config.import_queue);
+    let mut subs = Vec::new();
+    for r in config
+        .routes
+        .iter()
+        .filter(|r| r.direction == Direction::Import)
+    {
+        let key = config.key_of(r.pattern.as_str());
+        let tx = tx.clone();
+        let counters = counters.clone();
+        let sub = session
+            .declare_subscriber(key.clone())
+            .allowed_origin(Locality::Remote)
+            .callback(move |sample| {
+                // a full queue waits (back-pressure on the link) instead of dropping;
+                // a closed one (shutting down) drops
+                if let Err(TrySendError::Full(sample)) = tx.try_send(sample) {
+                    if tx.send(sample).is_err() {
+                        Counters::add(&counters.import_dropped, 1);
+                    }
+                }
+            })
+            .wait()
+            .map_err(|e| GatewayError::Zenoh {
+                what: format!("declaring the subscriber of `{key}`"),
+                message: e.to_string(),
+            })?;
+        tracing::info!(key, "subscribed to Zenoh key expression {key}");
+        subs.push(sub);
+    }
+    Ok((subs, rx))
+}
+
+/// Runs the importer on this thread until `shutdown`.
+pub fn run_import(
+    config: &GatewayConfig,
+    rx: Receiver<Sample>,
+    counters: &Counters,
+    shutdown: &Shutdown,
+) -> Result<()> {
+    let mut importer = Importer::new(config, counters)?;
+    while !shutdown.requested() {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(sample) => {
+                handle_sample(&mut importer, &sample);
+                // drain what else is queued without blocking
+                while let Ok(sample) = rx.try_recv() {
+                    handle_sample(&mut importer, &sample);
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        importer.retry_failed();
+    }
+    Ok(())
+}
+
+#[inline]
+fn handle_sample(importer: &mut Importer<'_>, sample: &Sample) {
+    // contiguous payloads are borrowed; a payload Zenoh received in fragments is copied
+    let bytes = sample.payload().to_bytes();
+    importer.handle(sample.key_expr().as_str(), &bytes);
+}
