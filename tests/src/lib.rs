@@ -36,6 +36,8 @@ pub struct Deployment {
     /// Scratch directory for logs and records.
     pub dir: PathBuf,
     children: Vec<Child>,
+    /// Further prefixes of this test (other "hosts"), cleaned up with the first.
+    extra_prefixes: Vec<String>,
     _serial: MutexGuard<'static, ()>,
 }
 
@@ -53,8 +55,28 @@ impl Deployment {
             prefix,
             dir,
             children: Vec::new(),
+            extra_prefixes: Vec::new(),
             _serial: serial,
         }
+    }
+
+    /// A second (third, ...) iceoryx2 prefix of this test: another deployment standing for
+    /// another host. Start processes in it with [`start_in`](Self::start_in); its files are
+    /// removed with the test's.
+    pub fn extra_prefix(&mut self) -> String {
+        // `wt<pid>x<n>b<k>_`: neither starts with the other (iceoryx2 finds a deployment's
+        // files by their prefix)
+        let base = self.prefix.trim_end_matches('_');
+        let prefix = format!("{base}b{}_", self.extra_prefixes.len() + 1);
+        self.extra_prefixes.push(prefix.clone());
+        prefix
+    }
+
+    /// As [`start`](Self::start), in deployment `prefix` (one of [`extra_prefix`](Self::extra_prefix)).
+    pub fn start_in(&mut self, prefix: &str, label: &str, name: &str, args: &[&str]) -> u32 {
+        let mut cmd = Command::new(bin(name));
+        cmd.args(args).args(["--prefix", prefix]);
+        self.spawn(label, cmd)
     }
 
     /// A path in the scratch directory.
@@ -177,8 +199,10 @@ impl Drop for Deployment {
     fn drop(&mut self) {
         // Dropping a Child kills it if it still runs.
         self.children.clear();
-        let _ = wec_transport::cleanup_dead_nodes(&self.prefix);
-        let _ = wec_transport::remove_prefix_files(&self.prefix);
+        for prefix in std::iter::once(&self.prefix).chain(&self.extra_prefixes) {
+            let _ = wec_transport::cleanup_dead_nodes(prefix);
+            let _ = wec_transport::remove_prefix_files(prefix);
+        }
         if !std::thread::panicking() {
             let _ = std::fs::remove_dir_all(&self.dir);
         }

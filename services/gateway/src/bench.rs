@@ -147,6 +147,12 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
             break;
         }
         if k == warm {
+            for g in [&mut export, &mut import] {
+                if !g.running() {
+                    stop_rx.request();
+                    bail!("the {} gateway exited: {}", g.label(), g.log_tail(5));
+                }
+            }
             window.0.store(true, Ordering::Relaxed);
             measure_start = Instant::now();
         }
