@@ -203,7 +203,9 @@ impl PayloadKind {
 
     /// The kind whose type id this is, whatever its version.
     pub fn from_type_id(type_id: u32) -> Option<PayloadKind> {
-        PayloadKind::ALL.into_iter().find(|k| k.type_id() == type_id)
+        PayloadKind::ALL
+            .into_iter()
+            .find(|k| k.type_id() == type_id)
     }
 }
 
@@ -265,7 +267,9 @@ pub enum FrameError {
         found: u16,
     },
     /// The header's length does not match the bytes that follow it.
-    #[error("frame length mismatch: the header announces {declared} payload bytes, {actual} follow")]
+    #[error(
+        "frame length mismatch: the header announces {declared} payload bytes, {actual} follow"
+    )]
     LengthMismatch {
         /// `payload_len` of the header.
         declared: u32,
@@ -354,7 +358,8 @@ pub fn decode_header(frame: &[u8]) -> Result<FrameHeader, FrameError> {
         return Err(FrameError::TooShort { len: frame.len() });
     }
     let u16_at = |i: usize| u16::from_le_bytes([frame[i], frame[i + 1]]);
-    let u32_at = |i: usize| u32::from_le_bytes([frame[i], frame[i + 1], frame[i + 2], frame[i + 3]]);
+    let u32_at =
+        |i: usize| u32::from_le_bytes([frame[i], frame[i + 1], frame[i + 2], frame[i + 3]]);
     let magic = u32_at(0);
     if magic != FRAME_MAGIC {
         return Err(FrameError::BadMagic { found: magic });
@@ -452,7 +457,10 @@ mod tests {
         assert_eq!(fnv1a32(b"", 0), 0x811c_9dc5);
         assert_eq!(fnv1a32(b"a", 1), 0xe40c_292c);
         assert_eq!(type_id_of("wec::Estimate.v1"), type_id_of("wec::Estimate"));
-        assert_eq!(type_id_of("wec::Estimate.v1"), type_id_of("wec::Estimate.v7"));
+        assert_eq!(
+            type_id_of("wec::Estimate.v1"),
+            type_id_of("wec::Estimate.v7")
+        );
         assert_eq!(type_version_of("wec::PlantTruth.v2"), 2);
         assert_eq!(type_version_of("wec::X.v12"), 12);
         assert_eq!(type_version_of("wec::X"), 0);
@@ -506,7 +514,10 @@ mod tests {
             f64::from_le_bytes(f[16 + 40..16 + 48].try_into().unwrap()),
             -1.5
         );
-        assert_eq!(u32::from_le_bytes(f[16 + 104..16 + 108].try_into().unwrap()), 7);
+        assert_eq!(
+            u32::from_le_bytes(f[16 + 104..16 + 108].try_into().unwrap()),
+            7
+        );
         assert_eq!(decode::<Estimate>(&f), Ok(e));
         assert_eq!(frame_kind(&f), Ok(PayloadKind::Estimate));
     }
@@ -591,7 +602,10 @@ mod tests {
         );
         // error messages name what is wrong
         let msg = decode::<Estimate>(&bad).unwrap_err().to_string();
-        assert!(msg.contains("wec::Estimate.v1") && msg.contains("112"), "{msg}");
+        assert!(
+            msg.contains("wec::Estimate.v1") && msg.contains("112"),
+            "{msg}"
+        );
     }
 
     fn round_trip<T: Payload + PartialEq + fmt::Debug>(value: T) {

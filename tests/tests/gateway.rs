@@ -107,7 +107,12 @@ fn same(a: &Estimate, b: &Estimate) -> bool {
 
 /// Publishes [`estimate`]s of `wecs` in `prefix` at `rate_hz` until `stop`; returns the count
 /// of ticks sent.
-fn spawn_publisher(prefix: &str, wecs: u32, rate_hz: u64, stop: Arc<AtomicBool>) -> JoinHandle<u64> {
+fn spawn_publisher(
+    prefix: &str,
+    wecs: u32,
+    rate_hz: u64,
+    stop: Arc<AtomicBool>,
+) -> JoinHandle<u64> {
     let prefix = prefix.to_owned();
     std::thread::spawn(move || {
         let node = open_node(&prefix, "test_publisher").expect("node");
@@ -179,7 +184,11 @@ fn estimates_of_a_daemon_in_a_reach_b_through_two_gateways_none_lost_equal_to_we
     let seconds = if long_runs() { 20 } else { 3 };
     let (rec_a, rec_b) = (d.path("a.csv"), d.path("b.csv"));
 
-    d.start("estimator", "wec-estimator", &["--wec-ids", "0", "--filter", "ekf"]);
+    d.start(
+        "estimator",
+        "wec-estimator",
+        &["--wec-ids", "0", "--filter", "ekf"],
+    );
     assert!(
         d.wait_for_log("estimator", "estimator running", START),
         "{}",
@@ -198,9 +207,18 @@ fn estimates_of_a_daemon_in_a_reach_b_through_two_gateways_none_lost_equal_to_we
         ]
     };
     let ra = record(&rec_a);
-    d.start("rec-a", "wec-record", &ra.iter().map(String::as_str).collect::<Vec<_>>());
+    d.start(
+        "rec-a",
+        "wec-record",
+        &ra.iter().map(String::as_str).collect::<Vec<_>>(),
+    );
     let rb = record(&rec_b);
-    d.start_in(&b, "rec-b", "wec-record", &rb.iter().map(String::as_str).collect::<Vec<_>>());
+    d.start_in(
+        &b,
+        "rec-b",
+        "wec-record",
+        &rb.iter().map(String::as_str).collect::<Vec<_>>(),
+    );
     for r in ["rec-a", "rec-b"] {
         assert!(d.wait_for_log(r, RECORDER_READY, START), "{}", d.log(r));
     }
@@ -219,7 +237,11 @@ fn estimates_of_a_daemon_in_a_reach_b_through_two_gateways_none_lost_equal_to_we
     );
     // the exporter found the daemon's topic and B's subscription reached it
     assert!(
-        d.wait_for_log("gw-a", "wec/0/estimate/ekf: matched by a Zenoh subscriber", START),
+        d.wait_for_log(
+            "gw-a",
+            "wec/0/estimate/ekf: matched by a Zenoh subscriber",
+            START
+        ),
         "{}\n{}",
         d.log("gw-a"),
         d.log("gw-b")
@@ -229,7 +251,16 @@ fn estimates_of_a_daemon_in_a_reach_b_through_two_gateways_none_lost_equal_to_we
     d.start(
         "plant",
         "wec-sim",
-        &["run", "--scenario", "s1", "--duration", &duration, "--speed", "1", "--no-truth"],
+        &[
+            "run",
+            "--scenario",
+            "s1",
+            "--duration",
+            &duration,
+            "--speed",
+            "1",
+            "--no-truth",
+        ],
     );
     d.expect_success("plant", START + Duration::from_secs(seconds));
     let n = seconds * 1000;
@@ -328,7 +359,10 @@ fn bad_zenoh_samples_are_rejected_and_counted_and_the_good_ones_go_through() {
     unknown[8..12].copy_from_slice(&0xdead_beef_u32.to_le_bytes());
     put(key0, unknown);
     // not a frame at all
-    put(key0, b"hello, gateway, this is not a frame of the wire contract".to_vec());
+    put(
+        key0,
+        b"hello, gateway, this is not a frame of the wire contract".to_vec(),
+    );
     // a key for a WEC the deployment does not serve
     put("wec/5/estimate/ekf", frame(&estimate(5, 0)));
     // the key's topic carries estimates, the frame is a sensor sample
@@ -343,7 +377,8 @@ fn bad_zenoh_samples_are_rejected_and_counted_and_the_good_ones_go_through() {
         good.put(frame(&estimate(0, seq))).wait().unwrap();
     }
     assert!(
-        wait_until(Duration::from_secs(20), || count.load(Ordering::Relaxed) >= n),
+        wait_until(Duration::from_secs(20), || count.load(Ordering::Relaxed)
+            >= n),
         "only {} of {n} good samples arrived\n{}",
         count.load(Ordering::Relaxed),
         d.log("gw-b")
@@ -370,7 +405,10 @@ fn bad_zenoh_samples_are_rejected_and_counted_and_the_good_ones_go_through() {
     assert_eq!(s["rejected_bad_key"], 1, "{s:?}");
     assert_eq!(s["rejected"], 10, "{s:?}");
     let log = d.stderr("gw-b");
-    assert!(log.contains("reason=\"wrong_size\"") || log.contains("reason=wrong_size"), "{log}");
+    assert!(
+        log.contains("reason=\"wrong_size\"") || log.contains("reason=wrong_size"),
+        "{log}"
+    );
     assert!(!log.contains("panicked"), "{log}");
     // the frame header is what README.md says
     assert_eq!(&valid[..4], b"WECF");
@@ -532,14 +570,19 @@ fn a_bad_configuration_file_exits_2_naming_the_file_the_key_and_the_value() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("gateway.toml") && err.contains("zenoh.listen[0]") && err.contains("tcp/127.0.0.1"),
+        err.contains("gateway.toml")
+            && err.contains("zenoh.listen[0]")
+            && err.contains("tcp/127.0.0.1"),
         "{err}"
     );
     std::fs::write(&file, "[zenoh]\nscouting = \"yes\"\n").unwrap();
     let out = run(&file);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("gateway.toml") && err.contains("scouting"), "{err}");
+    assert!(
+        err.contains("gateway.toml") && err.contains("scouting"),
+        "{err}"
+    );
     // the shipped file is valid (it would listen on 7447: only parse it here)
     let shipped = workspace_dir().join("config/gateway.toml");
     assert!(shipped.exists());

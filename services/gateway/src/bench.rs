@@ -99,7 +99,11 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     let shutdown = Shutdown::install()?;
     let pid = std::process::id();
     let (pa, pb) = (format!("wgb{pid}a_"), format!("wgb{pid}b_"));
-    let port = if args.port == 0 { free_port()? } else { args.port };
+    let port = if args.port == 0 {
+        free_port()?
+    } else {
+        args.port
+    };
     let dir = std::env::temp_dir().join(format!("wec-gateway-bench-{pid}"));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let exe = std::env::current_exe().context("locating wec-gateway")?;
@@ -112,8 +116,18 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
         Child::start(label, cmd, &dir).with_context(|| format!("starting the {label} gateway"))
     };
     let pattern = "wec/*/estimate/ekf";
-    let mut export = gateway("export", &pa, ["--export", pattern], ["--listen", &endpoint])?;
-    let mut import = gateway("import", &pb, ["--import", pattern], ["--connect", &endpoint])?;
+    let mut export = gateway(
+        "export",
+        &pa,
+        ["--export", pattern],
+        ["--listen", &endpoint],
+    )?;
+    let mut import = gateway(
+        "import",
+        &pb,
+        ["--import", pattern],
+        ["--connect", &endpoint],
+    )?;
 
     let window = Arc::new((AtomicBool::new(false), std::sync::Mutex::new((0u64, 0u64))));
     let stop_rx = Shutdown::new();
@@ -177,7 +191,9 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     let direct = direct
         .join()
         .map_err(|_| anyhow::anyhow!("receiver panicked"))??;
-    let hop = hop.join().map_err(|_| anyhow::anyhow!("receiver panicked"))??;
+    let hop = hop
+        .join()
+        .map_err(|_| anyhow::anyhow!("receiver panicked"))??;
     drop(pubs);
     drop(node);
     let grace = Duration::from_secs(10);

@@ -262,9 +262,11 @@ fn check_endpoint(origin: &str, key: &str, value: &str) -> Result<(), ConfigErro
         value: format!("\"{value}\""),
         rule,
     };
-    value
-        .parse::<zenoh::config::EndPoint>()
-        .map_err(|e| invalid(format!("not a Zenoh endpoint like `tcp/127.0.0.1:7447`: {e}")))?;
+    value.parse::<zenoh::config::EndPoint>().map_err(|e| {
+        invalid(format!(
+            "not a Zenoh endpoint like `tcp/127.0.0.1:7447`: {e}"
+        ))
+    })?;
     // Zenoh checks a TCP address only when it listens or connects: check the port now.
     if let Some(rest) = value.strip_prefix("tcp/") {
         let address = rest.split(['?', '#']).next().unwrap_or("");
@@ -291,13 +293,11 @@ impl GatewayConfig {
             None => ("built-in defaults".to_owned(), GatewayFile::default()),
         };
         let cl = "command line";
-        let invalid = |origin: &str, key: String, value: String, rule: &str| {
-            ConfigError::Invalid {
-                origin: origin.to_owned(),
-                key,
-                value,
-                rule: rule.to_owned(),
-            }
+        let invalid = |origin: &str, key: String, value: String, rule: &str| ConfigError::Invalid {
+            origin: origin.to_owned(),
+            key,
+            value,
+            rule: rule.to_owned(),
         };
         let mut zenoh = file.zenoh.clone();
         if let Some(mode) = cli.mode {
@@ -406,9 +406,8 @@ impl GatewayConfig {
                 ("--import", &cli.import, Direction::Import),
             ] {
                 for p in list {
-                    let pattern = TopicPattern::parse(p).map_err(|e| {
-                        invalid(cl, flag.into(), format!("\"{p}\""), e.rule)
-                    })?;
+                    let pattern = TopicPattern::parse(p)
+                        .map_err(|e| invalid(cl, flag.into(), format!("\"{p}\""), e.rule))?;
                     routes.push(Route { pattern, direction });
                 }
             }
@@ -440,14 +439,20 @@ impl GatewayConfig {
                 }
             }
         }
-        let wec_ids = match &cli.wec_ids {
-            None => None,
-            Some(text) => Some(parse_wec_ids(text).map_err(|rule| {
-                invalid(cl, "--wec-ids".into(), format!("\"{text}\""), &rule)
-            })?),
-        };
+        let wec_ids =
+            match &cli.wec_ids {
+                None => None,
+                Some(text) => Some(parse_wec_ids(text).map_err(|rule| {
+                    invalid(cl, "--wec-ids".into(), format!("\"{text}\""), &rule)
+                })?),
+            };
         wec_transport::iceoryx_config(&cli.prefix).map_err(|e| {
-            invalid(cl, "--prefix".into(), format!("\"{}\"", cli.prefix), &e.to_string())
+            invalid(
+                cl,
+                "--prefix".into(),
+                format!("\"{}\"", cli.prefix),
+                &e.to_string(),
+            )
         })?;
         Ok(GatewayConfig {
             prefix: cli.prefix.clone(),
@@ -581,25 +586,44 @@ mod tests {
     #[test]
     fn errors_name_the_file_the_key_and_the_value() {
         let msg = |text: &str| file(text).unwrap_err().to_string();
-        let m = msg("[zenoh]\nlisten = [\"tcp/127.0.0.1\"]\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"");
-        assert!(m.contains("gateway.toml") && m.contains("zenoh.listen[0]") && m.contains("tcp/127.0.0.1"), "{m}");
+        let m = msg(
+            "[zenoh]\nlisten = [\"tcp/127.0.0.1\"]\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"",
+        );
+        assert!(
+            m.contains("gateway.toml")
+                && m.contains("zenoh.listen[0]")
+                && m.contains("tcp/127.0.0.1"),
+            "{m}"
+        );
         let m = msg("[zenoh]\nlisen = []");
         assert!(m.contains("gateway.toml") && m.contains("lisen"), "{m}");
         let m = msg("[zenoh]\nmode = \"router\"");
         assert!(m.contains("router"), "{m}");
         let m = msg("[[route]]\npattern = \"wec//x\"\ndirection = \"export\"");
-        assert!(m.contains("route[0].pattern") && m.contains("wec//x"), "{m}");
+        assert!(
+            m.contains("route[0].pattern") && m.contains("wec//x"),
+            "{m}"
+        );
         let m = msg("[[route]]\npattern = \"wec/*/x\"\ndirection = \"sideways\"");
         assert!(m.contains("sideways"), "{m}");
         let m = msg("");
         assert!(m.contains("no topic to carry"), "{m}");
-        let m = msg("[gateway]\nstats_interval_s = -1\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"");
-        assert!(m.contains("gateway.stats_interval_s") && m.contains("-1"), "{m}");
-        let m = msg("[[route]]\npattern=\"wec/*/estimate/*\"\ndirection=\"export\"\n[[route]]\npattern=\"wec/1/**\"\ndirection=\"import\"");
+        let m = msg(
+            "[gateway]\nstats_interval_s = -1\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"",
+        );
+        assert!(
+            m.contains("gateway.stats_interval_s") && m.contains("-1"),
+            "{m}"
+        );
+        let m = msg(
+            "[[route]]\npattern=\"wec/*/estimate/*\"\ndirection=\"export\"\n[[route]]\npattern=\"wec/1/**\"\ndirection=\"import\"",
+        );
         assert!(m.contains("loop"), "{m}");
-        let m = msg("[zenoh]\nmode=\"client\"\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"");
+        let m =
+            msg("[zenoh]\nmode=\"client\"\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"");
         assert!(m.contains("zenoh.connect"), "{m}");
-        let m = msg("[zenoh]\nkey_prefix=\"a/*\"\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"");
+        let m =
+            msg("[zenoh]\nkey_prefix=\"a/*\"\n[[route]]\npattern=\"wec/**\"\ndirection=\"export\"");
         assert!(m.contains("zenoh.key_prefix"), "{m}");
     }
 

@@ -220,7 +220,10 @@ mod tests {
         let s = c.snapshot();
         assert_eq!(s.rejected_total(), 3);
         let line = s.to_string();
-        assert!(line.starts_with("forwarded=5 dropped=0 rejected=3 exported=5"), "{line}");
+        assert!(
+            line.starts_with("forwarded=5 dropped=0 rejected=3 exported=5"),
+            "{line}"
+        );
         assert!(line.contains("rejected_wrong_size=2"), "{line}");
         assert!(line.contains("rejected_wec_not_served=1"), "{line}");
         assert!(line.contains("rejected_unknown_version=0"), "{line}");
@@ -229,7 +232,10 @@ mod tests {
     #[test]
     fn frame_errors_map_to_reasons() {
         use wec_messages::frame::PayloadKind;
-        assert_eq!(Reject::from(FrameError::TooShort { len: 1 }), Reject::WrongSize);
+        assert_eq!(
+            Reject::from(FrameError::TooShort { len: 1 }),
+            Reject::WrongSize
+        );
         assert_eq!(
             Reject::from(FrameError::UnknownVersion {
                 kind: PayloadKind::Estimate,
@@ -238,6 +244,9 @@ mod tests {
             }),
             Reject::UnknownVersion
         );
-        assert_eq!(Reject::from(FrameError::BadMagic { found: 0 }), Reject::BadFrame);
+        assert_eq!(
+            Reject::from(FrameError::BadMagic { found: 0 }),
+            Reject::BadFrame
+        );
     }
 }

@@ -170,8 +170,7 @@ pub fn discover(config: &GatewayConfig) -> Result<Vec<(String, TopicName)>> {
             if let Some(topic) = parse_service(name)
                 && config.serves(topic.wec_id)
                 && routes.iter().any(|r| r.pattern.matches(name))
-                && ps.message_type_details().payload.type_name().to_string()
-                    == topic.kind.type_name()
+                && *ps.message_type_details().payload.type_name() == topic.kind.type_name()
             {
                 found.push((name.to_owned(), topic));
             }

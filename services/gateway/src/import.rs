@@ -151,7 +151,12 @@ impl<'a> Importer<'a> {
             }
             let port = match open_any(&self.node, service, kind) {
                 Ok(p) => {
-                    tracing::info!(service, key, payload = kind.type_name(), "importing {service}");
+                    tracing::info!(
+                        service,
+                        key,
+                        payload = kind.type_name(),
+                        "importing {service}"
+                    );
                     Counters::add(&self.counters.import_topics, 1);
                     Some(p)
                 }
@@ -210,10 +215,13 @@ pub fn subscribe(
             .callback(move |sample| {
                 // a full queue waits (back-pressure on the link) instead of dropping;
                 // a closed one (shutting down) drops
-                if let Err(TrySendError::Full(sample)) = tx.try_send(sample) {
-                    if tx.send(sample).is_err() {
-                        Counters::add(&counters.import_dropped, 1);
-                    }
+                let delivered = match tx.try_send(sample) {
+                    Ok(()) => true,
+                    Err(TrySendError::Full(sample)) => tx.send(sample).is_ok(),
+                    Err(TrySendError::Disconnected(_)) => false,
+                };
+                if !delivered {
+                    Counters::add(&counters.import_dropped, 1);
                 }
             })
             .wait()

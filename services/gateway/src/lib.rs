@@ -87,7 +87,10 @@ pub fn open_session(config: &GatewayConfig) -> Result<zenoh::Session> {
 pub fn run(config: &GatewayConfig, shutdown: &Shutdown) -> Result<Snapshot> {
     let session = open_session(config)?;
     let counters = Arc::new(Counters::default());
-    let exports = config.routes.iter().any(|r| r.direction == Direction::Export);
+    let exports = config
+        .routes
+        .iter()
+        .any(|r| r.direction == Direction::Export);
     let (subscribers, rx) = import::subscribe(config, &session, counters.clone())?;
     let imports = !subscribers.is_empty();
     tracing::info!(

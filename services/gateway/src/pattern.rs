@@ -179,7 +179,16 @@ mod tests {
 
     #[test]
     fn bad_patterns_are_named() {
-        for bad in ["", "/wec", "wec/", "wec//x", "wec/a*", "wec/**/**", "wec/$x", "wec/ x"] {
+        for bad in [
+            "",
+            "/wec",
+            "wec/",
+            "wec//x",
+            "wec/a*",
+            "wec/**/**",
+            "wec/$x",
+            "wec/ x",
+        ] {
             let e = TopicPattern::parse(bad).unwrap_err();
             assert_eq!(e.pattern, bad);
             assert!(e.to_string().contains(&format!("`{bad}`")));
@@ -189,7 +198,10 @@ mod tests {
     #[test]
     fn service_names_parse_to_id_and_kind() {
         let t = |id, kind| Some(TopicName { wec_id: id, kind });
-        assert_eq!(parse_service("wec/0/sensors"), t(0, PayloadKind::SensorSample));
+        assert_eq!(
+            parse_service("wec/0/sensors"),
+            t(0, PayloadKind::SensorSample)
+        );
         assert_eq!(parse_service("wec/7/truth"), t(7, PayloadKind::PlantTruth));
         assert_eq!(
             parse_service("wec/12/estimate/ekf"),
