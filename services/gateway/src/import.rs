@@ -266,3 +266,135 @@ fn handle_sample(importer: &mut Importer<'_>, sample: &Sample) {
     let bytes = sample.payload().to_bytes();
     importer.handle(sample.key_expr().as_str(), &bytes);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Overrides;
+    use wec_messages::frame::{FRAME_MAX_LEN, encode};
+    use wec_transport::TopicSubscriber;
+
+    fn frame<T: Payload>(v: &T) -> Vec<u8> {
+        let mut buf = [0u8; FRAME_MAX_LEN];
+        let n = encode(v, &mut buf).unwrap();
+        buf[..n].to_vec()
+    }
+
+    /// A deployment of its own for one test, removed afterwards.
+    struct Prefix(String);
+    impl Drop for Prefix {
+        fn drop(&mut self) {
+            let _ = wec_transport::remove_prefix_files(&self.0);
+        }
+    }
+
+    fn config(prefix: &str) -> GatewayConfig {
+        GatewayConfig::build(
+            None,
+            &Overrides {
+                prefix: prefix.into(),
+                wec_ids: Some("0,1".into()),
+                import: vec!["wec/**".into()],
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn every_bad_input_is_rejected_with_its_reason_and_good_ones_are_published() {
+        let p = Prefix(format!("wgu{}i_", std::process::id()));
+        let config = config(&p.0);
+        let counters = Counters::default();
+        let node = open_node(&p.0, "unit_sub").unwrap();
+        let sub = TopicSubscriber::<Estimate>::open(&node, "wec/1/estimate/ekf").unwrap();
+        let mut imp = Importer::new(&config, &counters).unwrap();
+        let e = Estimate {
+            seq: 42,
+            wec_id: 1,
+            f_ex_n: f64::from_bits(0x7ff8_dead_beef_0001), // a NaN payload survives
+            ..Default::default()
+        };
+        let good = frame(&e);
+        let key = "wec/1/estimate/ekf";
+        imp.handle(key, &good[..good.len() - 1]);
+        imp.handle(key, &[]);
+        let mut v = good.clone();
+        v[6] = 7;
+        imp.handle(key, &v);
+        let mut t = good.clone();
+        t[8] ^= 0xff;
+        imp.handle(key, &t);
+        let mut m = good.clone();
+        m[0] = 0;
+        imp.handle(key, &m);
+        imp.handle("wec/2/estimate/ekf", &frame(&Estimate { wec_id: 2, ..e }));
+        imp.handle(
+            key,
+            &frame(&SensorSample {
+                wec_id: 1,
+                ..Default::default()
+            }),
+        );
+        imp.handle(key, &frame(&Estimate { wec_id: 0, ..e }));
+        imp.handle("wec/01/estimate/ekf", &good);
+        imp.handle("elsewhere", &good);
+        imp.handle(key, &good);
+        let s = counters.snapshot();
+        assert_eq!(s.rejected(Reject::WrongSize), 2, "{s}");
+        assert_eq!(s.rejected(Reject::UnknownVersion), 1, "{s}");
+        assert_eq!(s.rejected(Reject::UnknownType), 1, "{s}");
+        assert_eq!(s.rejected(Reject::BadFrame), 1, "{s}");
+        assert_eq!(s.rejected(Reject::WecNotServed), 1, "{s}");
+        assert_eq!(s.rejected(Reject::KeyTypeMismatch), 1, "{s}");
+        assert_eq!(s.rejected(Reject::KeyWecMismatch), 1, "{s}");
+        assert_eq!(s.rejected(Reject::BadKey), 2, "{s}");
+        assert_eq!(s.imported, 1, "{s}");
+        assert_eq!(s.import_topics, 1, "{s}");
+        let got = sub
+            .try_recv()
+            .unwrap()
+            .expect("the good sample was published");
+        assert_eq!(got.seq, 42);
+        assert_eq!(got.f_ex_n.to_bits(), e.f_ex_n.to_bits());
+        assert!(sub.try_recv().unwrap().is_none(), "nothing else was");
+    }
+
+    #[test]
+    fn arbitrary_keys_and_bytes_never_panic() {
+        use proptest::prelude::*;
+        let p = Prefix(format!("wgu{}j_", std::process::id()));
+        let config = config(&p.0);
+        let counters = Counters::default();
+        let imp = std::cell::RefCell::new(Importer::new(&config, &counters).unwrap());
+        let good = frame(&Estimate {
+            wec_id: 0,
+            ..Default::default()
+        });
+        let mut runner = proptest::test_runner::TestRunner::default();
+        runner
+            .run(
+                &(
+                    prop_oneof![
+                        Just("wec/0/estimate/ekf".to_owned()),
+                        Just("wec/0/sensors".to_owned()),
+                        "[a-z0-9/]{0,24}"
+                    ],
+                    proptest::collection::vec(any::<u8>(), 0..200),
+                    any::<usize>(),
+                ),
+                |(key, noise, cut)| {
+                    let mut imp = imp.borrow_mut();
+                    imp.handle(&key, &noise);
+                    // a valid header in front of noise, cut anywhere
+                    let mut f = good.clone();
+                    f.extend_from_slice(&noise);
+                    imp.handle(&key, &f[..cut % (f.len() + 1)]);
+                    Ok(())
+                },
+            )
+            .unwrap();
+        let s = counters.snapshot();
+        assert!(s.rejected_total() > 0);
+    }
+}
