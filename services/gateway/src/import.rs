@@ -33,8 +33,11 @@ enum Outcome {
 }
 
 trait ImportPort {
-    /// Decodes `frame` (its kind already checked), checks its WEC id, publishes it.
+    /// Decodes `frame` (its kind already checked), checks its WEC id, publishes it without
+    /// waking the subscribers ([`notify`](Self::notify) does, once per batch).
     fn publish(&self, frame: &[u8], key_wec: u32) -> Outcome;
+    /// Wakes the topic's subscribers.
+    fn notify(&self);
 }
 
 struct Port<T: Topic + Payload> {
@@ -51,11 +54,24 @@ impl<T: Topic + Payload> ImportPort for Port<T> {
         if value.wec_id() != key_wec {
             return Outcome::Rejected(Reject::KeyWecMismatch);
         }
-        match self.publisher.send(&value) {
+        match self.publisher.send_quiet(&value) {
             Ok(()) => Outcome::Published,
             Err(_) => Outcome::Dropped,
         }
     }
+
+    #[inline]
+    fn notify(&self) {
+        // a failed notification loses no sample: the subscriber finds it at its next wake-up
+        let _ = self.publisher.notify();
+    }
+}
+
+/// One imported topic: its publisher, or when it could not be opened, when that was tried.
+struct Slot {
+    port: Option<Box<dyn ImportPort>>,
+    failed_at: Instant,
+    dirty: bool,
 }
 
 fn open_port<T: Topic + Payload>(node: &IpcNode, service: &str) -> Result<Box<dyn ImportPort>> {
@@ -81,10 +97,12 @@ pub struct Importer<'a> {
     config: &'a GatewayConfig,
     counters: &'a Counters,
     node: IpcNode,
-    /// `None`: opening failed; retried after `discovery_interval`.
-    ports: HashMap<String, Option<Box<dyn ImportPort>>>,
+    /// Topic name -> index in `slots`.
+    index: HashMap<String, usize>,
+    slots: Vec<Slot>,
+    /// Slots published to since the last [`flush`](Self::flush).
+    dirty: Vec<usize>,
     logged: u32,
-    last_retry: Instant,
 }
 
 impl<'a> Importer<'a> {
@@ -94,10 +112,43 @@ impl<'a> Importer<'a> {
             config,
             counters,
             node: open_node(&config.prefix, "wec-gateway-import")?,
-            ports: HashMap::new(),
+            index: HashMap::new(),
+            slots: Vec::new(),
+            dirty: Vec::with_capacity(256),
             logged: 0,
-            last_retry: Instant::now(),
         })
+    }
+
+    /// Wakes the subscribers of every topic published to since the last flush: one
+    /// notification per topic and batch instead of one per sample.
+    pub fn flush(&mut self) {
+        for &i in &self.dirty {
+            let slot = &mut self.slots[i];
+            slot.dirty = false;
+            if let Some(port) = &slot.port {
+                port.notify();
+            }
+        }
+        self.dirty.clear();
+    }
+
+    fn open(&self, service: &str, key: &str, kind: PayloadKind) -> Option<Box<dyn ImportPort>> {
+        match open_any(&self.node, service, kind) {
+            Ok(p) => {
+                tracing::info!(
+                    service,
+                    key,
+                    payload = kind.type_name(),
+                    "importing {service}"
+                );
+                Counters::add(&self.counters.import_topics, 1);
+                Some(p)
+            }
+            Err(e) => {
+                tracing::warn!(service, "cannot publish {service}: {e}");
+                None
+            }
+        }
     }
 
     fn reject(&mut self, why: Reject, key: &str, detail: &dyn std::fmt::Display) {
@@ -141,53 +192,51 @@ impl<'a> Importer<'a> {
                 &format_args!("the key's topic carries {}, the frame {kind}", topic.kind),
             );
         }
-        if !self.ports.contains_key(service) {
-            if self.ports.len() >= self.config.max_topics {
-                return self.reject(
-                    Reject::TooManyTopics,
-                    key,
-                    &format_args!("gateway.max_topics = {}", self.config.max_topics),
-                );
-            }
-            let port = match open_any(&self.node, service, kind) {
-                Ok(p) => {
-                    tracing::info!(
-                        service,
+        let i = match self.index.get(service) {
+            Some(&i) => i,
+            None => {
+                if self.slots.len() >= self.config.max_topics {
+                    return self.reject(
+                        Reject::TooManyTopics,
                         key,
-                        payload = kind.type_name(),
-                        "importing {service}"
+                        &format_args!("gateway.max_topics = {}", self.config.max_topics),
                     );
-                    Counters::add(&self.counters.import_topics, 1);
-                    Some(p)
                 }
-                Err(e) => {
-                    tracing::warn!(service, "cannot publish {service}: {e}");
-                    None
-                }
-            };
-            self.ports.insert(service.to_owned(), port);
+                let port = self.open(service, key, kind);
+                self.slots.push(Slot {
+                    port,
+                    failed_at: Instant::now(),
+                    dirty: false,
+                });
+                self.index.insert(service.to_owned(), self.slots.len() - 1);
+                self.slots.len() - 1
+            }
+        };
+        if self.slots[i].port.is_none()
+            && self.slots[i].failed_at.elapsed() >= self.config.discovery_interval
+        {
+            // a topic that could not be opened is tried again, at most once per interval
+            self.slots[i].port = self.open(service, key, kind);
+            self.slots[i].failed_at = Instant::now();
         }
-        let outcome = match self.ports.get(service) {
-            Some(Some(port)) => port.publish(frame, topic.wec_id),
-            _ => Outcome::Dropped,
+        let outcome = match &self.slots[i].port {
+            Some(port) => port.publish(frame, topic.wec_id),
+            None => Outcome::Dropped,
         };
         match outcome {
-            Outcome::Published => Counters::add(&self.counters.imported, 1),
+            Outcome::Published => {
+                Counters::add(&self.counters.imported, 1);
+                if !self.slots[i].dirty {
+                    self.slots[i].dirty = true;
+                    self.dirty.push(i);
+                }
+            }
             Outcome::Dropped => Counters::add(&self.counters.import_dropped, 1),
             Outcome::Rejected(why) => self.reject(
                 why,
                 key,
                 &format_args!("payload wec_id differs from the key's {}", topic.wec_id),
             ),
-        }
-    }
-
-    /// Forgets the topics that could not be opened, so their next sample tries again (called
-    /// once per `discovery_interval`).
-    pub fn retry_failed(&mut self) {
-        if self.last_retry.elapsed() >= self.config.discovery_interval {
-            self.last_retry = Instant::now();
-            self.ports.retain(|_, p| p.is_some());
         }
     }
 }
@@ -235,6 +284,9 @@ pub fn subscribe(
     Ok((subs, rx))
 }
 
+/// Samples taken from the queue before the subscribers are woken.
+const MAX_BATCH: usize = 256;
+
 /// Runs the importer on this thread until `shutdown`.
 pub fn run_import(
     config: &GatewayConfig,
@@ -247,15 +299,17 @@ pub fn run_import(
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(sample) => {
                 handle_sample(&mut importer, &sample);
-                // drain what else is queued without blocking
-                while let Ok(sample) = rx.try_recv() {
+                // take what else is queued without blocking (a bounded batch, so that the
+                // first samples' subscribers are not kept waiting), then wake each topic once
+                for _ in 1..MAX_BATCH {
+                    let Ok(sample) = rx.try_recv() else { break };
                     handle_sample(&mut importer, &sample);
                 }
+                importer.flush();
             }
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => break,
         }
-        importer.retry_failed();
     }
     Ok(())
 }
@@ -340,6 +394,7 @@ mod tests {
         imp.handle("wec/01/estimate/ekf", &good);
         imp.handle("elsewhere", &good);
         imp.handle(key, &good);
+        imp.flush();
         let s = counters.snapshot();
         assert_eq!(s.rejected(Reject::WrongSize), 2, "{s}");
         assert_eq!(s.rejected(Reject::UnknownVersion), 1, "{s}");

@@ -250,8 +250,23 @@ impl<T: Topic> TopicPublisher<T> {
         self.notify()
     }
 
+    /// As [`send`](Self::send), without waking the listeners: for a batch of samples, followed
+    /// by one [`notify`](Self::notify) (a relay that forwards many samples per wake-up, like
+    /// `wec-gateway`'s importer, saves a system call per sample and its subscribers a wake-up).
     #[inline]
-    fn notify(&self) -> Result<()> {
+    pub fn send_quiet(&self, value: &T) -> Result<()> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|source| self.loan_error(source))?;
+        let sample = sample.write_payload(*value);
+        sample.send().map_err(|source| self.send_error(source))?;
+        Ok(())
+    }
+
+    /// Wakes the topic's listeners (what [`send`](Self::send) does after each sample).
+    #[inline]
+    pub fn notify(&self) -> Result<()> {
         self.notifier
             .notify()
             .map(|_| ())
