@@ -40,6 +40,9 @@ pub struct BenchArgs {
     /// Seconds published before the measurement (the gateways connect and discover).
     #[arg(long, default_value = "3", value_parser = cli::positive_seconds)]
     pub warmup: Duration,
+    /// Run the exporting gateway with --express (no batching in Zenoh).
+    #[arg(long)]
+    pub express: bool,
     /// TCP port of the exporting gateway on 127.0.0.1 (0: a free one).
     #[arg(long, default_value_t = 0)]
     pub port: u16,
@@ -109,10 +112,14 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     let exe = std::env::current_exe().context("locating wec-gateway")?;
     let ids = format!("..{}", args.wecs);
     let endpoint = format!("tcp/127.0.0.1:{port}");
+    let express = args.express;
     let gateway = |label: &str, prefix: &str, route: [&str; 2], ep: [&str; 2]| {
         let mut cmd = std::process::Command::new(&exe);
         cmd.args(["run", "--prefix", prefix, "--wec-ids", &ids]);
         cmd.args(route).args(ep);
+        if express && label == "export" {
+            cmd.arg("--express");
+        }
         Child::start(label, cmd, &dir).with_context(|| format!("starting the {label} gateway"))
     };
     let pattern = "wec/*/estimate/ekf";
@@ -221,12 +228,13 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     );
     println!(
         "wec-gateway bench: {} WECs x {} Hz = {:.0} estimates/s, {:.1} s measured after {:.1} s \
-         warm-up; gateways over {endpoint} (scouting off); {} publisher ticks late",
+         warm-up; gateways over {endpoint} (scouting off, {}); {} publisher ticks late",
         args.wecs,
         args.rate_hz,
         f64::from(args.wecs) * args.rate_hz,
         args.duration.as_secs_f64(),
         args.warmup.as_secs_f64(),
+        if args.express { "express" } else { "batched" },
         late_ticks,
     );
     println!(

@@ -104,6 +104,9 @@ pub struct ZenohSection {
     pub congestion: Congestion,
     /// Longest wait between two attempts to reach a `connect` endpoint, ms.
     pub reconnect_max_ms: u64,
+    /// Send each exported sample at once instead of letting Zenoh batch samples (lower
+    /// latency, more system calls and packets at high rates).
+    pub express: bool,
 }
 
 impl Default for ZenohSection {
@@ -116,6 +119,7 @@ impl Default for ZenohSection {
             key_prefix: String::new(),
             congestion: Congestion::Block,
             reconnect_max_ms: 1000,
+            express: false,
         }
     }
 }
@@ -222,6 +226,8 @@ pub struct Overrides {
     pub import: Vec<String>,
     /// `--stats-interval` seconds.
     pub stats_interval: Option<Duration>,
+    /// `--express`.
+    pub express: bool,
 }
 
 impl GatewayFile {
@@ -302,6 +308,9 @@ impl GatewayConfig {
         let mut zenoh = file.zenoh.clone();
         if let Some(mode) = cli.mode {
             zenoh.mode = mode;
+        }
+        if cli.express {
+            zenoh.express = true;
         }
         if let Some(k) = &cli.key_prefix {
             zenoh.key_prefix = k.clone();

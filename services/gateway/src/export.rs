@@ -103,6 +103,7 @@ fn open_port<T: Topic + Payload>(
     let publisher = session
         .declare_publisher(key.clone())
         .congestion_control(congestion)
+        .express(config.zenoh.express)
         .wait()
         .map_err(|e| GatewayError::Zenoh {
             what: format!("declaring the publisher of `{key}`"),

@@ -76,6 +76,11 @@ struct RunArgs {
     #[arg(long, value_name = "KEY")]
     key_prefix: Option<String>,
 
+    /// Send every exported sample at once (Zenoh express) instead of batching: lower latency,
+    /// more packets (`zenoh.express` in the file).
+    #[arg(long)]
+    express: bool,
+
     /// Seconds between two counter lines in the log, overriding the file's.
     #[arg(long, value_name = "S", value_parser = cli::positive_seconds)]
     stats_interval: Option<Duration>,
@@ -114,6 +119,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
         export: args.export.clone(),
         import: args.import.clone(),
         stats_interval: args.stats_interval,
+        express: args.express,
     };
     let config = GatewayConfig::build(file, &overrides).map_err(|e| Failure::Usage(e.into()))?;
     let summary = wec_gateway::run(&config, &shutdown)?;
