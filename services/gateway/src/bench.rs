@@ -204,6 +204,9 @@ pub fn run_bench(args: &BenchArgs) -> anyhow::Result<()> {
     drop(pubs);
     drop(node);
     let grace = Duration::from_secs(10);
+    // both at once: an exporter blocked on a congested link waits for the importer to drain
+    export.signal(libc::SIGTERM);
+    import.signal(libc::SIGTERM);
     let (se, si) = (export.stop(grace), import.stop(grace));
     let summary = |c: &Child| {
         c.out_text()

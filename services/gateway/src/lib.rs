@@ -136,10 +136,28 @@ pub fn run(config: &GatewayConfig, shutdown: &Shutdown) -> Result<Snapshot> {
                 tracing::info!("counters: {}", counters.snapshot());
             }
         }
+        let export = export
+            .transpose()
+            .map_err(|e| GatewayError::Thread("export", e.to_string()))?;
+        let import = import
+            .transpose()
+            .map_err(|e| GatewayError::Thread("import", e.to_string()))?;
+        // A put that waits for room on a congested link (congestion "block") does not see the
+        // stop: after a grace period, closing the session makes it return.
+        let grace = Instant::now() + Duration::from_secs(2);
+        let busy = |h: &Option<std::thread::ScopedJoinHandle<'_, Result<()>>>| {
+            h.as_ref().is_some_and(|h| !h.is_finished())
+        };
+        while (busy(&export) || busy(&import)) && Instant::now() < grace {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if busy(&export) || busy(&import) {
+            tracing::warn!("a worker is still waiting on Zenoh after 2 s: closing the session");
+            let _ = session.close().wait();
+        }
         let mut first_error = None;
         for (name, handle) in [("export", export), ("import", import)] {
-            let Some(spawned) = handle else { continue };
-            let handle = spawned.map_err(|e| GatewayError::Thread(name, e.to_string()))?;
+            let Some(handle) = handle else { continue };
             let r = handle
                 .join()
                 .unwrap_or_else(|_| Err(GatewayError::Thread(name, "panicked".into())));
