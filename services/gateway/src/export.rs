@@ -292,3 +292,44 @@ pub(crate) fn sleep_until(until: Instant, shutdown: &Shutdown) {
         std::thread::sleep((until - now).min(Duration::from_millis(50)));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Overrides;
+    use wec_transport::TopicPublisher;
+
+    #[test]
+    fn discovery_finds_the_matching_topics_of_the_served_wecs_only() {
+        struct Prefix(String);
+        impl Drop for Prefix {
+            fn drop(&mut self) {
+                let _ = wec_transport::remove_prefix_files(&self.0);
+            }
+        }
+        let p = Prefix(format!("wgu{}e_", std::process::id()));
+        let node = open_node(&p.0, "unit_pub").unwrap();
+        let _a = TopicPublisher::<Estimate>::open(&node, "wec/0/estimate/ekf").unwrap();
+        let _b = TopicPublisher::<Estimate>::open(&node, "wec/0/estimate/kf").unwrap();
+        let _c = TopicPublisher::<Estimate>::open(&node, "wec/5/estimate/ekf").unwrap();
+        let _d = TopicPublisher::<SensorSample>::open(&node, "wec/0/sensors").unwrap();
+        // a service named like an estimate topic but carrying another type is left out
+        let _e = TopicPublisher::<SensorSample>::open(&node, "wec/1/estimate/ekf").unwrap();
+        let config = GatewayConfig::build(
+            None,
+            &Overrides {
+                prefix: p.0.clone(),
+                wec_ids: Some("0,1".into()),
+                export: vec!["wec/*/estimate/ekf".into()],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let found: Vec<String> = discover(&config)
+            .unwrap()
+            .into_iter()
+            .map(|f| f.0)
+            .collect();
+        assert_eq!(found, vec!["wec/0/estimate/ekf".to_string()]);
+    }
+}
