@@ -14,7 +14,8 @@ use std::time::{Duration, Instant};
 
 use wec_messages::frame::{Payload, PayloadKind, decode, frame_kind};
 use wec_messages::{
-    Estimate, EstimatorStatus, ExcitationForecast, PlantTruth, PtoCommand, SensorSample,
+    ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, ExcitationForecast, PlantTruth, PtoCommand,
+    SENSORS_TICK_SERVICE, SensorSample,
 };
 use wec_transport::{IpcNode, Shutdown, Topic, TopicPublisher, open_node};
 use zenoh::Wait;
@@ -74,20 +75,32 @@ struct Slot {
     dirty: bool,
 }
 
-fn open_port<T: Topic + Payload>(node: &IpcNode, service: &str) -> Result<Box<dyn ImportPort>> {
-    Ok(Box::new(Port {
-        publisher: TopicPublisher::<T>::open(node, service)?,
-    }))
+/// A local publisher of `service`; its batch notification also notifies `tick`, if given, so
+/// a reader of many WECs here (the estimator daemon on the sensors' tick, a farm controller on
+/// the estimates') wakes as it would for a local publisher (`messages/README.md`, "Ticks").
+fn open_port<T: Topic + Payload>(
+    node: &IpcNode,
+    service: &str,
+    tick: Option<&str>,
+) -> Result<Box<dyn ImportPort>> {
+    let publisher = TopicPublisher::<T>::open(node, service)?;
+    let publisher = match tick {
+        Some(tick) => publisher.with_tick(node, tick)?,
+        None => publisher,
+    };
+    Ok(Box::new(Port { publisher }))
 }
 
 fn open_any(node: &IpcNode, service: &str, kind: PayloadKind) -> Result<Box<dyn ImportPort>> {
     match kind {
-        PayloadKind::SensorSample => open_port::<SensorSample>(node, service),
-        PayloadKind::PlantTruth => open_port::<PlantTruth>(node, service),
-        PayloadKind::Estimate => open_port::<Estimate>(node, service),
-        PayloadKind::EstimatorStatus => open_port::<EstimatorStatus>(node, service),
-        PayloadKind::PtoCommand => open_port::<PtoCommand>(node, service),
-        PayloadKind::ExcitationForecast => open_port::<ExcitationForecast>(node, service),
+        PayloadKind::SensorSample => {
+            open_port::<SensorSample>(node, service, Some(SENSORS_TICK_SERVICE))
+        }
+        PayloadKind::PlantTruth => open_port::<PlantTruth>(node, service, None),
+        PayloadKind::Estimate => open_port::<Estimate>(node, service, Some(ESTIMATES_TICK_SERVICE)),
+        PayloadKind::EstimatorStatus => open_port::<EstimatorStatus>(node, service, None),
+        PayloadKind::PtoCommand => open_port::<PtoCommand>(node, service, None),
+        PayloadKind::ExcitationForecast => open_port::<ExcitationForecast>(node, service, None),
     }
 }
 
