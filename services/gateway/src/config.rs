@@ -249,18 +249,6 @@ impl GatewayFile {
     }
 }
 
-/// `0,1,5` or `..N` (ids 0..N-1), as `wec-estimator --wec-ids`.
-pub fn parse_wec_ids(text: &str) -> Result<Vec<u32>, String> {
-    let rule = || "must be a list of WEC ids like `0,1,5` or a count like `..10`".to_string();
-    if let Some(n) = text.strip_prefix("..") {
-        let n: u32 = n.trim().parse().map_err(|_| rule())?;
-        return Ok((0..n).collect());
-    }
-    text.split(',')
-        .map(|s| s.trim().parse::<u32>().map_err(|_| rule()))
-        .collect()
-}
-
 fn check_endpoint(origin: &str, key: &str, value: &str) -> Result<(), ConfigError> {
     let invalid = |rule: String| ConfigError::Invalid {
         origin: origin.to_owned(),
@@ -451,7 +439,7 @@ impl GatewayConfig {
         let wec_ids =
             match &cli.wec_ids {
                 None => None,
-                Some(text) => Some(parse_wec_ids(text).map_err(|rule| {
+                Some(text) => Some(wec_process::cli::parse_wec_ids(text).map_err(|rule| {
                     invalid(cl, "--wec-ids".into(), format!("\"{text}\""), &rule)
                 })?),
             };

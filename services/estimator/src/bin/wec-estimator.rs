@@ -114,7 +114,7 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
     let mut estimator = EstimatorConfig::load_or_default(args.estimator_config.as_deref())?;
     let cli = wec_config::Origin::Builtin("command line");
     if let Some(ids) = &args.wec_ids {
-        estimator.daemon.wecs = parse_wecs(ids).map_err(|rule| ConfigError::Invalid {
+        estimator.daemon.wecs = cli::parse_wec_ids(ids).map_err(|rule| ConfigError::Invalid {
             origin: cli.clone(),
             key: "--wec-ids".into(),
             value: ids.clone(),
@@ -153,16 +153,4 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
         cpu: args.cpu,
         fifo_priority: args.fifo,
     })
-}
-
-/// `0,1,5` or `..N`.
-fn parse_wecs(text: &str) -> Result<Vec<u32>, String> {
-    let rule = || "must be a list of WEC ids like `0,1,5` or a count like `..10`".to_string();
-    if let Some(n) = text.strip_prefix("..") {
-        let n: u32 = n.trim().parse().map_err(|_| rule())?;
-        return Ok((0..n).collect());
-    }
-    text.split(',')
-        .map(|s| s.trim().parse::<u32>().map_err(|_| rule()))
-        .collect()
 }

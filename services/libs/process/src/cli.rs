@@ -132,6 +132,19 @@ pub fn warn_renamed_flags(renamed: &[(&str, &str)]) {
     }
 }
 
+/// The WEC ids of a `--wec-ids` flag: a list (`0,1,5`) or a count (`..N`, ids 0..N-1); the
+/// error is the rule broken, for the caller to name the flag and the value.
+pub fn parse_wec_ids(text: &str) -> Result<Vec<u32>, String> {
+    let rule = || "must be a list of WEC ids like `0,1,5` or a count like `..10`".to_string();
+    if let Some(n) = text.strip_prefix("..") {
+        let n: u32 = n.trim().parse().map_err(|_| rule())?;
+        return Ok((0..n).collect());
+    }
+    text.split(',')
+        .map(|s| s.trim().parse::<u32>().map_err(|_| rule()))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -167,5 +180,14 @@ mod tests {
         assert!(non_negative_seconds("-0.5").is_err());
         assert_eq!(positive_number("2e4"), Ok(20_000.0));
         assert!(positive_number("0").is_err());
+    }
+
+    #[test]
+    fn wec_ids_are_a_list_or_a_count() {
+        assert_eq!(parse_wec_ids("0, 1,5"), Ok(vec![0, 1, 5]));
+        assert_eq!(parse_wec_ids("..3"), Ok(vec![0, 1, 2]));
+        assert!(parse_wec_ids("..x").unwrap_err().contains("`..10`"));
+        assert!(parse_wec_ids("1,,2").is_err());
+        assert!(parse_wec_ids("-1").is_err());
     }
 }
