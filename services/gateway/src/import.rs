@@ -17,7 +17,7 @@ use wec_messages::{
     ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, ExcitationForecast, PlantTruth, PtoCommand,
     SENSORS_TICK_SERVICE, SensorSample,
 };
-use wec_transport::{IpcNode, Shutdown, Topic, TopicPublisher, open_node};
+use wec_transport::{IpcNode, Shutdown, TickNotifier, Topic, TopicPublisher, open_node};
 use zenoh::Wait;
 use zenoh::sample::{Locality, Sample};
 
@@ -75,32 +75,30 @@ struct Slot {
     dirty: bool,
 }
 
-/// A local publisher of `service`; its batch notification also notifies `tick`, if given, so
-/// a reader of many WECs here (the estimator daemon on the sensors' tick, a farm controller on
-/// the estimates') wakes as it would for a local publisher (`messages/README.md`, "Ticks").
-fn open_port<T: Topic + Payload>(
-    node: &IpcNode,
-    service: &str,
-    tick: Option<&str>,
-) -> Result<Box<dyn ImportPort>> {
-    let publisher = TopicPublisher::<T>::open(node, service)?;
-    let publisher = match tick {
-        Some(tick) => publisher.with_tick(node, tick)?,
-        None => publisher,
-    };
-    Ok(Box::new(Port { publisher }))
+fn open_port<T: Topic + Payload>(node: &IpcNode, service: &str) -> Result<Box<dyn ImportPort>> {
+    Ok(Box::new(Port {
+        publisher: TopicPublisher::<T>::open(node, service)?,
+    }))
 }
 
 fn open_any(node: &IpcNode, service: &str, kind: PayloadKind) -> Result<Box<dyn ImportPort>> {
     match kind {
-        PayloadKind::SensorSample => {
-            open_port::<SensorSample>(node, service, Some(SENSORS_TICK_SERVICE))
-        }
-        PayloadKind::PlantTruth => open_port::<PlantTruth>(node, service, None),
-        PayloadKind::Estimate => open_port::<Estimate>(node, service, Some(ESTIMATES_TICK_SERVICE)),
-        PayloadKind::EstimatorStatus => open_port::<EstimatorStatus>(node, service, None),
-        PayloadKind::PtoCommand => open_port::<PtoCommand>(node, service, None),
-        PayloadKind::ExcitationForecast => open_port::<ExcitationForecast>(node, service, None),
+        PayloadKind::SensorSample => open_port::<SensorSample>(node, service),
+        PayloadKind::PlantTruth => open_port::<PlantTruth>(node, service),
+        PayloadKind::Estimate => open_port::<Estimate>(node, service),
+        PayloadKind::EstimatorStatus => open_port::<EstimatorStatus>(node, service),
+        PayloadKind::PtoCommand => open_port::<PtoCommand>(node, service),
+        PayloadKind::ExcitationForecast => open_port::<ExcitationForecast>(node, service),
+    }
+}
+
+/// The tick a batch of `kind` notifies after its topics' own notifications (`messages/README.md`,
+/// "Ticks"): index 0 the sensors', 1 the estimates'.
+fn tick_of(kind: PayloadKind) -> Option<usize> {
+    match kind {
+        PayloadKind::SensorSample => Some(0),
+        PayloadKind::Estimate => Some(1),
+        _ => None,
     }
 }
 
@@ -115,19 +113,32 @@ pub struct Importer<'a> {
     slots: Vec<Slot>,
     /// Slots published to since the last [`flush`](Self::flush).
     dirty: Vec<usize>,
+    /// The sensors' and the estimates' ticks, one notifier each for the whole gateway, so that
+    /// a reader of many WECs here (the estimator daemon, a farm controller) wakes once per
+    /// batch as it would for a local publisher.
+    ticks: [TickNotifier; 2],
+    /// Which ticks the batch since the last flush owes.
+    ticks_due: [bool; 2],
     logged: u32,
 }
 
 impl<'a> Importer<'a> {
     /// An importer publishing into `config.prefix`.
     pub fn new(config: &'a GatewayConfig, counters: &'a Counters) -> Result<Self> {
+        let node = open_node(&config.prefix, "wec-gateway-import")?;
+        let ticks = [
+            TickNotifier::open(&node, SENSORS_TICK_SERVICE)?,
+            TickNotifier::open(&node, ESTIMATES_TICK_SERVICE)?,
+        ];
         Ok(Self {
             config,
             counters,
-            node: open_node(&config.prefix, "wec-gateway-import")?,
+            node,
             index: HashMap::new(),
             slots: Vec::new(),
             dirty: Vec::with_capacity(256),
+            ticks,
+            ticks_due: [false; 2],
             logged: 0,
         })
     }
@@ -143,6 +154,12 @@ impl<'a> Importer<'a> {
             }
         }
         self.dirty.clear();
+        for (tick, due) in self.ticks.iter().zip(&mut self.ticks_due) {
+            if std::mem::take(due) {
+                // as a topic's: a failed notification loses no sample
+                let _ = tick.notify();
+            }
+        }
     }
 
     fn open(&self, service: &str, key: &str, kind: PayloadKind) -> Option<Box<dyn ImportPort>> {
@@ -239,6 +256,9 @@ impl<'a> Importer<'a> {
         match outcome {
             Outcome::Published => {
                 Counters::add(&self.counters.imported, 1);
+                if let Some(t) = tick_of(kind) {
+                    self.ticks_due[t] = true;
+                }
                 if !self.slots[i].dirty {
                     self.slots[i].dirty = true;
                     self.dirty.push(i);
@@ -366,6 +386,64 @@ mod tests {
             },
         )
         .unwrap()
+    }
+
+    #[test]
+    fn forty_wecs_sensors_and_estimates_import_and_wake_a_tick_reader() {
+        use wec_messages::sensors_service;
+        use wec_transport::{TickGroup, WaitConfig, WaitOutcome, Waiter};
+        const N: u32 = 40; // more topics than a tick has notifiers if each held its own
+        let p = Prefix(format!("wgu{}t_", std::process::id()));
+        let config = GatewayConfig::build(
+            None,
+            &Overrides {
+                prefix: p.0.clone(),
+                wec_ids: Some(format!("..{N}")),
+                import: vec!["wec/**".into()],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let counters = Counters::default();
+        let node = open_node(&p.0, "unit_tick_reader").unwrap();
+        let names: Vec<String> = (0..N).map(sensors_service).collect();
+        let group = [TickGroup::<SensorSample>::open(&node, SENSORS_TICK_SERVICE, &names).unwrap()];
+        let mut imp = Importer::new(&config, &counters).unwrap();
+        for id in 0..N {
+            let s = SensorSample {
+                seq: 7,
+                wec_id: id,
+                ..Default::default()
+            };
+            imp.handle(&sensors_service(id), &frame(&s));
+            let e = Estimate {
+                seq: 7,
+                wec_id: id,
+                ..Default::default()
+            };
+            imp.handle(&format!("wec/{id}/estimate/ekf"), &frame(&e));
+        }
+        imp.flush();
+        let s = counters.snapshot();
+        assert_eq!(
+            (s.imported, s.import_topics),
+            (2 * u64::from(N), 2 * u64::from(N)),
+            "{s}"
+        );
+        assert_eq!(s.import_dropped, 0, "{s}");
+        // the batch's one tick wakes a reader of every WEC's sensors
+        let mut waiter =
+            Waiter::new(WaitConfig::event().with_timeout(std::time::Duration::from_secs(5)))
+                .unwrap();
+        let mut waiter = waiter.attach(&group).unwrap();
+        let shutdown = Shutdown::new();
+        assert_eq!(waiter.wait(&shutdown).unwrap(), WaitOutcome::Ready);
+        let got = group[0]
+            .subscribers()
+            .iter()
+            .filter(|sub| sub.try_recv().unwrap().is_some_and(|s| s.seq == 7))
+            .count();
+        assert_eq!(got, N as usize);
     }
 
     #[test]

@@ -243,7 +243,8 @@ impl<T: Topic> TopicPublisher<T> {
 
     /// The same publisher, notifying the tick `tick_service` after every sample as well: for a
     /// publisher of one WEC (a bridge) whose samples a tick reader (the estimator daemon) must
-    /// see at once. A publisher of many WECs sends their samples and notifies one
+    /// see at once. It opens a notifier of the tick, of which a deployment has at most
+    /// [`TICK_MAX_NOTIFIERS`]: a publisher of many WECs sends their samples and notifies one
     /// [`TickNotifier`] after the batch instead.
     pub fn with_tick(mut self, node: &Node<ipc::Service>, tick_service: &str) -> Result<Self> {
         self.tick = Some(TickNotifier::open(node, tick_service)?);
@@ -529,11 +530,13 @@ impl<W: Waitable + ?Sized> Waitable for &W {
 /// Quality of service of a tick event service ([`TickNotifier`], [`TickGroup`]): several
 /// publishers may serve parts of one farm (a plant per string of buoys), several readers may
 /// wait on one tick (the daemon's threads, a probe, a recorder).
-pub const TICK_MAX_NOTIFIERS: usize = 16;
+/// Every publisher process holds one notifier of each tick it sends (a one-WEC bridge each), so
+/// a farm may have many.
+pub const TICK_MAX_NOTIFIERS: usize = 256;
 /// See [`TICK_MAX_NOTIFIERS`].
-pub const TICK_MAX_LISTENERS: usize = 32;
+pub const TICK_MAX_LISTENERS: usize = 64;
 /// See [`TICK_MAX_NOTIFIERS`].
-pub const TICK_MAX_NODES: usize = 64;
+pub const TICK_MAX_NODES: usize = 512;
 
 fn open_tick(node: &Node<ipc::Service>, service: &str) -> Result<EventFactory> {
     open_event(
