@@ -29,6 +29,7 @@ use wec_model::HydroTable;
 use wec_model::physics::{HeaveModel, HeaveState};
 
 use crate::kalman::{BuildError, TransitionModel};
+use crate::kernels::{dot_slices, propagate_heave_rows};
 use crate::model::{ekf_heave_model, heave_p0, heave_q, linear_heave_zoh};
 use crate::{F_EX, QR, V, Z};
 
@@ -42,7 +43,21 @@ const NAMES: [&str; 38] = [
     "c_11", "s_11", "c_12", "s_12", "c_13", "s_13", "c_14", "s_14", "c_15", "s_15", "c_16", "s_16",
 ];
 
-/// What both harmonic models share: the oscillators, their noise, and the surface velocity map.
+/// Steps between exact re-computations of the turning frame's cos and sin (in between, one
+/// rotation per step: the recurrence's rounding stays near 1e-13).
+const FRAME_RESEED_STEPS: u32 = 1024;
+
+/// What both harmonic models share: the oscillators, their noise, the surface velocity map, and
+/// the frame the pairs are carried in.
+///
+/// **The turning frame** (docs/model.md section 9.8). With zero damping each pair only rotates,
+/// by M(w Ts) per step, M(phi) = [[cos phi, sin phi], [-sin phi, cos phi]], and its noise is the
+/// same on c and s, which a rotation leaves unchanged. So the filter carries pair i as
+/// [c^, s^] with [c, s] = M(phi_i) [c^, s^], phi_i = w_i Ts k (k steps since the filter was
+/// initialised): in that frame the pairs do not move, the pairs' block of F is the identity and
+/// the covariance propagation touches only the heave rows, O(6 N) products per column instead of
+/// the rotations' O(N) per entry. f_ex, v_f and the forecast read the physical pairs through
+/// M(phi_i). With damping (zeta > 0) the pairs stay in the fixed frame (phi = 0) and rotate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Oscillators<const N: usize> {
     /// w_i, rad/s, in the pair's slot (index OSC + 2i).
@@ -50,13 +65,23 @@ pub struct Oscillators<const N: usize> {
     /// e^(-zeta w Ts) cos(w Ts) and e^(-zeta w Ts) sin(w Ts), in the pair's slot.
     rot_cos: SVector<f64, N>,
     rot_sin: SVector<f64, N>,
-    /// v_f = vf_gain . x (zero outside the oscillators).
+    /// w_i Ts, rad, in the pair's slot.
+    step_angle: SVector<f64, N>,
+    /// v_f = sum of vf_gain[c] c_i + vf_gain[s] s_i over the physical pairs.
     vf_gain: SVector<f64, N>,
-    /// eta = eta_gain . x (zero outside the oscillators).
+    /// eta, likewise.
     eta_gain: SVector<f64, N>,
     zeta: f64,
     q: SVector<f64, N>,
     p0: SVector<f64, N>,
+    /// Whether the pairs are carried in the turning frame (zeta = 0).
+    turning: bool,
+    /// cos phi_i and sin phi_i, and phi_i in [0, 2 pi), in the slot of c_i.
+    frame_cos: SVector<f64, N>,
+    frame_sin: SVector<f64, N>,
+    frame_phase: SVector<f64, N>,
+    /// Steps since the last exact re-computation of the frame.
+    frame_steps: u32,
 }
 
 impl<const N: usize> Oscillators<N> {
@@ -84,11 +109,17 @@ impl<const N: usize> Oscillators<N> {
             omega: SVector::zeros(),
             rot_cos: SVector::zeros(),
             rot_sin: SVector::zeros(),
+            step_angle: SVector::zeros(),
             vf_gain: SVector::zeros(),
             eta_gain: SVector::zeros(),
             zeta: h.damping_ratio,
             q: SVector::zeros(),
             p0: SVector::zeros(),
+            turning: h.damping_ratio == 0.0,
+            frame_cos: SVector::zeros(),
+            frame_sin: SVector::zeros(),
+            frame_phase: SVector::zeros(),
+            frame_steps: 0,
         };
         for (i, (qi, pi)) in heave_q(tuning)
             .into_iter()
@@ -108,6 +139,7 @@ impl<const N: usize> Oscillators<N> {
                 o.omega[j] = w;
                 o.rot_cos[j] = decay * cos;
                 o.rot_sin[j] = decay * sin;
+                o.step_angle[j] = w * ts_s;
                 o.q[j] = h.q_n2_per_s * ts_s;
                 o.p0[j] = h.p0_n2;
             }
@@ -117,37 +149,73 @@ impl<const N: usize> Oscillators<N> {
             o.vf_gain[c] = -w * fi / f2;
             o.vf_gain[s] = w * fr / f2;
         }
+        o.reset_frame();
         Ok((o, h))
     }
 
-    /// f_ex = sum of c_i.
+    /// Pair i's physical [c_i, s_i] = M(phi_i) [c^_i, s^_i] from the state in the current frame.
     #[inline]
-    pub fn excitation_force_n(&self, x: &SVector<f64, N>) -> f64 {
-        (0..Self::COMPONENTS).map(|i| x[OSC + 2 * i]).sum()
+    fn pair(&self, x: &SVector<f64, N>, i: usize) -> (f64, f64) {
+        let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
+        let (a, b) = (self.frame_cos[c], self.frame_sin[c]);
+        (a * x[c] + b * x[s], -b * x[c] + a * x[s])
     }
 
-    /// The variance of f_ex: the sum of the c-block of P.
+    /// f_ex = sum of the physical c_i.
     #[inline]
+    pub fn excitation_force_n(&self, x: &SVector<f64, N>) -> f64 {
+        (0..Self::COMPONENTS).map(|i| self.pair(x, i).0).sum()
+    }
+
+    /// The variance of f_ex: h^T P h, with h[c^_i] = cos phi_i, h[s^_i] = sin phi_i (in the
+    /// fixed frame, the sum of the c-block of P).
+    #[inline(always)]
     fn excitation_variance(&self, p: &SMatrix<f64, N, N>) -> f64 {
-        let mut v = 0.0;
-        for j in 0..Self::COMPONENTS {
-            for i in 0..Self::COMPONENTS {
-                v += p[(OSC + 2 * i, OSC + 2 * j)];
+        // (D h) . h over the pairs' block D (h is zero on the heave states).
+        let (h, pd) = (self.excitation_row(), p.as_slice());
+        let h = &h.as_slice()[OSC..];
+        let mut ph = [0.0; N];
+        let ph = &mut ph[OSC..];
+        for (col, &hc) in (OSC..N).zip(h) {
+            for (y, x) in ph.iter_mut().zip(&pd[col * N + OSC..col * N + N]) {
+                *y += hc * x;
             }
         }
-        v
+        dot_slices(ph, h)
+    }
+
+    /// The row that maps the state in the current frame to f_ex.
+    #[inline(always)]
+    fn excitation_row(&self) -> SVector<f64, N> {
+        let mut h = SVector::<f64, N>::zeros();
+        for i in 0..Self::COMPONENTS {
+            let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
+            h[c] = self.frame_cos[c];
+            h[s] = self.frame_sin[c];
+        }
+        h
     }
 
     /// The water's heave velocity v_f rebuilt from the oscillators, m/s.
     #[inline]
     pub fn surface_velocity_mps(&self, x: &SVector<f64, N>) -> f64 {
-        self.vf_gain.dot(x)
+        self.physical_dot(&self.vf_gain, x)
     }
 
     /// The wave elevation eta rebuilt from the oscillators, m.
     #[inline]
     pub fn elevation_m(&self, x: &SVector<f64, N>) -> f64 {
-        self.eta_gain.dot(x)
+        self.physical_dot(&self.eta_gain, x)
+    }
+
+    #[inline]
+    fn physical_dot(&self, gain: &SVector<f64, N>, x: &SVector<f64, N>) -> f64 {
+        let mut v = 0.0;
+        for i in 0..Self::COMPONENTS {
+            let (c, s) = self.pair(x, i);
+            v += gain[OSC + 2 * i] * c + gain[OSC + 2 * i + 1] * s;
+        }
+        v
     }
 
     /// The oscillator frequencies, rad/s.
@@ -155,115 +223,27 @@ impl<const N: usize> Oscillators<N> {
         (0..Self::COMPONENTS).map(|i| self.omega[OSC + 2 * i])
     }
 
-    /// F P F^T for F = [[F_hh, F_ho], [0, R]] (heave rows first, R the pairs' rotations) and a
-    /// symmetric P = [[A, B], [B^T, D]]: with G = F_hh B + F_ho D and H = F_hh A + F_ho B^T,
-    ///
-    /// ```text
-    /// F P F^T = [[H F_hh^T + G F_ho^T, G R^T], [R G^T, R D R^T]]
-    /// ```
-    ///
-    /// R D R^T costs four products per entry of D instead of the dense product's 2N, and
-    /// `ho_rows` (the heave rows with a non-zero F_ho) skips the rest of F_ho.
-    #[inline]
-    fn propagate(
-        &self,
-        p: &SMatrix<f64, N, N>,
-        f: &SMatrix<f64, N, N>,
-        ho_rows: &[usize],
-    ) -> SMatrix<f64, N, N> {
-        const H: usize = OSC;
-        let pd = p.as_slice(); // column-major: P[r][c] = pd[r + c N]
-        // The heave rows of F: F_hh, and the rows of F_ho that are not zero (contiguous).
-        let mut fhh = [[0.0; H]; H];
-        for (r, row) in fhh.iter_mut().enumerate() {
-            for (k, x) in row.iter_mut().enumerate() {
-                *x = f[(r, k)];
-            }
-        }
-        let mut fho = [[0.0; N]; H];
-        for &r in ho_rows {
-            for k in H..N {
-                fho[r][k] = f[(r, k)];
-            }
-        }
-        // T = the heave rows of F P (6 x N): [Hm, G].
-        let mut t = [[0.0; N]; H];
-        for col in 0..N {
-            let pc = &pd[col * N..col * N + N];
-            for r in 0..H {
-                let mut v = 0.0;
-                for k in 0..H {
-                    v += fhh[r][k] * pc[k];
-                }
-                t[r][col] = v;
-            }
-            for &r in ho_rows {
-                let mut v = 0.0;
-                for k in H..N {
-                    v += fho[r][k] * pc[k];
-                }
-                t[r][col] += v;
-            }
-        }
-        let mut out = SMatrix::<f64, N, N>::zeros();
-        // Top-left: T F_h^T = Hm F_hh^T + G F_ho^T.
-        for i in 0..H {
-            for j in 0..H {
-                let mut v = 0.0;
-                for k in 0..H {
-                    v += t[i][k] * fhh[j][k];
-                }
-                if ho_rows.contains(&j) {
-                    for k in H..N {
-                        v += t[i][k] * fho[j][k];
-                    }
-                }
-                out[(i, j)] = v;
-            }
-        }
-        // Top-right: G R^T, pair by pair, and its mirror.
-        for q in 0..Self::COMPONENTS {
-            let (c, s) = (OSC + 2 * q, OSC + 2 * q + 1);
-            let (a, b) = (self.rot_cos[c], self.rot_sin[c]);
-            for (r, tr) in t.iter().enumerate() {
-                let (gc, gs) = (tr[c], tr[s]);
-                let (oc, os) = (a * gc + b * gs, -b * gc + a * gs);
-                out[(r, c)] = oc;
-                out[(r, s)] = os;
-                out[(c, r)] = oc;
-                out[(s, r)] = os;
-            }
-        }
-        // Bottom-right: R D R^T. E = D R^T by column pairs, then R E by row pairs.
-        let od = out.as_mut_slice();
-        for q in 0..Self::COMPONENTS {
-            let (c, s) = (OSC + 2 * q, OSC + 2 * q + 1);
-            let (a, b) = (self.rot_cos[c], self.rot_sin[c]);
-            for r in H..N {
-                let (dc, ds) = (pd[r + c * N], pd[r + s * N]);
-                od[r + c * N] = a * dc + b * ds;
-                od[r + s * N] = -b * dc + a * ds;
-            }
-        }
-        for col in H..N {
-            let oc = &mut od[col * N..col * N + N];
-            for q in 0..Self::COMPONENTS {
-                let (c, s) = (OSC + 2 * q, OSC + 2 * q + 1);
-                let (a, b) = (self.rot_cos[c], self.rot_sin[c]);
-                let (ec, es) = (oc[c], oc[s]);
-                oc[c] = a * ec + b * es;
-                oc[s] = -b * ec + a * es;
-            }
-        }
-        out
+    /// Whether the pairs are carried in the turning frame (zero damping).
+    pub fn is_turning(&self) -> bool {
+        self.turning
     }
 
-    /// The oscillators' exact step: rotate and decay each pair, writing R into `f`.
+    /// The pairs' next state: unchanged in the turning frame (F's pair blocks the identity), a
+    /// rotation and decay in the fixed one (F's pair blocks R). Writes those blocks into `f`.
     #[inline]
-    fn rotate(&self, x: &SVector<f64, N>, next: &mut SVector<f64, N>, f: &mut SMatrix<f64, N, N>) {
+    fn step_pairs(
+        &self,
+        x: &SVector<f64, N>,
+        next: &mut SVector<f64, N>,
+        f: &mut SMatrix<f64, N, N>,
+    ) {
         for i in 0..Self::COMPONENTS {
             let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
-            let (a, b) = (self.rot_cos[c], self.rot_sin[c]);
+            let (a, b) = if self.turning {
+                (1.0, 0.0)
+            } else {
+                (self.rot_cos[c], self.rot_sin[c])
+            };
             next[c] = a * x[c] + b * x[s];
             next[s] = -b * x[c] + a * x[s];
             f[(c, c)] = a;
@@ -273,8 +253,127 @@ impl<const N: usize> Oscillators<N> {
         }
     }
 
-    /// f_ex and v_f after `horizon_s` without measurements, with the variance of f_ex: the
-    /// forecast (the oscillators propagated alone; the heave states do not feed them).
+    /// Writes row `r` of F over the oscillators from its physical entries (d/dc_i, d/ds_i),
+    /// given per pair: in the turning frame d/dc^ = d/dc cos phi - d/ds sin phi and
+    /// d/ds^ = d/dc sin phi + d/ds cos phi.
+    #[inline]
+    fn write_pair_row(
+        &self,
+        f: &mut SMatrix<f64, N, N>,
+        r: usize,
+        mut physical: impl FnMut(usize) -> (f64, f64),
+    ) {
+        for i in 0..Self::COMPONENTS {
+            let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
+            let (dc, ds) = physical(i);
+            let (a, b) = (self.frame_cos[c], self.frame_sin[c]);
+            f[(r, c)] = dc * a - ds * b;
+            f[(r, s)] = dc * b + ds * a;
+        }
+    }
+
+    /// P <- F P F^T in place for F = [[F_hh, F_ho], [0, B]], B the pairs' blocks of `f`:
+    /// F = diag(I, B) F' with F' = [[F_hh, F_ho], [0, I]] ([`propagate_heave_rows`]). In the
+    /// turning frame B = I and that is all; in the fixed frame B = R, which
+    /// [`turn_covariance`](Self::turn_covariance) applies.
+    #[inline(always)]
+    fn propagate(&self, p: &mut SMatrix<f64, N, N>, f: &SMatrix<f64, N, N>, ho_rows: &[usize]) {
+        propagate_heave_rows(p, f, ho_rows);
+        if !self.turning {
+            self.turn_covariance(p, &self.rot_cos, &self.rot_sin);
+        }
+    }
+
+    /// P <- T P T^T in place, T = diag(I, M(phi_i) per pair) with cos and sin of each phi_i in
+    /// the pair's slot of `cos` and `sin` (scaled by the decay for R).
+    #[inline]
+    fn turn_covariance(
+        &self,
+        p: &mut SMatrix<f64, N, N>,
+        cos: &SVector<f64, N>,
+        sin: &SVector<f64, N>,
+    ) {
+        let pd = p.as_mut_slice();
+        // P M^T: the pairs' columns (contiguous).
+        for q in 0..Self::COMPONENTS {
+            let (c, s) = (OSC + 2 * q, OSC + 2 * q + 1);
+            let (a, b) = (cos[c], sin[c]);
+            let (left, right) = pd.split_at_mut(s * N);
+            let (pc, ps) = (&mut left[c * N..c * N + N], &mut right[..N]);
+            for (x, y) in pc.iter_mut().zip(ps.iter_mut()) {
+                let (dc, ds) = (*x, *y);
+                *x = a * dc + b * ds;
+                *y = -b * dc + a * ds;
+            }
+        }
+        // M (P M^T): the pairs' rows, column by column.
+        for col in 0..N {
+            let oc = &mut pd[col * N..col * N + N];
+            for q in 0..Self::COMPONENTS {
+                let (c, s) = (OSC + 2 * q, OSC + 2 * q + 1);
+                let (a, b) = (cos[c], sin[c]);
+                let (ec, es) = (oc[c], oc[s]);
+                oc[c] = a * ec + b * es;
+                oc[s] = -b * ec + a * es;
+            }
+        }
+    }
+
+    /// The frame one period on: phi_i += w_i Ts (cos and sin by one rotation, exactly again
+    /// every [`FRAME_RESEED_STEPS`]).
+    #[inline(always)]
+    fn advance_frame(&mut self) {
+        if !self.turning {
+            return;
+        }
+        self.frame_steps += 1;
+        let reseed = self.frame_steps >= FRAME_RESEED_STEPS;
+        if reseed {
+            self.frame_steps = 0;
+        }
+        for i in 0..Self::COMPONENTS {
+            let c = OSC + 2 * i;
+            let mut phase = self.frame_phase[c] + self.step_angle[c];
+            if phase >= std::f64::consts::TAU {
+                phase -= std::f64::consts::TAU;
+            }
+            self.frame_phase[c] = phase;
+            if reseed {
+                (self.frame_sin[c], self.frame_cos[c]) = phase.sin_cos();
+            } else {
+                let (a, b) = (self.rot_cos[c], self.rot_sin[c]);
+                let (cp, sp) = (self.frame_cos[c], self.frame_sin[c]);
+                self.frame_cos[c] = cp * a - sp * b;
+                self.frame_sin[c] = sp * a + cp * b;
+            }
+        }
+    }
+
+    /// The fixed frame: phi_i = 0.
+    fn reset_frame(&mut self) {
+        for i in 0..Self::COMPONENTS {
+            let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
+            for j in [c, s] {
+                self.frame_cos[j] = 1.0;
+                self.frame_sin[j] = 0.0;
+                self.frame_phase[j] = 0.0;
+            }
+        }
+        self.frame_steps = 0;
+    }
+
+    /// x and P from the turning frame to the fixed one.
+    fn to_physical(&self, x: &mut SVector<f64, N>, p: &mut SMatrix<f64, N, N>) {
+        for i in 0..Self::COMPONENTS {
+            let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
+            (x[c], x[s]) = self.pair(x, i);
+        }
+        self.turn_covariance(p, &self.frame_cos, &self.frame_sin);
+    }
+
+    /// f_ex after `horizon_s` without measurements, with its variance: the forecast (the
+    /// oscillators propagated alone; the heave states do not feed them). In the current frame,
+    /// c_i(t + h) = e^(-zeta w h) (cos(phi_i + w h) c^_i + sin(phi_i + w h) s^_i).
     pub fn forecast(
         &self,
         x: &SVector<f64, N>,
@@ -290,7 +389,7 @@ impl<const N: usize> Oscillators<N> {
             let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
             let w = self.omega[c];
             let decay = (-self.zeta * w * horizon_s).exp();
-            let (sin, cos) = (w * horizon_s).sin_cos();
+            let (sin, cos) = (self.frame_phase[c] + w * horizon_s).sin_cos();
             row[c] = decay * cos;
             row[s] = decay * sin;
             mean += row[c] * x[c] + row[s] * x[s];
@@ -312,18 +411,28 @@ impl<const N: usize> Oscillators<N> {
 }
 
 /// The `TransitionModel` methods both harmonic models share, through their oscillator bank
-/// (`osc`) and the heave rows that couple to it (`ho_rows[..ho_len]`): the block covariance
-/// propagation, the noise and initial variances, f_ex and its variance, the state names, the
-/// forecast.
+/// (`osc`) and the heave rows that couple to it (`ho_rows[..ho_len]`): the covariance
+/// propagation, the turning frame, the noise and initial variances, f_ex and its variance, the
+/// state names, the forecast.
 macro_rules! oscillator_methods {
     () => {
-        #[inline]
-        fn propagate_covariance(
-            &self,
-            p: &SMatrix<f64, N, N>,
-            f: &SMatrix<f64, N, N>,
-        ) -> Option<SMatrix<f64, N, N>> {
-            Some(self.osc.propagate(p, f, &self.ho_rows[..self.ho_len]))
+        #[inline(always)]
+        fn propagate_covariance(&self, p: &mut SMatrix<f64, N, N>, f: &SMatrix<f64, N, N>) -> bool {
+            self.osc.propagate(p, f, &self.ho_rows[..self.ho_len]);
+            true
+        }
+
+        #[inline(always)]
+        fn advance_frame(&mut self) {
+            self.osc.advance_frame();
+        }
+
+        fn reset_frame(&mut self) {
+            self.osc.reset_frame();
+        }
+
+        fn to_physical(&self, x: &mut SVector<f64, N>, p: &mut SMatrix<f64, N, N>) {
+            self.osc.to_physical(x, p);
         }
 
         fn process_noise(&self) -> SVector<f64, N> {
@@ -334,7 +443,7 @@ macro_rules! oscillator_methods {
             self.osc.p0
         }
 
-        #[inline]
+        #[inline(always)]
         fn excitation(&self, x: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> (f64, f64) {
             (
                 self.osc.excitation_force_n(x),
@@ -379,16 +488,6 @@ impl<const N: usize> HarmonicEkfModel<N> {
     /// The heave model in use.
     pub fn heave_model(&self) -> &HeaveModel {
         &self.heave
-    }
-
-    /// The velocity the drag sees as the water's: v_f from the oscillators, or 0.
-    #[inline]
-    fn drag_water_velocity(&self, x: &SVector<f64, N>) -> f64 {
-        if self.relative_drag {
-            self.osc.surface_velocity_mps(x)
-        } else {
-            0.0
-        }
     }
 }
 
@@ -453,10 +552,15 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
         f: &mut SMatrix<f64, N, N>,
     ) -> SVector<f64, N> {
         let h = heave_part(x);
-        let v_f = self.drag_water_velocity(x);
-        let f_ex = self.osc.excitation_force_n(x);
-        let d = self.heave.derivative(&h, f_ex, u_n, v_f);
-        let j = self.heave.jacobian(&h, v_f);
+        // f_ex and v_f from the physical pairs, in one pass.
+        let (mut f_ex, mut v_f_osc) = (0.0, 0.0);
+        for i in 0..Oscillators::<N>::COMPONENTS {
+            let (c, s) = self.osc.pair(x, i);
+            f_ex += c;
+            v_f_osc += self.osc.vf_gain[OSC + 2 * i] * c + self.osc.vf_gain[OSC + 2 * i + 1] * s;
+        }
+        let v_f = if self.relative_drag { v_f_osc } else { 0.0 };
+        let (d, j) = self.heave.derivative_and_jacobian(&h, f_ex, u_n, v_f);
         let ts = self.ts_s;
         let mut next = SVector::<f64, N>::zeros();
         for r in 0..6 {
@@ -472,12 +576,15 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
         } else {
             0.0
         };
-        for i in 0..Oscillators::<N>::COMPONENTS {
+        let g = &self.osc.vf_gain;
+        self.osc.write_pair_row(f, V, |i| {
             let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
-            f[(V, c)] = ts * inv_m * (1.0 - drag_slope * self.osc.vf_gain[c]);
-            f[(V, s)] = -ts * inv_m * drag_slope * self.osc.vf_gain[s];
-        }
-        self.osc.rotate(x, &mut next, f);
+            (
+                ts * inv_m * (1.0 - drag_slope * g[c]),
+                -ts * inv_m * drag_slope * g[s],
+            )
+        });
+        self.osc.step_pairs(x, &mut next, f);
         next
     }
 
@@ -589,8 +696,29 @@ where
         u_n: f64,
         f: &mut SMatrix<f64, N, N>,
     ) -> SVector<f64, N> {
-        f.copy_from(&self.a_l);
-        self.a_l * x + self.b_l * u_n
+        // The heave rows: A_l's heave block, and its heave-oscillator block turned into the
+        // current frame; the pairs' rows: their blocks (the identity in the turning frame).
+        let mut next = SVector::<f64, N>::zeros();
+        for r in 0..OSC {
+            let mut v = self.b_l[r] * u_n;
+            for k in 0..OSC {
+                f[(r, k)] = self.a_l[(r, k)];
+                v += self.a_l[(r, k)] * x[k];
+            }
+            next[r] = v;
+        }
+        for &r in &self.ho_rows[..self.ho_len] {
+            let a = &self.a_l;
+            self.osc
+                .write_pair_row(f, r, |i| (a[(r, OSC + 2 * i)], a[(r, OSC + 2 * i + 1)]));
+            let mut v = 0.0;
+            for k in OSC..N {
+                v += f[(r, k)] * x[k];
+            }
+            next[r] += v;
+        }
+        self.osc.step_pairs(x, &mut next, f);
+        next
     }
 
     oscillator_methods!();
@@ -599,6 +727,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kalman::{Kalman, StateEstimator};
     use wec_config::EstimatorConfig;
 
     const N: usize = 26;
@@ -629,27 +758,105 @@ mod tests {
         })
     }
 
+    /// The models with the frame turned `steps` periods (a phase that is not zero), or in the
+    /// fixed frame.
+    fn models(turning: bool, steps: usize) -> (HarmonicEkfModel<N>, HarmonicKfModel<N>) {
+        let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+        let mut ekf =
+            HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3).unwrap();
+        let mut kf =
+            HarmonicKfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Kf), 1e-3).unwrap();
+        ekf.osc.turning = turning;
+        kf.osc.turning = turning;
+        for _ in 0..steps {
+            ekf.advance_frame();
+            kf.advance_frame();
+        }
+        (ekf, kf)
+    }
+
     #[test]
     fn block_propagation_equals_the_dense_product() {
+        for (turning, steps) in [(true, 0), (true, 1777), (false, 0)] {
+            let p = spd();
+            let (ekf, kf) = models(turning, steps);
+            assert!(turning || ekf.osc.frame_phase.iter().all(|&p| p == 0.0));
+            let mut f = SMatrix::<f64, N, N>::zeros();
+            ekf.transition(&x(), 2e3, &mut f);
+            let want = f * p * f.transpose();
+            let mut got = p;
+            assert!(ekf.propagate_covariance(&mut got, &f));
+            let tol = 1e-12 * want.abs().max();
+            assert!((got - want).abs().max() < tol, "EKF, turning {turning}");
+            let mut f = SMatrix::<f64, N, N>::zeros();
+            kf.transition(&x(), 2e3, &mut f);
+            let want = f * p * f.transpose();
+            let mut got = p;
+            assert!(kf.propagate_covariance(&mut got, &f));
+            assert!((got - want).abs().max() < tol, "KF, turning {turning}");
+            assert_eq!(
+                kf.ho_len, 6,
+                "the exact discretisation couples f_ex into every heave row"
+            );
+        }
+    }
+
+    /// A filter in the turning frame gives the estimates of the same filter in the fixed frame
+    /// (to rounding), and its state turned back is the fixed frame's state: over 5 s at 1 kHz,
+    /// across the frame's exact re-computations.
+    #[test]
+    fn the_turning_frame_changes_nothing_but_the_cost() {
         let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-        let p = spd();
-        let ekf =
-            HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3).unwrap();
-        let kf = HarmonicKfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Kf), 1e-3).unwrap();
-        let mut f = SMatrix::<f64, N, N>::zeros();
-        ekf.transition(&x(), 2e3, &mut f);
-        let want = f * p * f.transpose();
-        let got = ekf.propagate_covariance(&p, &f).unwrap();
-        assert!((got - want).abs().max() < 1e-12 * want.abs().max(), "EKF");
-        let mut f = SMatrix::<f64, N, N>::zeros();
-        kf.transition(&x(), 2e3, &mut f);
-        let want = f * p * f.transpose();
-        let got = kf.propagate_covariance(&p, &f).unwrap();
-        assert!((got - want).abs().max() < 1e-12 * want.abs().max(), "KF");
-        assert_eq!(
-            kf.ho_len, 6,
-            "the exact discretisation couples f_ex into every heave row"
-        );
+        macro_rules! compare {
+            ($ty:ty, $kind:expr) => {{
+                let t = tuning($kind);
+                let mut turning = Kalman::<$ty, N>::new(&wec, &hydro, &t, 1e-3).unwrap();
+                let mut fixed = turning.clone();
+                assert!(turning.model().osc.turning);
+                fixed.model_mut().osc.turning = false;
+                let mut u_prev = 0.0;
+                for k in 0..5000 {
+                    let t_s = k as f64 * 1e-3;
+                    let z = 0.8 * (0.6 * t_s).sin() + 0.3 * (1.3 * t_s + 1.0).sin();
+                    let v = 0.48 * (0.6 * t_s).cos() + 0.39 * (1.3 * t_s + 1.0).cos();
+                    for f in [&mut turning, &mut fixed] {
+                        f.predict(u_prev);
+                        f.update(z, 25.0);
+                    }
+                    u_prev = -13_000.0 * v;
+                    let (a, b) = (turning.estimate(), fixed.estimate());
+                    let close = |x: f64, y: f64, scale: f64| (x - y).abs() <= 1e-8 * scale;
+                    assert!(
+                        close(a.excitation_force_n, b.excitation_force_n, 1e5),
+                        "{k}: f_ex {a:?} {b:?}"
+                    );
+                    assert!(
+                        close(
+                            a.excitation_force_var_n2,
+                            b.excitation_force_var_n2,
+                            b.excitation_force_var_n2
+                        ),
+                        "{k}: var {a:?} {b:?}"
+                    );
+                    assert!(
+                        close(a.heave_velocity_mps, b.heave_velocity_mps, 1.0),
+                        "{k}: v"
+                    );
+                    assert_eq!(a.converging, b.converging, "{k}");
+                }
+                let (x, p) = turning.physical_state();
+                let (xf, pf) = (fixed.state_vector(), fixed.covariance_matrix());
+                assert!((x - xf).abs().max() <= 1e-8 * xf.abs().max(), "state");
+                assert!((p - pf).abs().max() <= 1e-8 * pf.abs().max(), "covariance");
+                // and the frame is not the fixed one: the states differ before turning back
+                assert!((turning.state_vector() - xf).abs().max() > 1e-3 * xf.abs().max());
+                let (m, v) = turning.forecast(1.5);
+                let (mf, vf) = fixed.forecast(1.5);
+                assert!((m - mf).abs() <= 1e-8 * 1e5 && (v - vf).abs() <= 1e-8 * vf);
+            }};
+        }
+        compare!(HarmonicEkfModel<N>, FilterKind::Ekf);
+        compare!(HarmonicKfModel<N>, FilterKind::Kf);
     }
 
     #[test]
@@ -702,12 +909,11 @@ mod tests {
             assert!((o.excitation_force_n(&x) - f_ex).abs() < 1e-6);
             assert!((o.elevation_m(&x) - a * th.cos()).abs() < 1e-12);
             assert!((o.surface_velocity_mps(&x) + a * w * th.sin()).abs() < 1e-12);
-            // and the pair's rotation advances the wave: one step later, the same wave
-            let mut next = SVector::<f64, N>::zeros();
-            let mut f = SMatrix::<f64, N, N>::zeros();
-            o.rotate(&x, &mut next, &mut f);
+            // and the frame's turn advances the wave: one step later, the same wave
+            let mut later = o.clone();
+            later.advance_frame();
             let th1 = th + w * 1e-3;
-            assert!((o.elevation_m(&next) - a * th1.cos()).abs() < 1e-9);
+            assert!((later.elevation_m(&x) - a * th1.cos()).abs() < 1e-9);
         }
     }
 
@@ -720,16 +926,24 @@ mod tests {
         let (now, _) = m.forecast(&x, &p, 0.0, 1e-3);
         assert!((now - m.oscillators().excitation_force_n(&x)).abs() < 1e-9);
         let (ahead, var) = m.forecast(&x, &p, 0.5, 1e-3);
+        let mut later = m.clone();
+        for _ in 0..500 {
+            later.advance_frame();
+        }
+        assert!((ahead - later.oscillators().excitation_force_n(&x)).abs() < 1e-6 * ahead.abs());
+        assert!(
+            var > later.forecast(&x, &p, 0.0, 1e-3).1 - 1e-9,
+            "uncertainty grows"
+        );
+        // In the fixed frame the pairs rotate instead: the same forecast.
+        let mut fixed = m.clone();
+        fixed.osc.turning = false;
         let mut f = SMatrix::<f64, N, N>::zeros();
         for _ in 0..500 {
             let mut next = x;
-            m.osc.rotate(&x, &mut next, &mut f);
+            fixed.osc.step_pairs(&x, &mut next, &mut f);
             x = next;
         }
-        assert!((ahead - m.oscillators().excitation_force_n(&x)).abs() < 1e-6 * ahead.abs());
-        assert!(
-            var > m.forecast(&x, &p, 0.0, 1e-3).1 - 1e-9,
-            "uncertainty grows"
-        );
+        assert!((ahead - fixed.oscillators().excitation_force_n(&x)).abs() < 1e-6 * ahead.abs());
     }
 }

@@ -45,16 +45,30 @@ pub trait TransitionModel<const N: usize>: Sized {
         [[true; N]; N]
     }
 
-    /// F P F^T for a symmetric P, when the model knows a faster way than the generic sparse
-    /// product over [`jacobian_pattern`](Self::jacobian_pattern) (`None`: use that).
+    /// P <- F P F^T for a symmetric P, in place, when the model knows a faster way than the
+    /// generic sparse product over [`jacobian_pattern`](Self::jacobian_pattern); returns
+    /// whether it did (`false`: the generic product is used).
     #[inline]
-    fn propagate_covariance(
-        &self,
-        _p: &SMatrix<f64, N, N>,
-        _f: &SMatrix<f64, N, N>,
-    ) -> Option<SMatrix<f64, N, N>> {
-        None
+    fn propagate_covariance(&self, _p: &mut SMatrix<f64, N, N>, _f: &SMatrix<f64, N, N>) -> bool {
+        false
     }
+
+    /// Moves the model's state frame on by one period, after each prediction.
+    ///
+    /// A model may carry some states in a frame that changes from step to step (the harmonic
+    /// models carry each oscillator pair in a frame that turns with it, so the pairs' block of
+    /// F is the identity: docs/model.md section 9.8). Every other method then takes and gives
+    /// x and P in the current frame; H = e_z and the diagonal Q must be the same in every
+    /// frame. The default is the fixed frame.
+    #[inline]
+    fn advance_frame(&mut self) {}
+
+    /// Back to the initial frame (the filter is initialised or reset, P = P0).
+    fn reset_frame(&mut self) {}
+
+    /// x and P in the fixed (physical) frame, from the current frame's (diagnostics and
+    /// tests; the default: the frame is fixed).
+    fn to_physical(&self, _x: &mut SVector<f64, N>, _p: &mut SMatrix<f64, N, N>) {}
 
     /// Diagonal of the discrete process noise Q_k (Ts times the intensities).
     fn process_noise(&self) -> SVector<f64, N>;
@@ -232,9 +246,11 @@ pub trait StateEstimator {
     fn update(&mut self, z_m: f64, nis_gate: f64) -> Update;
     /// The current estimate of f_ex, v and z.
     fn estimate(&self) -> Estimate;
-    /// The state x = [z, v, q_r (4), excitation states...] (the model's dimension).
+    /// The state x = [z, v, q_r (4), excitation states...] (the model's dimension), in the
+    /// model's current frame (the harmonic models' pairs turn with their frame:
+    /// [`Kalman::physical_state`]); the heave states are the same in every frame.
     fn state(&self) -> &[f64];
-    /// The covariance P, column by column.
+    /// The covariance P, column by column (in the state's frame, as [`state`](Self::state)).
     fn covariance(&self) -> &[f64];
     /// The gain K of the last update (zero before the first).
     fn gain(&self) -> &[f64];
@@ -310,6 +326,8 @@ pub struct Kalman<M, const N: usize> {
     initialised: bool,
     settling: Settling,
     sparsity: Sparsity<N>,
+    /// f_ex and its variance after the last update (`None` after a prediction).
+    excitation: Option<(f64, f64)>,
 }
 
 fn check_tuning(t: &FilterTuning) -> Result<(), BuildError> {
@@ -368,6 +386,7 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             initialised: false,
             settling: Settling::new(tuning, ts_s),
             sparsity: Sparsity::new(&model.jacobian_pattern()),
+            excitation: None,
             model,
         })
     }
@@ -409,8 +428,20 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
         self.model.forecast(&self.x, &self.p, horizon_s, self.ts_s)
     }
 
-    fn excitation_std_n(&self) -> f64 {
-        self.model.excitation(&self.x, &self.p).1.max(0.0).sqrt()
+    /// The state and covariance in the fixed frame (the harmonic models carry their pairs in
+    /// a turning frame: [`TransitionModel::advance_frame`]).
+    pub fn physical_state(&self) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        let (mut x, mut p) = (self.x, self.p);
+        self.model.to_physical(&mut x, &mut p);
+        (x, p)
+    }
+
+    /// Computes f_ex and its variance, keeps them for `estimate`, and feeds the settling flag.
+    #[inline(always)]
+    fn observe_excitation(&mut self) {
+        let e = self.model.excitation(&self.x, &self.p);
+        self.excitation = Some(e);
+        self.settling.observe(e.1.max(0.0).sqrt());
     }
 
     /// The first measurement: z from it, the other states zero, P = P0 with the z variance
@@ -423,8 +454,8 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
         self.k = SVector::zeros();
         self.k[Z] = 1.0;
         self.initialised = true;
-        let std = self.excitation_std_n();
-        self.settling.observe(std);
+        self.model.reset_frame();
+        self.observe_excitation();
         Update {
             innovation_m: 0.0,
             innovation_variance_m2: self.r_m2,
@@ -434,33 +465,28 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
     }
 }
 
-impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
-    fn kind(&self) -> FilterKind {
-        M::KIND
-    }
-
-    fn sample_period_s(&self) -> f64 {
-        self.ts_s
-    }
-
-    #[inline]
-    fn predict(&mut self, f_em_prev_n: f64) {
+/// The step itself, and its copies compiled for wider vectors (the same operations in the same
+/// order, so the same numbers to the last bit: [`crate::kernels::wide_vectors`]).
+impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
+    #[inline(always)]
+    fn predict_step(&mut self, f_em_prev_n: f64) {
         if !self.initialised {
             return;
         }
         // x_k^- = f(x_{k-1}^+, u_{k-1}) (eq. 18, 23); P_k^- = F P F^T + Q (eq. 16, 22).
         self.x = self.model.transition(&self.x, f_em_prev_n, &mut self.f);
-        self.p = match self.model.propagate_covariance(&self.p, &self.f) {
-            Some(p) => p,
-            None => self.sparsity.propagate(&self.p, &self.f),
-        };
+        if !self.model.propagate_covariance(&mut self.p, &self.f) {
+            self.p = self.sparsity.propagate(&self.p, &self.f);
+        }
         for i in 0..N {
             self.p[(i, i)] += self.q[i];
         }
+        self.model.advance_frame();
+        self.excitation = None;
     }
 
-    #[inline]
-    fn update(&mut self, z_m: f64, nis_gate: f64) -> Update {
+    #[inline(always)]
+    fn update_step(&mut self, z_m: f64, nis_gate: f64) -> Update {
         if !self.initialised {
             if !z_m.is_finite() {
                 return Update {
@@ -484,31 +510,27 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
             // x^+ = x^- + K (y - H x^-) (eq. 19, 25).
             self.x += k * innovation;
             // Joseph form P^+ = (I - K H) P^- (I - K H)^T + K R K^T (eq. 20, 26 in a stable
-            // form). With H = e_z, I - K H is a rank-one correction of I: A P = P - K P[z,:],
-            // (A P)[:, z] = P[:, z] - K P[z][z], and (A P) A^T = A P - (A P)[:, z] K^T, so
-            //   P^+_ij = P_ij - K_i P_zj - (P_iz - K_i P_zz) K_j + R K_i K_j,
-            // the dense form's products in O(n^2). The lower triangle is computed and mirrored,
-            // which keeps P exactly symmetric.
-            let p_zz = self.p[(Z, Z)];
-            let ap_z = ph - k * p_zz;
-            let r = self.r_m2;
-            let (k, ap_z) = (k.as_slice(), ap_z.as_slice());
+            // form). With H = e_z, I - K H is a rank-one correction of I, and the product is
+            //   P^+_ij = P_ij - K_i P_zj - P_iz K_j + (P_zz + R) K_i K_j
+            //          = P_ij + (K_i b_j + b_i K_j),   b = (S / 2) K - P[:, z],
+            // the dense form's products in O(n^2). Each entry's two products are the same two
+            // in P^+_ji, added in either order, so P stays exactly symmetric without a mirror,
+            // and each column is one contiguous pass.
+            let mut b = [0.0; N];
+            for (bi, (&ki, &phi)) in b.iter_mut().zip(k.iter().zip(ph.iter())) {
+                *bi = 0.5 * s * ki - phi;
+            }
+            let k = k.as_slice();
             let pd = self.p.as_mut_slice(); // column-major
             for j in 0..N {
-                let (kj, alpha) = (k[j], r * k[j] - ph[j]);
+                let (kj, bj) = (k[j], b[j]);
                 let col = &mut pd[j * N..j * N + N];
-                for i in j..N {
-                    col[i] += k[i] * alpha - ap_z[i] * kj;
-                }
-            }
-            for j in 0..N {
-                for i in (j + 1)..N {
-                    pd[j + i * N] = pd[i + j * N];
+                for ((c, &ki), &bi) in col.iter_mut().zip(k).zip(&b) {
+                    *c += ki * bj + bi * kj;
                 }
             }
         }
-        let std = self.excitation_std_n();
-        self.settling.observe(std);
+        self.observe_excitation();
         Update {
             innovation_m: innovation,
             innovation_variance_m2: s,
@@ -517,8 +539,55 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
         }
     }
 
+    /// [`predict_step`](Self::predict_step) compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn predict_wide(&mut self, f_em_prev_n: f64) {
+        self.predict_step(f_em_prev_n)
+    }
+
+    /// [`update_step`](Self::update_step) compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn update_wide(&mut self, z_m: f64, nis_gate: f64) -> Update {
+        self.update_step(z_m, nis_gate)
+    }
+}
+
+impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
+    fn kind(&self) -> FilterKind {
+        M::KIND
+    }
+
+    fn sample_period_s(&self) -> f64 {
+        self.ts_s
+    }
+
+    #[inline]
+    fn predict(&mut self, f_em_prev_n: f64) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::kernels::wide_vectors() {
+            // SAFETY: the CPU has AVX2 and FMA (checked at run time just above).
+            unsafe { self.predict_wide(f_em_prev_n) };
+            return;
+        }
+        self.predict_step(f_em_prev_n)
+    }
+
+    #[inline]
+    fn update(&mut self, z_m: f64, nis_gate: f64) -> Update {
+        #[cfg(target_arch = "x86_64")]
+        if crate::kernels::wide_vectors() {
+            // SAFETY: the CPU has AVX2 and FMA (checked at run time just above).
+            return unsafe { self.update_wide(z_m, nis_gate) };
+        }
+        self.update_step(z_m, nis_gate)
+    }
+
     fn estimate(&self) -> Estimate {
-        let (f_ex, f_ex_var) = self.model.excitation(&self.x, &self.p);
+        let (f_ex, f_ex_var) = self
+            .excitation
+            .unwrap_or_else(|| self.model.excitation(&self.x, &self.p));
         Estimate {
             excitation_force_n: f_ex,
             excitation_force_var_n2: f_ex_var,
@@ -548,6 +617,8 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
         self.k = SVector::zeros();
         self.initialised = false;
         self.settling.reset();
+        self.model.reset_frame();
+        self.excitation = None;
     }
 
     fn health(&self) -> Result<(), HealthError> {
@@ -578,12 +649,19 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
 impl<M, const N: usize> Kalman<M, N> {
     /// Overwrites the state (tests of the health check).
     pub(crate) fn state_mut(&mut self) -> &mut SVector<f64, N> {
+        self.excitation = None;
         &mut self.x
     }
 
     /// Overwrites the covariance (tests of the health check).
     pub(crate) fn covariance_mut(&mut self) -> &mut SMatrix<f64, N, N> {
+        self.excitation = None;
         &mut self.p
+    }
+
+    /// The model, to change (tests of the harmonic models' frame).
+    pub(crate) fn model_mut(&mut self) -> &mut M {
+        &mut self.model
     }
 }
 
@@ -697,6 +775,52 @@ mod tests {
         let mut jac = StateMatrix::zeros();
         assert_eq!(*f.state_vector(), f.model.transition(&x0, 5e4, &mut jac));
         assert!(f.state_vector()[V] != 0.0);
+    }
+
+    /// The AVX2 copy of the step computes the baseline's numbers to the last bit (no fused
+    /// multiply-add, no reordering), for the random-walk EKF and the shipped harmonic filters.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_wide_step_equals_the_baseline_step_bit_for_bit() {
+        use crate::harmonic::{HarmonicEkfModel, HarmonicKfModel};
+        if !crate::kernels::wide_vectors() {
+            eprintln!("this CPU has no AVX2: nothing to compare");
+            return;
+        }
+        fn compare<M: TransitionModel<N> + Clone, const N: usize>(mut a: Kalman<M, N>) {
+            let mut b = a.clone();
+            let mut u_prev = 0.0;
+            for k in 0..3000 {
+                let t = k as f64 * 1e-3;
+                let z = 0.8 * (0.6 * t).sin() + 0.3 * (1.3 * t + 1.0).sin();
+                a.predict_step(u_prev);
+                // SAFETY: wide_vectors() said the CPU has AVX2 and FMA.
+                unsafe { b.predict_wide(u_prev) };
+                let ua = a.update_step(z, 25.0);
+                // SAFETY: as above.
+                let ub = unsafe { b.update_wide(z, 25.0) };
+                assert_eq!(ua, ub, "step {k}");
+                assert_eq!(a.x, b.x, "step {k}");
+                assert_eq!(a.p, b.p, "step {k}");
+                u_prev = -13_000.0 * 0.5 * (0.6 * t).cos();
+            }
+        }
+        let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+        let est = EstimatorConfig::default();
+        compare(ekf());
+        compare(
+            Kalman::<HarmonicEkfModel<30>, 30>::new(
+                &wec,
+                &hydro,
+                est.tuning(FilterKind::Ekf),
+                1e-3,
+            )
+            .unwrap(),
+        );
+        compare(
+            Kalman::<HarmonicKfModel<30>, 30>::new(&wec, &hydro, est.tuning(FilterKind::Kf), 1e-3)
+                .unwrap(),
+        );
     }
 
     #[test]

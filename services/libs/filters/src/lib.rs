@@ -62,6 +62,7 @@ pub mod channel;
 mod filter;
 pub mod harmonic;
 mod kalman;
+mod kernels;
 pub mod metrics;
 mod model;
 pub mod paper;

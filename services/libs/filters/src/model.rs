@@ -3,13 +3,13 @@
 //! shares: the heave part of the noise, the EKF's heave model from its options, the KF's
 //! zero-order hold.
 
-use nalgebra::SMatrix;
 use wec_config::estimator::{Excitation, FrictionModel, RandomWalkTuning};
 use wec_config::{FilterKind, FilterTuning, WecConfig};
 use wec_model::HydroTable;
 use wec_model::physics::{DragLaw, FrictionLaw, HeaveModel, HeaveState};
 
 use crate::kalman::{BuildError, TransitionModel};
+use crate::kernels::propagate_heave_rows;
 use crate::{F_EX, QR, STATE_DIM, StateMatrix, StateVector, V, Z};
 
 /// Names of the random-walk models' states, by index.
@@ -174,6 +174,13 @@ impl TransitionModel<STATE_DIM> for LinearModel {
         self.a_l * x + self.b_l * u_n
     }
 
+    /// A_l = [[A_d, B_d], [0, 1]]: f_ex enters every heave row.
+    #[inline(always)]
+    fn propagate_covariance(&self, p: &mut StateMatrix, f: &StateMatrix) -> bool {
+        propagate_heave_rows(p, f, &[Z, V, QR, QR + 1, QR + 2, QR + 3]);
+        true
+    }
+
     random_walk_methods!();
 }
 
@@ -259,9 +266,31 @@ impl TransitionModel<STATE_DIM> for NonlinearModel {
 
     #[inline]
     fn transition(&self, x: &StateVector, u_n: f64, f: &mut StateMatrix) -> StateVector {
-        let j = self.continuous_jacobian(x);
-        *f = SMatrix::<f64, STATE_DIM, STATE_DIM>::identity() + j * self.ts_s;
-        x + self.continuous_derivative(x, u_n) * self.ts_s
+        // The numbers of I + Ts J and x + Ts g (continuous_jacobian, continuous_derivative),
+        // the friction law evaluated once.
+        let (d, j) = self
+            .heave
+            .derivative_and_jacobian(&heave_part(x), x[F_EX], u_n, 0.0);
+        let ts = self.ts_s;
+        let mut next = *x;
+        for r in 0..6 {
+            next[r] += d[r] * ts;
+            for c in 0..6 {
+                f[(r, c)] = if r == c { 1.0 } else { 0.0 } + j[(r, c)] * ts;
+            }
+            f[(r, F_EX)] = 0.0;
+            f[(F_EX, r)] = 0.0;
+        }
+        f[(V, F_EX)] = (1.0 / self.heave.total_mass_kg) * ts;
+        f[(F_EX, F_EX)] = 1.0;
+        next
+    }
+
+    /// F = [[F_hh, F_ho], [0, 1]] with F_ho in row v alone.
+    #[inline(always)]
+    fn propagate_covariance(&self, p: &mut StateMatrix, f: &StateMatrix) -> bool {
+        propagate_heave_rows(p, f, &[V]);
+        true
     }
 
     random_walk_methods!();

@@ -121,15 +121,24 @@ impl FrictionLaw {
     /// d f_f / d v.
     #[inline]
     pub fn derivative(&self, v_mps: f64) -> f64 {
+        self.force_and_derivative(v_mps).1
+    }
+
+    /// The friction force at velocity v and d f_f / d v, with one tanh and one exp (the same
+    /// numbers as [`force_n`](Self::force_n) and [`derivative`](Self::derivative)).
+    #[inline]
+    pub fn force_and_derivative(&self, v_mps: f64) -> (f64, f64) {
         let k = self.sharpness_s_per_m;
         let s = (k * v_mps).tanh();
         let ds = k * (1.0 - s * s);
         let r = v_mps / self.stribeck_velocity_mps;
         let e = (-r * r).exp();
         let de = -2.0 * r / self.stribeck_velocity_mps * e;
-        -(self.coulomb_n + self.stribeck_n * e) * ds
+        let force = -(self.coulomb_n + self.stribeck_n * e) * s - self.viscous_n_s_per_m * v_mps;
+        let slope = -(self.coulomb_n + self.stribeck_n * e) * ds
             - self.stribeck_n * de * s
-            - self.viscous_n_s_per_m
+            - self.viscous_n_s_per_m;
+        (force, slope)
     }
 }
 
@@ -190,23 +199,57 @@ impl HeaveModel {
     /// dx/dt for excitation force f_ex, PTO (generator) force u and water surface velocity v_f.
     #[inline]
     pub fn derivative(&self, x: &HeaveState, f_ex_n: f64, u_n: f64, v_f_mps: f64) -> HeaveState {
+        self.derivative_with(x, f_ex_n, u_n, v_f_mps, self.friction.force_n(x[V]))
+    }
+
+    /// The Jacobian d(dx/dt)/dx at x (continuous time).
+    pub fn jacobian(&self, x: &HeaveState, v_f_mps: f64) -> HeaveMatrix {
+        self.jacobian_with(x, v_f_mps, self.friction.derivative(x[V]))
+    }
+
+    /// [`derivative`](Self::derivative) and [`jacobian`](Self::jacobian) together, the friction
+    /// law evaluated once (the EKF's step).
+    #[inline]
+    pub fn derivative_and_jacobian(
+        &self,
+        x: &HeaveState,
+        f_ex_n: f64,
+        u_n: f64,
+        v_f_mps: f64,
+    ) -> (HeaveState, HeaveMatrix) {
+        let (friction_n, friction_slope) = self.friction.force_and_derivative(x[V]);
+        (
+            self.derivative_with(x, f_ex_n, u_n, v_f_mps, friction_n),
+            self.jacobian_with(x, v_f_mps, friction_slope),
+        )
+    }
+
+    #[inline]
+    fn derivative_with(
+        &self,
+        x: &HeaveState,
+        f_ex_n: f64,
+        u_n: f64,
+        v_f_mps: f64,
+        friction_n: f64,
+    ) -> HeaveState {
         let v = x[V];
         let force = f_ex_n - self.radiation_force_n(x) - self.stiffness_n_per_m * x[Z]
             + self.drag.force_n(v - v_f_mps)
-            + self.friction.force_n(v)
+            + friction_n
             + u_n;
         let dq = self.a_r * x.fixed_rows::<4>(QR) + self.b_r * v;
         HeaveState::new(v, force / self.total_mass_kg, dq[0], dq[1], dq[2], dq[3])
     }
 
-    /// The Jacobian d(dx/dt)/dx at x (continuous time).
-    pub fn jacobian(&self, x: &HeaveState, v_f_mps: f64) -> HeaveMatrix {
+    #[inline]
+    fn jacobian_with(&self, x: &HeaveState, v_f_mps: f64, friction_slope: f64) -> HeaveMatrix {
         let mut j = HeaveMatrix::zeros();
         let inv_m = 1.0 / self.total_mass_kg;
         let v = x[V];
         j[(Z, V)] = 1.0;
         j[(V, Z)] = -self.stiffness_n_per_m * inv_m;
-        j[(V, V)] = (self.drag.derivative(v - v_f_mps) + self.friction.derivative(v)) * inv_m;
+        j[(V, V)] = (self.drag.derivative(v - v_f_mps) + friction_slope) * inv_m;
         for k in 0..4 {
             j[(V, QR + k)] = -self.c_r[k] * inv_m;
             j[(QR + k, V)] = self.b_r[k];
