@@ -6,6 +6,8 @@
 //! cargo run --release -p wec-filters --example step_cost [model-substring] [steps]
 //! valgrind --tool=callgrind --toggle-collect='*steps*' \
 //!     target/release/examples/step_cost "ekf default" 20000     # Ir / 20000 = per step
+//! valgrind --tool=callgrind --toggle-collect='*forecast_steps*' \
+//!     target/release/examples/step_cost "ekf default" 20000     # Ir / 200 = per forecast
 //! ```
 use wec_config::{EstimatorConfig, FilterKind, WecConfig};
 use wec_filters::{Filter, StateEstimator};
@@ -27,6 +29,15 @@ fn steps(f: &mut Filter, data: &[(f64, f64)], n: usize, u: &mut f64) {
         std::hint::black_box(f.update(z, 25.0));
         std::hint::black_box(f.estimate());
         *u = uu;
+    }
+}
+
+/// One `ExcitationForecast`'s predictions (33 horizons, 0 to 8 s), `n` times.
+#[inline(never)]
+fn forecast_steps(f: &Filter, n: usize, mean: &mut [f64], var: &mut [f64]) {
+    for _ in 0..n {
+        f.forecast_into(std::hint::black_box(0.25), mean, var);
+        std::hint::black_box(&mean);
     }
 }
 
@@ -55,8 +66,16 @@ fn run(name: &str, mut f: Filter) {
     let t0 = cpu_s();
     steps(&mut f, &data, n, &mut u);
     println!(
-        "{name:32} {:8.1} ns/step (cpu)",
+        "{name:20} {:8.1} ns of CPU per step",
         (cpu_s() - t0) / n as f64 * 1e9
+    );
+    let (mut mean, mut var) = ([0.0; 33], [0.0; 33]);
+    let m = (n / 100).max(1);
+    let t0 = cpu_s();
+    forecast_steps(&f, m, &mut mean, &mut var);
+    println!(
+        "{name:20} {:8.1} ns of CPU per forecast (33 horizons)",
+        (cpu_s() - t0) / m as f64 * 1e9
     );
 }
 

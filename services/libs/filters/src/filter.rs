@@ -122,9 +122,7 @@ impl Filter {
     /// carries. Allocation-free.
     pub fn forecast_into(&self, step_s: f64, f_ex_n: &mut [f64], var_f_ex_n2: &mut [f64]) {
         debug_assert_eq!(f_ex_n.len(), var_f_ex_n2.len());
-        for (j, (m, v)) in f_ex_n.iter_mut().zip(var_f_ex_n2.iter_mut()).enumerate() {
-            (*m, *v) = self.forecast(j as f64 * step_s);
-        }
+        delegate!(self, f => f.forecast_into(step_s, f_ex_n, var_f_ex_n2))
     }
 }
 

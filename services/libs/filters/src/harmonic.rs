@@ -408,6 +408,67 @@ impl<const N: usize> Oscillators<N> {
         }
         (mean, var)
     }
+
+    /// [`forecast`](Self::forecast) at the horizons 0, `step_s`, 2 `step_s`, ... (one per
+    /// element of `mean` and `var`): each pair's row turned on by w step_s from one horizon to
+    /// the next (no sine per horizon), and the variance from the pairs' block of P alone.
+    #[inline(always)]
+    pub fn forecast_into(
+        &self,
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+        step_s: f64,
+        ts_s: f64,
+        mean: &mut [f64],
+        var: &mut [f64],
+    ) {
+        let q_intensity_n2_per_s = self.q[N - 1] / ts_s;
+        let pd = p.as_slice();
+        // The row at horizon 0 (the frame's cos and sin) and each pair's turn per horizon step.
+        let mut row = [0.0; N];
+        let (mut turn_cos, mut turn_sin) = ([0.0; N], [0.0; N]);
+        for i in 0..Self::COMPONENTS {
+            let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
+            row[c] = self.frame_cos[c];
+            row[s] = self.frame_sin[c];
+            let decay = (-self.zeta * self.omega[c] * step_s).exp();
+            let (sin, cos) = (self.omega[c] * step_s).sin_cos();
+            turn_cos[c] = decay * cos;
+            turn_sin[c] = decay * sin;
+        }
+        let x = &x.as_slice()[OSC..];
+        for (j, (m, v)) in mean.iter_mut().zip(var.iter_mut()).enumerate() {
+            let horizon_s = j as f64 * step_s;
+            let r = &row[OSC..];
+            *m = dot_slices(r, x);
+            // r^T D r: D r by columns, then a dot.
+            let mut dr = [0.0; N];
+            let dr = &mut dr[OSC..];
+            for (col, &rc) in (OSC..N).zip(r) {
+                for (y, pk) in dr.iter_mut().zip(&pd[col * N + OSC..col * N + N]) {
+                    *y += rc * pk;
+                }
+            }
+            let mut total = dot_slices(dr, r);
+            // Process noise over the horizon: q * integral of e^(-2 zeta w t) dt per c_i.
+            for i in 0..Self::COMPONENTS {
+                let k = 2.0 * self.zeta * self.omega[OSC + 2 * i];
+                total += q_intensity_n2_per_s
+                    * if k > 0.0 {
+                        (1.0 - (-k * horizon_s).exp()) / k
+                    } else {
+                        horizon_s
+                    };
+            }
+            *v = total;
+            for i in 0..Self::COMPONENTS {
+                let (c, s) = (OSC + 2 * i, OSC + 2 * i + 1);
+                let (a, b) = (row[c], row[s]);
+                row[c] = a * turn_cos[c] - b * turn_sin[c];
+                row[s] = b * turn_cos[c] + a * turn_sin[c];
+            }
+        }
+    }
 }
 
 /// The `TransitionModel` methods both harmonic models share, through their oscillator bank
@@ -463,6 +524,19 @@ macro_rules! oscillator_methods {
             ts_s: f64,
         ) -> (f64, f64) {
             self.osc.forecast(x, p, horizon_s, ts_s)
+        }
+
+        #[inline(always)]
+        fn forecast_into(
+            &self,
+            x: &SVector<f64, N>,
+            p: &SMatrix<f64, N, N>,
+            step_s: f64,
+            ts_s: f64,
+            mean: &mut [f64],
+            var: &mut [f64],
+        ) {
+            self.osc.forecast_into(x, p, step_s, ts_s, mean, var)
         }
     };
 }
@@ -914,6 +988,26 @@ mod tests {
             later.advance_frame();
             let th1 = th + w * 1e-3;
             assert!((later.elevation_m(&x) - a * th1.cos()).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn forecast_into_equals_one_forecast_per_horizon() {
+        for (turning, steps, zeta) in [(true, 1234, 0.0), (false, 0, 0.0), (false, 0, 0.05)] {
+            let (mut ekf, _) = models(turning, steps);
+            ekf.osc.zeta = zeta;
+            let (x, p) = (x(), spd());
+            let (mut mean, mut var) = ([0.0; 33], [0.0; 33]);
+            ekf.forecast_into(&x, &p, 0.25, 1e-3, &mut mean, &mut var);
+            for j in 0..33 {
+                let (m, v) = ekf.forecast(&x, &p, j as f64 * 0.25, 1e-3);
+                assert!(
+                    (mean[j] - m).abs() <= 1e-9 * m.abs().max(1.0),
+                    "{j}: {} {m}",
+                    mean[j]
+                );
+                assert!((var[j] - v).abs() <= 1e-9 * v.abs(), "{j}: {} {v}", var[j]);
+            }
         }
     }
 

@@ -91,6 +91,24 @@ pub trait TransitionModel<const N: usize>: Sized {
         horizon_s: f64,
         ts_s: f64,
     ) -> (f64, f64);
+
+    /// [`forecast`](Self::forecast) at the horizons 0, `step_s`, 2 `step_s`, ..., one per
+    /// element of `mean` and `var` (as long as each other), when the model knows a faster way
+    /// than one forecast per horizon.
+    #[inline]
+    fn forecast_into(
+        &self,
+        x: &SVector<f64, N>,
+        p: &SMatrix<f64, N, N>,
+        step_s: f64,
+        ts_s: f64,
+        mean: &mut [f64],
+        var: &mut [f64],
+    ) {
+        for (j, (m, v)) in mean.iter_mut().zip(var.iter_mut()).enumerate() {
+            (*m, *v) = self.forecast(x, p, j as f64 * step_s, ts_s);
+        }
+    }
 }
 
 /// The non-zero columns of each row of F, for the covariance propagation.
@@ -426,6 +444,27 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
     /// (N, N^2).
     pub fn forecast(&self, horizon_s: f64) -> (f64, f64) {
         self.model.forecast(&self.x, &self.p, horizon_s, self.ts_s)
+    }
+
+    /// [`forecast`](Self::forecast) at the horizons 0, `step_s`, 2 `step_s`, ..., one per
+    /// element of `mean` and `var` (as long as each other). Allocation-free.
+    pub fn forecast_into(&self, step_s: f64, mean: &mut [f64], var: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::kernels::wide_vectors() {
+            // SAFETY: the CPU has AVX2 and FMA (checked at run time just above).
+            unsafe { self.forecast_wide(step_s, mean, var) };
+            return;
+        }
+        self.model
+            .forecast_into(&self.x, &self.p, step_s, self.ts_s, mean, var)
+    }
+
+    /// [`forecast_into`](Self::forecast_into) compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn forecast_wide(&self, step_s: f64, mean: &mut [f64], var: &mut [f64]) {
+        self.model
+            .forecast_into(&self.x, &self.p, step_s, self.ts_s, mean, var)
     }
 
     /// The state and covariance in the fixed frame (the harmonic models carry their pairs in
