@@ -18,7 +18,8 @@
 //! - [`HarmonicEkfModel`]: the EKF's heave model (drag, smooth friction) by explicit Euler, the
 //!   oscillators exact. F = [[I + Ts J_hh, Ts J_ho], [0, R]]: J_ho is non-zero in row v only
 //!   (d(dv/dt)/dc_i = (1 - f_d' g_ci)/M, d(dv/dt)/ds_i = -f_d' g_si / M) and R is block
-//!   diagonal, which the covariance propagation exploits.
+//!   diagonal; in the turning frame of [`Oscillators`] R is the identity and only the heave
+//!   rows propagate.
 //! - [`HarmonicKfModel`]: the linear heave model and the oscillators together, discretised
 //!   exactly by the matrix exponential of the whole continuous system at construction.
 
