@@ -4,9 +4,9 @@
 //!
 //! ```text
 //! cargo run --release -p wec-filters --example step_cost [model-substring] [steps]
-//! valgrind --tool=callgrind --toggle-collect='*steps*' \
+//! valgrind --tool=callgrind --toggle-collect='*::steps' \
 //!     target/release/examples/step_cost "ekf default" 20000     # Ir / 20000 = per step
-//! valgrind --tool=callgrind --toggle-collect='*forecast_steps*' \
+//! valgrind --tool=callgrind --toggle-collect='*forecasts*' \
 //!     target/release/examples/step_cost "ekf default" 20000     # Ir / 200 = per forecast
 //! ```
 use wec_config::{EstimatorConfig, FilterKind, WecConfig};
@@ -34,7 +34,7 @@ fn steps(f: &mut Filter, data: &[(f64, f64)], n: usize, u: &mut f64) {
 
 /// One `ExcitationForecast`'s predictions (33 horizons, 0 to 8 s), `n` times.
 #[inline(never)]
-fn forecast_steps(f: &Filter, n: usize, mean: &mut [f64], var: &mut [f64]) {
+fn forecasts(f: &Filter, n: usize, mean: &mut [f64], var: &mut [f64]) {
     for _ in 0..n {
         f.forecast_into(std::hint::black_box(0.25), mean, var);
         std::hint::black_box(&mean);
@@ -72,7 +72,7 @@ fn run(name: &str, mut f: Filter) {
     let (mut mean, mut var) = ([0.0; 33], [0.0; 33]);
     let m = (n / 100).max(1);
     let t0 = cpu_s();
-    forecast_steps(&f, m, &mut mean, &mut var);
+    forecasts(&f, m, &mut mean, &mut var);
     println!(
         "{name:20} {:8.1} ns of CPU per forecast (33 horizons)",
         (cpu_s() - t0) / m as f64 * 1e9
