@@ -122,6 +122,10 @@ impl Wake {
     }
 }
 
+fn default_max_gated_fraction() -> f64 {
+    0.01
+}
+
 /// What the daemon accepts as a sample.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -132,6 +136,12 @@ pub struct InputRules {
     pub max_abs_f_em_n: f64,
     /// An innovation whose NIS exceeds this skips the update (chi-square, 1 degree of freedom).
     pub nis_gate: f64,
+    /// When more than this fraction of one second's innovations exceed the gate, the gate is
+    /// not outliers' but a filter whose noise is understated (a consistent filter exceeds 25 once
+    /// in 1.7 million): the gate is suspended, updates are applied, until a second's fraction is
+    /// back under it. 1 never suspends.
+    #[serde(default = "default_max_gated_fraction")]
+    pub max_gated_fraction: f64,
     /// A gap of more missing samples than this resets the filter instead of predicting through it.
     pub max_gap_samples: u64,
     /// The input is stale after this many sensor periods without a sample.
@@ -518,6 +528,12 @@ impl EstimatorConfig {
         v.positive("input.max_abs_z_m", inp.max_abs_z_m, "m")?;
         v.positive("input.max_abs_f_em_n", inp.max_abs_f_em_n, "N")?;
         v.positive("input.nis_gate", inp.nis_gate, "(chi-square, 1 dof)")?;
+        v.check(
+            inp.max_gated_fraction > 0.0 && inp.max_gated_fraction <= 1.0,
+            "input.max_gated_fraction",
+            inp.max_gated_fraction,
+            "must be a fraction > 0 and <= 1",
+        )?;
         v.check(
             inp.max_gap_samples >= 1,
             "input.max_gap_samples",

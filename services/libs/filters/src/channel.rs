@@ -13,7 +13,11 @@
 //!    limit resets the filter instead (flag FILTER_RESET);
 //! 4. a non-finite or physically impossible value, a sample not flagged valid, or a sample time
 //!    that goes backwards is rejected: the filter predicts only (flag SAMPLE_REJECTED);
-//! 5. an innovation whose NIS exceeds the gate skips the update (flag UPDATE_GATED);
+//! 5. an innovation whose NIS exceeds the gate skips the update (flag UPDATE_GATED), unless the
+//!    gate is suspended: when over `max_gated_fraction` of a second's innovations exceeded it,
+//!    the filter's measurement noise is understated (a sensor noisier than its data sheet), and
+//!    gating the tails of every second starves the filter of its measurements; updates are then
+//!    applied (counted in `gate_suspended`) until a second's fraction is back under the limit;
 //! 6. a non-finite state or covariance after the step resets the filter (flag FILTER_RESET) and
 //!    the reset state is published instead, so a controller never receives a non-finite number.
 //!
@@ -45,6 +49,8 @@ pub struct Counters {
     pub gap_filled: u64,
     /// Used samples whose update the NIS gate skipped.
     pub gated: u64,
+    /// Used samples whose NIS exceeded the gate but were applied, the gate being suspended.
+    pub gate_suspended: u64,
     /// Filter resets (long gap, publisher restart, non-finite state).
     pub resets: u64,
     /// Estimates published.
@@ -56,6 +62,12 @@ impl Counters {
     pub fn add_up(&self) -> bool {
         self.received == self.used + self.rejected + self.dropped
     }
+}
+
+/// Whether an innovation's NIS is beyond the gate (a NIS that is not a number is).
+#[inline]
+fn beyond(nis: f64, gate: f64) -> bool {
+    nis.is_nan() || nis > gate
 }
 
 /// One WEC and one filter: the input guard in front of the filter.
@@ -73,6 +85,12 @@ pub struct Channel {
     /// rejected samples).
     last_f_em_n: f64,
     counters: Counters,
+    /// The gate's rate check: innovations in this second, those beyond the gate, and whether
+    /// the gate is suspended.
+    gate_checked: u32,
+    gate_exceeded: u32,
+    gate_off: bool,
+    gate_window: u32,
 }
 
 impl Channel {
@@ -91,6 +109,10 @@ impl Channel {
             last_receive_ns: None,
             last_f_em_n: 0.0,
             counters: Counters::default(),
+            gate_checked: 0,
+            gate_exceeded: 0,
+            gate_off: false,
+            gate_window: ((1.0 / period_s).round() as u32).max(1),
         }
     }
 
@@ -169,6 +191,27 @@ impl Channel {
         self.filter.reset();
         self.last_f_em_n = 0.0;
         self.counters.resets += 1;
+        (self.gate_checked, self.gate_exceeded, self.gate_off) = (0, 0, false);
+    }
+
+    /// Whether the NIS gate is suspended (module docs, step 5).
+    pub fn gate_suspended(&self) -> bool {
+        self.gate_off
+    }
+
+    /// One innovation's NIS into the gate's rate check; at the end of each second, whether the
+    /// gate is suspended for the next.
+    #[inline]
+    fn check_gate_rate(&mut self, nis: f64) {
+        self.gate_checked += 1;
+        if beyond(nis, self.rules.nis_gate) {
+            self.gate_exceeded += 1;
+        }
+        if self.gate_checked >= self.gate_window {
+            self.gate_off = f64::from(self.gate_exceeded)
+                > self.rules.max_gated_fraction * f64::from(self.gate_window);
+            (self.gate_checked, self.gate_exceeded) = (0, 0);
+        }
     }
 
     /// Handles one sensor sample received at `receive_ns` (monotonic). Returns the estimate to
@@ -231,10 +274,19 @@ impl Channel {
         self.filter.predict(self.last_f_em_n);
         let (mut innovation_m, mut nis) = (0.0, 0.0);
         if valid {
-            let upd = self.filter.update(s.z_m, self.rules.nis_gate);
+            let gate = if self.gate_off {
+                f64::INFINITY
+            } else {
+                self.rules.nis_gate
+            };
+            let upd = self.filter.update(s.z_m, gate);
+            self.check_gate_rate(upd.nis);
             if upd.applied {
                 innovation_m = upd.innovation_m;
                 nis = upd.nis;
+                if beyond(upd.nis, self.rules.nis_gate) {
+                    self.counters.gate_suspended += 1;
+                }
             } else {
                 flags |= ESTIMATE_UPDATE_GATED;
                 self.counters.gated += 1;
@@ -351,6 +403,53 @@ mod tests {
         let c = ch.counters();
         assert_eq!((c.received, c.used, c.published), (2000, 2000, 2000));
         assert!(c.add_up());
+    }
+
+    /// A few outliers a second stay gated; a sensor four times noisier than the filter's R
+    /// exceeds the gate in a fifth of its samples, and the gate steps aside (counted) instead of
+    /// starving the filter, then returns when the noise does.
+    #[test]
+    fn the_gate_holds_outliers_and_steps_aside_for_understated_noise() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let noise =
+            |sd: f64, rng: &mut rand_chacha::ChaCha8Rng| Normal::new(0.0, sd).unwrap().sample(rng);
+        let mut ch = channel(FilterKind::Ekf);
+        let mut seq = 0u64;
+        // 20 s of the filter's own noise (1 mm), with 5 outliers of 0.1 m every second.
+        for _ in 0..20_000 {
+            let mut s = sample(seq);
+            s.z_m += noise(1e-3, &mut rng);
+            if seq % 1000 < 5 && seq > 5000 {
+                s.z_m += 0.1;
+            }
+            ch.on_sample(&s, seq * TS_NS);
+            seq += 1;
+        }
+        let c = *ch.counters();
+        assert!(c.gated >= 5 * 14, "outliers gated: {c:?}");
+        assert_eq!(c.gate_suspended, 0, "{c:?}");
+        assert!(!ch.gate_suspended());
+        // 10 s of 4 mm noise: the gate steps aside.
+        for _ in 0..10_000 {
+            let mut s = sample(seq);
+            s.z_m += noise(4e-3, &mut rng);
+            ch.on_sample(&s, seq * TS_NS);
+            seq += 1;
+        }
+        assert!(ch.gate_suspended(), "{:?}", ch.counters());
+        let c2 = *ch.counters();
+        assert!(c2.gate_suspended > 500, "{c2:?}");
+        assert!(c2.add_up());
+        // and back to 1 mm: the gate returns within a few seconds.
+        for _ in 0..5_000 {
+            let mut s = sample(seq);
+            s.z_m += noise(1e-3, &mut rng);
+            ch.on_sample(&s, seq * TS_NS);
+            seq += 1;
+        }
+        assert!(!ch.gate_suspended(), "{:?}", ch.counters());
     }
 
     #[test]
