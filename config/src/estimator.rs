@@ -23,9 +23,9 @@ pub struct EstimatorConfig {
 /// Most horizons one `ExcitationForecast` carries (`wec_messages::FORECAST_MAX_HORIZONS`).
 pub const FORECAST_MAX_HORIZONS: usize = wec_messages::FORECAST_MAX_HORIZONS;
 
-/// The f_ex forecast: f_ex predicted from the filter's excitation model at the horizons 0,
-/// `horizon_step_s`, 2 `horizon_step_s`, ... up to `horizon_max_s`, with its variance, every
-/// `every_samples` estimates (docs/model.md section 9.7).
+/// The f_ex forecast: f_ex predicted at the horizons 0, `horizon_step_s`, 2 `horizon_step_s`,
+/// ... up to `horizon_max_s`, with its variance, every `every_samples` estimates
+/// (docs/model.md section 9.7), by the forecaster `method` names.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ForecastConfig {
@@ -37,6 +37,63 @@ pub struct ForecastConfig {
     pub horizon_step_s: f64,
     /// One forecast per this many estimates (1: every sample).
     pub every_samples: u32,
+    /// Which forecaster (absent: the default, autoregressive).
+    #[serde(default)]
+    pub method: ForecastMethod,
+    /// The autoregressive model's order (past values per prediction; `method =
+    /// "autoregressive"`).
+    #[serde(default = "default_ar_order")]
+    pub ar_order: usize,
+    /// The autoregressive model's sample period, s: the f_ex estimates are decimated to it (a
+    /// whole number of sensor periods).
+    #[serde(default = "default_ar_sample_period_s")]
+    pub ar_sample_period_s: f64,
+    /// The memory of the model's fit, s: the time constant of the exponential forgetting of
+    /// the recursive least squares.
+    #[serde(default = "default_ar_memory_s")]
+    pub ar_memory_s: f64,
+    /// How often the coefficients are solved from the accumulated normal equations, s.
+    #[serde(default = "default_ar_refit_period_s")]
+    pub ar_refit_period_s: f64,
+}
+
+/// The forecaster of `[forecast] method`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ForecastMethod {
+    /// The filter's own excitation model propagated without measurements (the harmonic
+    /// oscillators rotated forward; a random walk holds its value).
+    Filter,
+    /// An autoregressive model of the decimated f_ex estimates, fitted online by exponentially
+    /// weighted least squares and iterated to each horizon (`wec_filters::forecaster`).
+    #[default]
+    Autoregressive,
+}
+
+impl ForecastMethod {
+    /// The name as written in the toml.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ForecastMethod::Filter => "filter",
+            ForecastMethod::Autoregressive => "autoregressive",
+        }
+    }
+}
+
+/// The most past values an autoregressive forecaster may use.
+pub const AR_MAX_ORDER: usize = 128;
+
+fn default_ar_order() -> usize {
+    ForecastConfig::default().ar_order
+}
+fn default_ar_sample_period_s() -> f64 {
+    ForecastConfig::default().ar_sample_period_s
+}
+fn default_ar_memory_s() -> f64 {
+    ForecastConfig::default().ar_memory_s
+}
+fn default_ar_refit_period_s() -> f64 {
+    ForecastConfig::default().ar_refit_period_s
 }
 
 impl Default for ForecastConfig {
@@ -46,6 +103,11 @@ impl Default for ForecastConfig {
             horizon_max_s: 8.0,
             horizon_step_s: 0.25,
             every_samples: 10,
+            method: ForecastMethod::Autoregressive,
+            ar_order: 24,
+            ar_sample_period_s: 0.1,
+            ar_memory_s: 300.0,
+            ar_refit_period_s: 1.0,
         }
     }
 }
@@ -568,6 +630,35 @@ fn validate_forecast(v: &Validator<'_>, f: &ForecastConfig) -> Result<(), Config
         "forecast.every_samples",
         f.every_samples,
         "must be >= 1",
+    )?;
+    v.check(
+        (1..=AR_MAX_ORDER).contains(&f.ar_order),
+        "forecast.ar_order",
+        f.ar_order,
+        &format!("must be within 1 ..= {AR_MAX_ORDER}"),
+    )?;
+    v.within(
+        "forecast.ar_sample_period_s",
+        f.ar_sample_period_s,
+        1e-4,
+        2.0,
+        "s",
+    )?;
+    v.check(
+        f.ar_memory_s.is_finite() && f.ar_memory_s >= 10.0 * f.ar_sample_period_s * f.ar_order as f64 && f.ar_memory_s <= 86_400.0,
+        "forecast.ar_memory_s",
+        f.ar_memory_s,
+        &format!(
+            "must be within 10 x forecast.ar_order x forecast.ar_sample_period_s = {} s and 86400 s (the fit needs many more samples than coefficients)",
+            10.0 * f.ar_sample_period_s * f.ar_order as f64
+        ),
+    )?;
+    v.within(
+        "forecast.ar_refit_period_s",
+        f.ar_refit_period_s,
+        0.0,
+        600.0,
+        "s",
     )
 }
 

@@ -17,7 +17,8 @@ pub mod wec;
 
 pub use error::{ConfigError, Origin};
 pub use estimator::{
-    EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, MAX_DAEMON_THREADS, WaitMode, Wake,
+    EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, ForecastMethod, MAX_DAEMON_THREADS,
+    WaitMode, Wake,
 };
 pub use scenario::{Load, Scenario};
 pub use wec::WecConfig;

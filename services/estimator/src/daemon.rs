@@ -22,7 +22,7 @@ use wec_transport::{
 };
 
 use wec_filters::channel::{Channel, Counters};
-use wec_filters::{Filter, StateEstimator};
+use wec_filters::{ExcitationForecaster, Filter, StateEstimator};
 
 /// Everything the daemon needs, resolved from the files and the command line.
 #[derive(Debug, Clone)]
@@ -44,9 +44,11 @@ pub struct RunSummary {
     pub channels: Vec<(u32, FilterKind, Counters)>,
 }
 
-/// One channel's forecast publisher and its decimation.
+/// One channel's forecast publisher, its forecaster and its decimation.
 struct ForecastOutput {
     publisher: TopicPublisher<ExcitationForecast>,
+    /// `[forecast] method`, fed with every estimate of the channel.
+    forecaster: ExcitationForecaster,
     every: u64,
     step_s: f64,
     count: usize,
@@ -58,14 +60,21 @@ impl ForecastOutput {
     /// Sends the forecast following `estimate` when one is due (the first estimate, then every
     /// `every`-th), written straight into the loaned sample.
     fn after(&mut self, channel: &Channel, estimate: &EstimateMsg) -> anyhow::Result<()> {
+        self.forecaster.observe(
+            estimate.seq,
+            estimate.f_ex_n,
+            estimate.var_f_ex_n2,
+            estimate.flags,
+        );
         self.since_last += 1;
         if self.since_last < self.every {
             return Ok(());
         }
         self.since_last = 0;
         let (step_s, count) = (self.step_s, self.count);
+        let forecaster = &mut self.forecaster;
         self.publisher.send_with(|slot| {
-            channel.write_forecast(estimate, step_s, count, slot);
+            channel.write_forecast_with(forecaster, estimate, step_s, count, slot);
             slot.send_time_ns = monotonic_ns();
         })?;
         Ok(())
@@ -321,6 +330,7 @@ fn open_channels(
                 forecast: match &est.forecast {
                     f if f.enabled => Some(ForecastOutput {
                         publisher: TopicPublisher::open(node, &forecast_service(id, kind))?,
+                        forecaster: ExcitationForecaster::new(f, period_s)?,
                         every: u64::from(f.every_samples),
                         step_s: f.horizon_step_s,
                         count: f.horizon_count(),

@@ -1,17 +1,19 @@
 //! Scoring the f_ex forecast (docs/model.md section 9.7): the forecast the daemon publishes,
-//! made from the same filter state at the same instants (every `[forecast] every_samples`
-//! estimates, at the horizons of `[forecast]`), against the true f_ex that followed, per
-//! horizon: the NMSE of `wec_filters::metrics`, beside the naive forecast (the present
-//! estimate held). Forecasts made during the transient, or whose target lies beyond the record,
-//! are not scored.
+//! made by the same forecaster (`[forecast] method`) fed by the same estimates at the same
+//! instants (every `[forecast] every_samples` estimates, at the horizons of `[forecast]`),
+//! against the true f_ex that followed, per horizon: the NMSE of `wec_filters::metrics`,
+//! beside the naive forecast (the present estimate held) and the filter's own excitation model
+//! run forward (`method = "filter"`). Forecasts made during the transient, or whose target lies
+//! beyond the record, are not scored.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 use plotters::prelude::*;
 use serde::Serialize;
-use wec_config::{FilterKind, ForecastConfig};
-use wec_filters::{Filter, metrics};
+use wec_config::{FilterKind, ForecastConfig, ForecastMethod};
+use wec_filters::{ExcitationForecaster, Filter, ForecasterError, metrics};
+use wec_messages::Estimate;
 
 use crate::feed::filter_name;
 use crate::plot::{PlotError, SIZE_PX};
@@ -29,6 +31,8 @@ pub struct HorizonScore {
     pub nmse_fex: f64,
     /// NMSE of the naive forecast (the estimate at the forecast's instant, held), percent.
     pub naive_nmse_fex: f64,
+    /// NMSE of the filter's own excitation model run forward (`method = "filter"`), percent.
+    pub filter_model_nmse_fex: f64,
     /// Forecasts scored.
     pub samples: usize,
 }
@@ -38,6 +42,8 @@ pub struct HorizonScore {
 pub struct ForecastRun {
     /// Which filter.
     pub filter: FilterKind,
+    /// Which forecaster.
+    pub method: ForecastMethod,
     /// One per horizon of `[forecast]`, in order.
     pub horizons: Vec<HorizonScore>,
 }
@@ -65,10 +71,12 @@ pub struct ForecastScorer {
     t0_s: Option<f64>,
     /// The true f_ex of every sample.
     truth: Vec<f64>,
-    /// (sample index, forecast per horizon) of every scored forecast.
+    /// (sample index, forecast per horizon) of every scored forecast, and the filter model's.
     made_at: Vec<usize>,
     made: Vec<f64>,
+    made_filter: Vec<f64>,
     scratch_var: Vec<f64>,
+    forecaster: ExcitationForecaster,
     count: u64,
 }
 
@@ -81,30 +89,39 @@ impl ForecastScorer {
         ts_s: f64,
         transient_s: f64,
         samples: usize,
-    ) -> Self {
+    ) -> Result<Self, ForecasterError> {
         let offsets: Vec<usize> = config
             .horizons_s()
             .map(|h| (h / ts_s).round() as usize)
             .collect();
         let every = u64::from(config.every_samples.max(1));
         let forecasts = samples / every as usize + 1;
-        Self {
+        Ok(Self {
             filter,
             step_s: config.horizon_step_s,
             every,
             scratch_var: vec![0.0; offsets.len()],
+            forecaster: ExcitationForecaster::new(config, ts_s)?,
             made: Vec::with_capacity(forecasts * offsets.len()),
+            made_filter: Vec::with_capacity(forecasts * offsets.len()),
             made_at: Vec::with_capacity(forecasts),
             offsets,
             transient_s,
             t0_s: None,
             truth: Vec::with_capacity(samples),
             count: 0,
-        }
+        })
     }
 
-    /// Adds one sample: its time, the true f_ex, and the filter after its update.
-    pub fn push(&mut self, t_s: f64, f_ex_n: f64, filter: &Filter) {
+    /// Adds one sample: its time, the true f_ex, the filter after its update and the estimate
+    /// it published (what the forecaster is fed, as in the daemon).
+    pub fn push(&mut self, t_s: f64, f_ex_n: f64, filter: &Filter, estimate: &Estimate) {
+        self.forecaster.observe(
+            estimate.seq,
+            estimate.f_ex_n,
+            estimate.var_f_ex_n2,
+            estimate.flags,
+        );
         let t0 = *self.t0_s.get_or_insert(t_s);
         let k = self.truth.len();
         self.truth.push(f_ex_n);
@@ -116,7 +133,18 @@ impl ForecastScorer {
         let n = self.offsets.len();
         let start = self.made.len();
         self.made.resize(start + n, 0.0);
-        filter.forecast_into(self.step_s, &mut self.made[start..], &mut self.scratch_var);
+        self.forecaster.forecast_into(
+            filter,
+            self.step_s,
+            &mut self.made[start..],
+            &mut self.scratch_var,
+        );
+        self.made_filter.resize(start + n, 0.0);
+        filter.forecast_into(
+            self.step_s,
+            &mut self.made_filter[start..],
+            &mut self.scratch_var,
+        );
         self.made_at.push(k);
     }
 
@@ -124,18 +152,21 @@ impl ForecastScorer {
     pub fn scores(&self) -> Option<ForecastRun> {
         let n = self.offsets.len();
         let mut horizons = Vec::with_capacity(n);
-        let (mut truth, mut forecast, mut naive) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut truth, mut forecast, mut naive, mut own) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (j, &d) in self.offsets.iter().enumerate() {
             truth.clear();
             forecast.clear();
             naive.clear();
+            own.clear();
             for (i, &k) in self.made_at.iter().enumerate() {
                 let Some(&target) = self.truth.get(k + d) else {
                     break;
                 };
                 truth.push(target);
                 forecast.push(self.made[i * n + j]);
-                naive.push(self.made[i * n]);
+                naive.push(self.made_filter[i * n]);
+                own.push(self.made_filter[i * n + j]);
             }
             if truth.len() < 2 {
                 return None;
@@ -144,11 +175,13 @@ impl ForecastScorer {
                 horizon_s: j as f64 * self.step_s,
                 nmse_fex: metrics::nmse(&truth, &forecast),
                 naive_nmse_fex: metrics::nmse(&truth, &naive),
+                filter_model_nmse_fex: metrics::nmse(&truth, &own),
                 samples: truth.len(),
             });
         }
         Some(ForecastRun {
             filter: self.filter,
+            method: self.forecaster.method(),
             horizons,
         })
     }
@@ -159,9 +192,13 @@ impl ForecastScorer {
 pub struct ForecastRow {
     pub scenario: String,
     pub filter: &'static str,
+    /// The forecaster (`[forecast] method`).
+    pub method: &'static str,
     pub horizon_s: f64,
     pub nmse_fex: f64,
     pub naive_nmse_fex: f64,
+    /// The filter's own excitation model run forward (`method = "filter"`).
+    pub filter_model_nmse_fex: f64,
     pub samples: usize,
 }
 
@@ -174,9 +211,11 @@ pub fn summary_rows(runs: &[ScenarioRun]) -> Vec<ForecastRow> {
                 rows.push(ForecastRow {
                     scenario: run.scenario.name.clone(),
                     filter: filter_name(f.filter),
+                    method: f.method.as_str(),
                     horizon_s: h.horizon_s,
                     nmse_fex: h.nmse_fex,
                     naive_nmse_fex: h.naive_nmse_fex,
+                    filter_model_nmse_fex: h.filter_model_nmse_fex,
                     samples: h.samples,
                 });
             }
@@ -185,28 +224,34 @@ pub fn summary_rows(runs: &[ScenarioRun]) -> Vec<ForecastRow> {
     rows
 }
 
-/// The forecast skill table (Markdown, also printed by `wec-eval`): per scenario and filter,
-/// the NMSE at [`TABLE_HORIZONS_S`], the naive forecast's in parentheses.
+/// The forecast skill table (Markdown, also printed by `wec-eval`): per scenario, filter and
+/// forecaster, the NMSE at [`TABLE_HORIZONS_S`], the naive forecast's in parentheses and the
+/// filter's own model's in brackets.
 pub fn text_table(runs: &[ScenarioRun]) -> String {
-    let mut o = String::from("| scenario | filter |");
+    let mut o = String::from("| scenario | filter | forecaster |");
     for h in TABLE_HORIZONS_S {
         let _ = write!(o, " {h} s |");
     }
-    o.push_str("\n|---|---|");
+    o.push_str("\n|---|---|---|");
     o.push_str(&"---:|".repeat(TABLE_HORIZONS_S.len()));
     o.push('\n');
     for run in runs {
         for f in &run.forecasts {
             let _ = write!(
                 o,
-                "| {} | {} |",
+                "| {} | {} | {} |",
                 run.scenario.name.to_uppercase(),
-                filter_name(f.filter).to_uppercase()
+                filter_name(f.filter).to_uppercase(),
+                f.method.as_str()
             );
             for h in TABLE_HORIZONS_S {
                 match f.at(h).filter(|s| (s.horizon_s - h).abs() < 1e-9) {
                     Some(s) => {
-                        let _ = write!(o, " {:.1} ({:.1}) |", s.nmse_fex, s.naive_nmse_fex);
+                        let _ = write!(
+                            o,
+                            " {:.1} ({:.1}) [{:.1}] |",
+                            s.nmse_fex, s.naive_nmse_fex, s.filter_model_nmse_fex
+                        );
                     }
                     None => o.push_str(" - |"),
                 }
@@ -222,11 +267,15 @@ pub fn markdown_section(o: &mut String, runs: &[ScenarioRun], config: &ForecastC
     let _ = writeln!(o, "## Forecast of f_ex\n");
     let _ = writeln!(
         o,
-        "The forecast the daemon publishes (`ExcitationForecast`), made every {} samples after the \
-         transient from the filter's state at the horizons 0 to {} s every {} s, scored against \
-         the true f_ex that followed: NMSE in percent, the naive forecast (the estimate held) in \
-         parentheses.\n",
-        config.every_samples, config.horizon_max_s, config.horizon_step_s
+        "The forecast the daemon publishes (`ExcitationForecast`, `[forecast] method = \"{}\"`), \
+         made every {} samples after the transient at the horizons 0 to {} s every {} s, scored \
+         against the true f_ex that followed: NMSE in percent, the naive forecast (the estimate \
+         held) in parentheses, the filter's own excitation model run forward (`method = \
+         \"filter\"`) in brackets.\n",
+        config.method.as_str(),
+        config.every_samples,
+        config.horizon_max_s,
+        config.horizon_step_s
     );
     o.push_str(&text_table(runs));
     o.push('\n');
@@ -267,7 +316,7 @@ fn draw(path: &Path, run: &ScenarioRun) -> Result<(), String> {
         .forecasts
         .iter()
         .flat_map(|f| f.horizons.iter())
-        .flat_map(|h| [h.nmse_fex, h.naive_nmse_fex])
+        .flat_map(|h| [h.nmse_fex, h.naive_nmse_fex, h.filter_model_nmse_fex])
         .filter(|y| y.is_finite())
         .fold(0.0f64, f64::min)
         .max(-100.0);
@@ -322,6 +371,18 @@ fn draw(path: &Path, run: &ScenarioRun) -> Result<(), String> {
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(1))
             });
+        chart
+            .draw_series(LineSeries::new(
+                f.horizons
+                    .iter()
+                    .map(|h| (h.horizon_s, h.filter_model_nmse_fex.max(lo))),
+                color.mix(0.45).stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?
+            .label(format!("{name} filter's own model"))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.mix(0.45).stroke_width(2))
+            });
     }
     chart
         .configure_series_labels()
@@ -360,11 +421,16 @@ mod tests {
             horizon_max_s: 0.004,
             horizon_step_s: 0.002,
             every_samples: 2,
+            ..ForecastConfig::default()
         };
-        let mut s = ForecastScorer::new(FilterKind::Ekf, &config, 1e-3, 0.0, 20);
+        let mut s = ForecastScorer::new(FilterKind::Ekf, &config, 1e-3, 0.0, 20).unwrap();
         assert_eq!(s.offsets, vec![0, 2, 4]);
         for k in 0..20 {
-            s.push(k as f64 * 1e-3, (k as f64).sin() * 1e3, &filter);
+            let e = Estimate {
+                seq: k,
+                ..Estimate::default()
+            };
+            s.push(k as f64 * 1e-3, (k as f64).sin() * 1e3, &filter, &e);
         }
         assert_eq!(s.made_at.len(), 10);
         let r = s.scores().unwrap();

@@ -33,6 +33,7 @@ pub mod closed_loop;
 pub mod csv;
 pub mod feed;
 pub mod forecast;
+pub mod forecast_tune;
 pub mod generalise;
 pub mod plot;
 pub mod power_plot;

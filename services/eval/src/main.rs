@@ -42,6 +42,7 @@ enum Command {
     Evaluate(EvalArgs),
     Batch(BatchArgs),
     Tune(TuneArgs),
+    ForecastTune(ForecastTuneArgs),
     Seeds(SeedsArgs),
     Mismatch(MismatchArgs),
 }
@@ -325,6 +326,113 @@ struct BatchArgs {
     scenario: Option<String>,
     #[command(flatten)]
     config: ConfigArgs,
+}
+
+/// Choose the autoregressive forecaster's parameters (`[forecast] ar_order`,
+/// `ar_sample_period_s`, `ar_memory_s`) on recorded estimates and their truth: every
+/// combination of the grid, scored by the mean NMSE of f_ex at 1, 2 and 3 s over the records.
+/// Use records never scored (`wec-sim record --wec-index 1001 ...`, then `wec-eval batch`).
+#[derive(Debug, Clone, clap::Args)]
+struct ForecastTuneArgs {
+    /// An estimates CSV (`wec-eval batch --out`); repeat, one per --truth.
+    #[arg(long, value_name = "FILE", required = true)]
+    estimates: Vec<PathBuf>,
+    /// The truth CSV of the same record (`wec-sim record`'s truth.csv), in --estimates order.
+    #[arg(long, value_name = "FILE", required = true)]
+    truth: Vec<PathBuf>,
+    /// AR orders tried.
+    #[arg(long, value_delimiter = ',', default_values_t = [8usize, 12, 16, 24, 32])]
+    orders: Vec<usize>,
+    /// AR sample periods tried, s.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.05, 0.1, 0.2, 0.25])]
+    sample_periods: Vec<f64>,
+    /// Forgetting time constants tried, s.
+    #[arg(long, value_delimiter = ',', default_values_t = [60.0, 120.0, 300.0, 600.0])]
+    memories: Vec<f64>,
+    /// Seconds of each record not scored, s.
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
+    transient: f64,
+    /// The estimator configuration whose [forecast] horizons and decimation are used.
+    #[arg(long, value_name = "FILE")]
+    estimator_config: Option<PathBuf>,
+}
+
+fn forecast_tune(args: &ForecastTuneArgs) -> anyhow::Result<()> {
+    use wec_eval::forecast_tune::{self as ft, TuneRecord};
+    if args.estimates.len() != args.truth.len() {
+        return Err(UsageError(format!(
+            "{} --estimates but {} --truth: give one truth per estimates file",
+            args.estimates.len(),
+            args.truth.len()
+        ))
+        .into());
+    }
+    let base = EstimatorConfig::load_or_default(args.estimator_config.as_deref())?.forecast;
+    let records = args
+        .estimates
+        .iter()
+        .zip(&args.truth)
+        .map(|(e, t)| TuneRecord::read(e, t))
+        .collect::<Result<Vec<_>, _>>()?;
+    println!(
+        "forecast-tune: {} record(s); NMSE of f_ex (percent, mean over the records) at 0.5 / 1 / 2 / 3 s; criterion: mean of 1, 2, 3 s",
+        records.len()
+    );
+    for r in &records {
+        let naive = ft::score(
+            r,
+            &wec_config::ForecastConfig {
+                method: wec_config::ForecastMethod::Autoregressive,
+                ..base.clone()
+            },
+            args.transient,
+            &ft::PRINTED_HORIZONS_S,
+        )?;
+        println!(
+            "  {}: estimate held {:.1} / {:.1} / {:.1} / {:.1}",
+            r.name, naive[0].1, naive[1].1, naive[2].1, naive[3].1
+        );
+    }
+    println!("order  dt_s  memory_s |  0.5 s   1 s   2 s   3 s | criterion");
+    let grid = ft::sweep(
+        &records,
+        &base,
+        &args.orders,
+        &args.sample_periods,
+        &args.memories,
+        args.transient,
+        |g| {
+            println!(
+                "{:5} {:5} {:9} | {:6.1} {:5.1} {:5.1} {:5.1} | {:6.2}",
+                g.order,
+                g.sample_period_s,
+                g.memory_s,
+                g.nmse[0],
+                g.nmse[1],
+                g.nmse[2],
+                g.nmse[3],
+                g.criterion
+            )
+        },
+    )?;
+    if let Some(best) = grid
+        .iter()
+        .filter(|g| g.criterion.is_finite())
+        .max_by(|a, b| a.criterion.total_cmp(&b.criterion))
+    {
+        println!(
+            "best: ar_order = {}, ar_sample_period_s = {}, ar_memory_s = {} (criterion {:.2}: {:.1} / {:.1} / {:.1} / {:.1})",
+            best.order,
+            best.sample_period_s,
+            best.memory_s,
+            best.criterion,
+            best.nmse[0],
+            best.nmse[1],
+            best.nmse[2],
+            best.nmse[3]
+        );
+    }
+    Ok(())
 }
 
 /// Tune the filters' noise (and the harmonic model's size and band) from sensor records alone,
@@ -640,6 +748,7 @@ fn main() -> ExitCode {
         Some(Command::Evaluate(args)) => evaluate(args),
         Some(Command::Batch(args)) => batch(args),
         Some(Command::Tune(args)) => tune(args),
+        Some(Command::ForecastTune(args)) => forecast_tune(args),
         Some(Command::Seeds(args)) => seeds(args),
         Some(Command::Mismatch(args)) => mismatch(args),
     };

@@ -300,13 +300,18 @@ pub fn run_scenario(
             .collect(),
         ..Trace::default()
     };
-    let mut forecasters = FILTERS
+    let forecasters = FILTERS
         .map(|f| ForecastScorer::new(f, &settings.estimator.forecast, ts, settings.transient_s, n));
+    let [f0, f1] = forecasters;
+    let mut forecasters = [
+        f0.map_err(|e| EvalError::Settings(e.to_string()))?,
+        f1.map_err(|e| EvalError::Settings(e.to_string()))?,
+    ];
     let counters = simulate(scenario, settings, |p, est, channels| {
         let t = &p.truth;
         power.push(t);
-        for (fc, ch) in forecasters.iter_mut().zip(channels) {
-            fc.push(p.t_s, t.f_ex_n, ch.filter());
+        for ((fc, ch), e) in forecasters.iter_mut().zip(channels).zip(est) {
+            fc.push(p.t_s, t.f_ex_n, ch.filter(), e);
         }
         for k in 0..2 {
             scorers[k].push(p.t_s, t.f_ex_n, t.v_mps, est[k].f_ex_n, est[k].v_mps);

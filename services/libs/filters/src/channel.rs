@@ -27,7 +27,7 @@ use wec_messages::{
     FORECAST_MAX_HORIZONS, FilterKind, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample,
 };
 
-use crate::{Filter, StateEstimator};
+use crate::{ExcitationForecaster, Filter, StateEstimator};
 
 /// What happened to the samples of one channel. `received = used + rejected + dropped`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -132,10 +132,31 @@ impl Channel {
 
     /// Writes the forecast that follows `estimate` (this channel's latest) into `slot`: f_ex at
     /// `horizon_count` horizons `horizon_step_s` apart (at most [`FORECAST_MAX_HORIZONS`]),
-    /// the later entries zeroed; `send_time_ns` is left 0 for the publisher to stamp.
+    /// the later entries zeroed; `send_time_ns` is left 0 for the publisher to stamp. The
+    /// filter's own excitation model predicts (`[forecast] method = "filter"`).
     /// Allocation-free: the daemon writes straight into the loaned shared-memory sample.
     pub fn write_forecast(
         &self,
+        estimate: &EstimateMsg,
+        horizon_step_s: f64,
+        horizon_count: usize,
+        slot: &mut ExcitationForecast,
+    ) {
+        self.write_forecast_with(
+            &mut ExcitationForecaster::Filter,
+            estimate,
+            horizon_step_s,
+            horizon_count,
+            slot,
+        );
+    }
+
+    /// [`Channel::write_forecast`] with the predictions of `forecaster` (fed with this
+    /// channel's estimates by [`ExcitationForecaster::observe`]; it falls back to the filter's
+    /// own model until it is ready). Allocation-free.
+    pub fn write_forecast_with(
+        &self,
+        forecaster: &mut ExcitationForecaster,
         estimate: &EstimateMsg,
         horizon_step_s: f64,
         horizon_count: usize,
@@ -147,7 +168,8 @@ impl Channel {
         slot.sensor_send_time_ns = estimate.sensor_send_time_ns;
         slot.send_time_ns = 0;
         slot.horizon_step_s = horizon_step_s;
-        self.filter.forecast_into(
+        forecaster.forecast_into(
+            &self.filter,
             horizon_step_s,
             &mut slot.f_ex_n[..n],
             &mut slot.var_f_ex_n2[..n],

@@ -60,6 +60,7 @@
 
 pub mod channel;
 mod filter;
+pub mod forecaster;
 pub mod harmonic;
 mod kalman;
 pub mod metrics;
@@ -67,6 +68,7 @@ mod model;
 pub mod paper;
 
 pub use filter::{Ekf, Filter, HarmonicEkf, HarmonicKf, Kf};
+pub use forecaster::{ArForecaster, ArParameters, ExcitationForecaster, ForecasterError};
 pub use harmonic::{HarmonicEkfModel, HarmonicKfModel, Oscillators};
 pub use kalman::{
     BuildError, Estimate, HealthError, Kalman, StateEstimator, TransitionModel, Update,
