@@ -104,9 +104,9 @@ impl Default for ForecastConfig {
             horizon_step_s: 0.25,
             every_samples: 10,
             method: ForecastMethod::Autoregressive,
-            ar_order: 24,
-            ar_sample_period_s: 0.1,
-            ar_memory_s: 300.0,
+            ar_order: 64,
+            ar_sample_period_s: 0.25,
+            ar_memory_s: 600.0,
             ar_refit_period_s: 1.0,
         }
     }
@@ -830,6 +830,57 @@ mod tests {
             e.to_string().contains("`forecast.horizon_step_s` = 0"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn forecast_method_and_ar_keys() {
+        let shipped = EstimatorConfig::default().forecast;
+        assert_eq!(shipped.method, ForecastMethod::Autoregressive);
+        // Files written before the keys existed still load, with the defaults.
+        let old = with(|t| {
+            t.lines()
+                .filter(|l| !l.starts_with("method =") && !l.starts_with("ar_"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        })
+        .unwrap();
+        assert_eq!(old.forecast, shipped);
+        let filter =
+            with(|t| t.replace("method = \"autoregressive\"", "method = \"filter\"")).unwrap();
+        assert_eq!(filter.forecast.method, ForecastMethod::Filter);
+        let e = with(|t| t.replace("method = \"autoregressive\"", "method = \"ar\"")).unwrap_err();
+        assert!(
+            e.to_string().contains("ar") && e.to_string().contains("autoregressive"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("ar_order = 64", "ar_order = 0")).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`forecast.ar_order` = 0: must be within 1 ..= 128"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("ar_order = 64", "ar_order = 129")).unwrap_err();
+        assert!(e.to_string().contains("`forecast.ar_order` = 129"), "{e}");
+        let e = with(|t| t.replace("ar_sample_period_s = 0.25", "ar_sample_period_s = -1.0"))
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("`forecast.ar_sample_period_s` = -1"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("ar_memory_s = 600.0", "ar_memory_s = 100.0")).unwrap_err();
+        assert!(
+            e.to_string().contains("`forecast.ar_memory_s` = 100")
+                && e.to_string().contains("160 s"),
+            "{e}"
+        );
+        let e =
+            with(|t| t.replace("ar_refit_period_s = 1.0", "ar_refit_period_s = inf")).unwrap_err();
+        assert!(
+            e.to_string().contains("`forecast.ar_refit_period_s` = inf"),
+            "{e}"
+        );
+        let e = with(|t| t.replace("ar_order = 64", "ar_order = 64\nar_ridge = 1e-9")).unwrap_err();
+        assert!(e.to_string().contains("ar_ridge"), "unknown key: {e}");
     }
 
     #[test]

@@ -532,7 +532,8 @@ fn evaluate(args: &EvalArgs) -> anyhow::Result<()> {
     println!();
     let f = &settings.estimator.forecast;
     println!(
-        "forecast of f_ex: NMSE (percent) against the horizon, the estimate held (naive) in parentheses; every {} samples after the transient",
+        "forecast of f_ex ([forecast] method = \"{}\"): NMSE (percent) against the horizon, the estimate held (naive) in parentheses, the filter's own model (method = \"filter\") in brackets; every {} samples after the transient",
+        f.method.as_str(),
         f.every_samples
     );
     print!("{}", wec_eval::forecast::text_table(&runs));

@@ -89,3 +89,87 @@ fn a_filter_step_allocates_nothing() {
     assert_eq!(steps_allocate(&mut kf), 0, "KF");
     assert_eq!(steps_allocate(&mut chosen), 0, "Filter::Ekf");
 }
+
+/// The AR forecaster's per-sample update (decimated fits and solves included) and its forecast
+/// written into an `ExcitationForecast` allocate nothing after construction.
+#[test]
+fn the_forecaster_allocates_nothing_per_sample_or_forecast() {
+    use wec_config::ForecastMethod;
+    use wec_filters::ExcitationForecaster;
+    use wec_filters::channel::Channel;
+    use wec_messages::{ExcitationForecast, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample};
+
+    let wec = WecConfig::default();
+    let est = EstimatorConfig::default();
+    let ts = wec.sensors.period_s;
+    let config = est.forecast.clone();
+    assert_eq!(config.method, ForecastMethod::Autoregressive);
+    let filter = Filter::new(
+        FilterKind::Ekf,
+        &wec,
+        &wec_model::HydroTable::default(),
+        est.tuning(FilterKind::Ekf),
+        ts,
+    )
+    .unwrap();
+    let mut channel = Channel::new(0, filter, est.input.clone());
+    let mut forecaster = ExcitationForecaster::new(&config, ts).unwrap();
+    let mut slot = ExcitationForecast::default();
+    let n = config.horizon_count();
+    let step = config.horizon_step_s;
+    let before = allocations();
+    let mut sink = 0.0;
+    // The channel's estimates for 3 s (the filter step is slow in a debug build), then a
+    // synthetic sea of estimates long enough for the AR model's fit (history and 2 p samples).
+    for k in 0..3_000u64 {
+        let t = k as f64 * ts;
+        let w = 0.6;
+        let s = SensorSample {
+            seq: k,
+            sample_time_ns: k * 1_000_000,
+            send_time_ns: 0,
+            z_m: 0.7 * (w * t).sin() + 0.2 * (1.1 * t).sin(),
+            f_em_n: -13_000.0 * (0.7 * w * (w * t).cos() + 0.22 * (1.1 * t).cos()),
+            wec_id: 0,
+            flags: SENSOR_Z_VALID | SENSOR_F_EM_VALID,
+        };
+        if let Some(e) = channel.on_sample(&s, s.sample_time_ns) {
+            forecaster.observe(e.seq, e.f_ex_n, e.var_f_ex_n2, e.flags);
+            if k % 10 == 0 {
+                channel.write_forecast_with(&mut forecaster, &e, step, n, &mut slot);
+                sink += slot.f_ex_n[n - 1];
+            }
+        }
+    }
+    let last = channel.on_sample(
+        &SensorSample {
+            seq: 3_000,
+            sample_time_ns: 3_000 * 1_000_000,
+            send_time_ns: 0,
+            z_m: 0.0,
+            f_em_n: 0.0,
+            wec_id: 0,
+            flags: SENSOR_Z_VALID | SENSOR_F_EM_VALID,
+        },
+        3_000 * 1_000_000,
+    );
+    let last = last.unwrap();
+    for k in 3_001..60_000u64 {
+        let t = k as f64 * ts;
+        let f = 3e5 * (0.62 * t).sin() + 1e5 * (0.9 * t + 1.0).cos();
+        forecaster.observe(k, f, 1e8, 0);
+        if k % 10 == 0 {
+            channel.write_forecast_with(&mut forecaster, &last, step, n, &mut slot);
+            sink += slot.f_ex_n[n - 1];
+        }
+    }
+    let allocated = allocations() - before;
+    std::hint::black_box(sink);
+    match &forecaster {
+        ExcitationForecaster::Autoregressive { model, .. } => {
+            assert!(model.is_ready(), "the AR model was fitted and used");
+        }
+        ExcitationForecaster::Filter => panic!("the shipped method is autoregressive"),
+    }
+    assert_eq!(allocated, 0);
+}
