@@ -1,13 +1,14 @@
 //! One filter step (predict + update) of the EKF and of the KF, in steady state on a
 //! pseudo-random heave signal, and one forecast of f_ex at the shipped `[forecast]` horizons
-//! (33: 0 to 8 s every 0.25 s). `cargo bench -p wec-filters --bench filter_step`.
+//! (33: 0 to 8 s every 0.25 s), by the filter's own model and by the autoregressive forecaster
+//! (with its update per estimate). `cargo bench -p wec-filters --bench filter_step`.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group};
 use wec_config::estimator::{Excitation, HARMONIC_COMPONENTS};
 use wec_config::{EstimatorConfig, WecConfig};
-use wec_filters::{Ekf, Filter, FilterKind, Kf, StateEstimator};
+use wec_filters::{ArForecaster, ArParameters, Ekf, Filter, FilterKind, Kf, StateEstimator};
 use wec_model::HydroTable;
 
 /// A heave record of a few wave periods, 1 kHz: (z, f_em).
@@ -116,7 +117,89 @@ fn forecast(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, filter_step, forecast);
+/// The autoregressive forecaster (`[forecast] method = "autoregressive"`, the shipped
+/// parameters): its update per estimate (amortised over the decimated fits and the solves,
+/// which every run of consecutive samples includes), one decimated sample's fit, one solve,
+/// and one forecast at the shipped horizons.
+fn forecast_autoregressive(c: &mut Criterion) {
+    let est = EstimatorConfig::default();
+    let config = &est.forecast;
+    let ts = WecConfig::default().sensors.period_s;
+    let params = ArParameters::from_config(config);
+    let sea = |k: u64| {
+        let t = k as f64 * ts;
+        3e5 * (0.62 * t).sin() + 1.5e5 * (0.81 * t + 1.1).cos() + 0.8e5 * (1.1 * t).sin()
+    };
+    let mut fc = ArForecaster::new(params, ts, config.horizon_max_s).unwrap();
+    let warm = 120_000u64;
+    for k in 0..warm {
+        fc.push(k, sea(k), 1e8);
+    }
+    assert!(fc.is_ready());
+    let mut k = warm;
+    c.bench_function(
+        &format!(
+            "forecast autoregressive update per estimate (order {}, {} s, amortised)",
+            params.order, params.sample_period_s
+        ),
+        |b| {
+            b.iter(|| {
+                fc.push(black_box(k), black_box(sea(k)), 1e8);
+                k += 1;
+            })
+        },
+    );
+    // Every sample on the grid and a solve at each: the worst single update.
+    let mut worst = ArForecaster::new(
+        ArParameters {
+            sample_period_s: ts,
+            refit_period_s: 0.0,
+            memory_s: params.memory_s.max(10.0 * params.order as f64 * ts),
+            ..params
+        },
+        ts,
+        config.horizon_max_s,
+    )
+    .unwrap();
+    for k in 0..20_000u64 {
+        worst.push(k, sea(k), 1e8);
+    }
+    let mut k = 20_000u64;
+    c.bench_function(
+        &format!(
+            "forecast autoregressive update with fit and solve (order {}, worst sample)",
+            params.order
+        ),
+        |b| {
+            b.iter(|| {
+                worst.push(black_box(k), black_box(sea(k)), 1e8);
+                k += 1;
+            })
+        },
+    );
+    let n = config.horizon_count();
+    let (mut mean, mut var) = (vec![0.0; n], vec![0.0; n]);
+    let mut scratch = vec![0.0; fc.scratch_len()];
+    c.bench_function(
+        &format!(
+            "forecast autoregressive (order {}), {n} horizons",
+            params.order
+        ),
+        |b| {
+            b.iter(|| {
+                fc.forecast_into(
+                    black_box(config.horizon_step_s),
+                    &mut mean,
+                    &mut var,
+                    &mut scratch,
+                );
+                black_box(mean[n - 1])
+            })
+        },
+    );
+}
+
+criterion_group!(benches, filter_step, forecast, forecast_autoregressive);
 
 fn main() {
     println!(

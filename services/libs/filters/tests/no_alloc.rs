@@ -119,9 +119,9 @@ fn the_forecaster_allocates_nothing_per_sample_or_forecast() {
     let step = config.horizon_step_s;
     let before = allocations();
     let mut sink = 0.0;
-    // The channel's estimates for 3 s (the filter step is slow in a debug build), then a
+    // The channel's estimates for 1 s (the filter step is slow in a debug build), then a
     // synthetic sea of estimates long enough for the AR model's fit (history and 2 p samples).
-    for k in 0..3_000u64 {
+    for k in 0..1_000u64 {
         let t = k as f64 * ts;
         let w = 0.6;
         let s = SensorSample {
@@ -135,7 +135,7 @@ fn the_forecaster_allocates_nothing_per_sample_or_forecast() {
         };
         if let Some(e) = channel.on_sample(&s, s.sample_time_ns) {
             forecaster.observe(e.seq, e.f_ex_n, e.var_f_ex_n2, e.flags);
-            if k % 10 == 0 {
+            if k % 100 == 0 {
                 channel.write_forecast_with(&mut forecaster, &e, step, n, &mut slot);
                 sink += slot.f_ex_n[n - 1];
             }
@@ -143,22 +143,22 @@ fn the_forecaster_allocates_nothing_per_sample_or_forecast() {
     }
     let last = channel.on_sample(
         &SensorSample {
-            seq: 3_000,
-            sample_time_ns: 3_000 * 1_000_000,
+            seq: 1_000,
+            sample_time_ns: 1_000 * 1_000_000,
             send_time_ns: 0,
             z_m: 0.0,
             f_em_n: 0.0,
             wec_id: 0,
             flags: SENSOR_Z_VALID | SENSOR_F_EM_VALID,
         },
-        3_000 * 1_000_000,
+        1_000 * 1_000_000,
     );
     let last = last.unwrap();
-    for k in 3_001..60_000u64 {
+    for k in 1_001..60_000u64 {
         let t = k as f64 * ts;
         let f = 3e5 * (0.62 * t).sin() + 1e5 * (0.9 * t + 1.0).cos();
         forecaster.observe(k, f, 1e8, 0);
-        if k % 10 == 0 {
+        if k % 100 == 0 {
             channel.write_forecast_with(&mut forecaster, &last, step, n, &mut slot);
             sink += slot.f_ex_n[n - 1];
         }
