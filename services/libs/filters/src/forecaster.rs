@@ -391,7 +391,7 @@ impl ArForecaster {
         scratch: &mut [f64],
     ) -> bool {
         let (p, d, steps) = (self.p, self.decimation, self.steps);
-        if !self.is_ready() || scratch.len() < self.scratch_len() || !(step_s >= 0.0) {
+        if !self.is_ready() || scratch.len() < self.scratch_len() || step_s.is_nan() || step_s < 0.0 {
             return false;
         }
         let (z, rest) = scratch.split_at_mut(p + steps);
@@ -438,6 +438,7 @@ impl ArForecaster {
 
 /// The forecaster `[forecast] method` selects, fed by one channel's estimates.
 #[derive(Debug, Clone, PartialEq)]
+#[allow(clippy::large_enum_variant)] // one per channel, built once: no boxing on the hot path
 pub enum ExcitationForecaster {
     /// The filter's own excitation model (`method = "filter"`).
     Filter,
