@@ -391,7 +391,8 @@ impl ArForecaster {
         scratch: &mut [f64],
     ) -> bool {
         let (p, d, steps) = (self.p, self.decimation, self.steps);
-        if !self.is_ready() || scratch.len() < self.scratch_len() || step_s.is_nan() || step_s < 0.0 {
+        if !self.is_ready() || scratch.len() < self.scratch_len() || step_s.is_nan() || step_s < 0.0
+        {
             return false;
         }
         let (z, rest) = scratch.split_at_mut(p + steps);
