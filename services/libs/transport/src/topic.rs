@@ -199,7 +199,9 @@ pub struct TopicPublisher<T: Topic> {
     service: String,
     factory: PubSubFactory<T>,
     publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    /// The topic's own event service's notifier; `None` if opened
+    /// [without one](Self::open_without_notifier).
+    notifier: Option<Notifier<ipc::Service>>,
     /// Notified after each sample too ([`with_tick`](Self::with_tick)).
     tick: Option<TickNotifier>,
 }
@@ -236,9 +238,37 @@ impl<T: Topic> TopicPublisher<T> {
             service: service.to_owned(),
             factory: pubsub,
             publisher,
-            notifier,
+            notifier: Some(notifier),
             tick: None,
         })
+    }
+
+    /// Opens (or creates) topic `service` with the payload's [`Topic::QOS`] but without the
+    /// topic's event service: its samples wake nobody by themselves, so its readers follow a
+    /// tick ([`TickNotifier`], [`TickGroup`]) or poll. The event service's static and dynamic
+    /// config and the notifier's port tag are not opened: three open files less per topic,
+    /// which is what lets one process serve 1,000 WECs under a 20,000 open-file limit
+    /// (`messages/README.md`, "Ticks").
+    pub fn open_without_notifier(node: &Node<ipc::Service>, service: &str) -> Result<Self> {
+        let pubsub = open_pubsub::<T>(node, service, &T::QOS)?;
+        let publisher = pubsub.publisher_builder().create().map_err(|source| {
+            TransportError::CreatePublisher {
+                service: service.to_owned(),
+                source,
+            }
+        })?;
+        Ok(Self {
+            service: service.to_owned(),
+            factory: pubsub,
+            publisher,
+            notifier: None,
+            tick: None,
+        })
+    }
+
+    /// True if the publisher notifies the topic's own event service after each sample.
+    pub fn has_notifier(&self) -> bool {
+        self.notifier.is_some()
     }
 
     /// The same publisher, notifying the tick `tick_service` after every sample as well: for a
@@ -312,16 +342,20 @@ impl<T: Topic> TopicPublisher<T> {
         Ok(())
     }
 
-    /// Wakes the topic's listeners (what [`send`](Self::send) does after each sample).
+    /// Wakes the topic's listeners (what [`send`](Self::send) does after each sample; nothing
+    /// for a publisher [without notifier](Self::open_without_notifier)), and the tick of
+    /// [`with_tick`](Self::with_tick).
     #[inline]
     pub fn notify(&self) -> Result<()> {
-        self.notifier
-            .notify()
-            .map(|_| ())
-            .map_err(|source| TransportError::Notify {
-                service: self.service.clone(),
-                source,
-            })?;
+        if let Some(notifier) = &self.notifier {
+            notifier
+                .notify()
+                .map(|_| ())
+                .map_err(|source| TransportError::Notify {
+                    service: self.service.clone(),
+                    source,
+                })?;
+        }
         match &self.tick {
             Some(tick) => tick.notify(),
             None => Ok(()),
