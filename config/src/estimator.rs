@@ -87,6 +87,52 @@ pub struct Daemon {
     /// [`MAX_DAEMON_THREADS`].
     #[serde(default = "one_thread")]
     pub threads: u32,
+    /// Whether each estimate and status topic has its own event service the daemon notifies
+    /// (`auto`, the default: yes up to [`TOPIC_EVENTS_AUTO_MAX_WECS`] WECs, no above).
+    #[serde(default)]
+    pub topic_events: TopicEvents,
+}
+
+/// Up to this many WECs per daemon `daemon.topic_events = "auto"` keeps the per-topic event
+/// services: the size of a deployment whose one-WEC clients listen on their own topics, and
+/// well within the open-file limit (three open files per topic and WEC).
+pub const TOPIC_EVENTS_AUTO_MAX_WECS: usize = 256;
+
+/// Whether the daemon notifies each estimate and status topic's own event service
+/// (`daemon.topic_events`): `messages/README.md`, "Ticks".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TopicEvents {
+    /// `on` up to [`TOPIC_EVENTS_AUTO_MAX_WECS`] WECs, `off` above.
+    #[default]
+    Auto,
+    /// Every estimate and status topic has its event service, notified after each sample (and
+    /// the estimates tick after each pass): a one-WEC client listens on its own topic.
+    On,
+    /// Only the estimates tick (`wec/tick/estimates`) is notified, after each pass that
+    /// published estimates or heartbeats: clients follow the tick (or poll). Saves three open
+    /// files per topic, six per WEC and filter.
+    Off,
+}
+
+impl TopicEvents {
+    /// The name used in files and on command lines.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TopicEvents::Auto => "auto",
+            TopicEvents::On => "on",
+            TopicEvents::Off => "off",
+        }
+    }
+
+    /// True if a daemon of `wecs` WECs opens and notifies the per-topic event services.
+    pub fn enabled_for(self, wecs: usize) -> bool {
+        match self {
+            TopicEvents::Auto => wecs <= TOPIC_EVENTS_AUTO_MAX_WECS,
+            TopicEvents::On => true,
+            TopicEvents::Off => false,
+        }
+    }
 }
 
 /// Most threads of one daemon.
@@ -746,8 +792,20 @@ mod tests {
         let d = EstimatorConfig::default().daemon;
         assert_eq!((d.wake, d.threads), (Wake::Tick, 1));
         // Absent keys: the defaults (files written before they existed still load).
-        let old = with(|t| t.replace("wake = \"tick\"", "").replace("threads = 1 ", "")).unwrap();
+        let old = with(|t| {
+            t.replace("wake = \"tick\"", "")
+                .replace("threads = 1 ", "")
+                .replace("topic_events = \"auto\"", "")
+        })
+        .unwrap();
+        assert_eq!(old.daemon.topic_events, TopicEvents::Auto);
         assert_eq!((old.daemon.wake, old.daemon.threads), (Wake::Tick, 1));
+        assert_eq!(d.topic_events, TopicEvents::Auto);
+        assert!(TopicEvents::Auto.enabled_for(TOPIC_EVENTS_AUTO_MAX_WECS));
+        assert!(!TopicEvents::Auto.enabled_for(TOPIC_EVENTS_AUTO_MAX_WECS + 1));
+        assert!(TopicEvents::On.enabled_for(10_000) && !TopicEvents::Off.enabled_for(1));
+        let off = with(|t| t.replace("topic_events = \"auto\"", "topic_events = \"off\"")).unwrap();
+        assert_eq!(off.daemon.topic_events, TopicEvents::Off);
         let per_topic = with(|t| t.replace("wake = \"tick\"", "wake = \"per-topic\"")).unwrap();
         assert_eq!(per_topic.daemon.wake, Wake::PerTopic);
         let e = with(|t| t.replace("wake = \"tick\"", "wake = \"each\"")).unwrap_err();

@@ -17,7 +17,8 @@ pub mod wec;
 
 pub use error::{ConfigError, Origin};
 pub use estimator::{
-    EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, MAX_DAEMON_THREADS, WaitMode, Wake,
+    EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, MAX_DAEMON_THREADS,
+    TOPIC_EVENTS_AUTO_MAX_WECS, TopicEvents, WaitMode, Wake,
 };
 pub use scenario::{Load, Scenario};
 pub use wec::WecConfig;

@@ -107,6 +107,7 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
         wait = d.wait.as_str(),
         wake = d.wake.as_str(),
         prefix = %d.ipc_prefix,
+        topic_events = topic_events_enabled(settings),
         period_s = settings.wec.sensors.period_s,
         "estimator starting"
     );
@@ -170,6 +171,27 @@ pub fn run(settings: &DaemonSettings, shutdown: &Shutdown) -> anyhow::Result<Run
     match first_error {
         Some(e) => Err(e),
         None => Ok(RunSummary { channels }),
+    }
+}
+
+/// Whether the estimate and status topics have their own event services
+/// (`daemon.topic_events`, resolved for the daemon's number of WECs).
+fn topic_events_enabled(settings: &DaemonSettings) -> bool {
+    let d = &settings.estimator.daemon;
+    d.topic_events.enabled_for(d.wecs.len())
+}
+
+/// An estimate or status publisher: with the topic's event service, or (`topic_events` off)
+/// without, its readers then following the estimates tick.
+fn open_output<T: wec_transport::Topic>(
+    node: &wec_transport::IpcNode,
+    service: &str,
+    topic_events: bool,
+) -> wec_transport::Result<TopicPublisher<T>> {
+    if topic_events {
+        TopicPublisher::open(node, service)
+    } else {
+        TopicPublisher::open_without_notifier(node, service)
     }
 }
 
@@ -269,6 +291,7 @@ fn serve_share(
             status_flags | STATUS_SHUTTING_DOWN,
         )?;
     }
+    ticks.notify()?;
     log_summary(&wecs, now);
     tracing::info!(thread = k, ?stats, "estimator thread stopped");
     Ok(RunSummary {
@@ -310,6 +333,7 @@ fn open_channels(
     let period_s = settings.wec.sensors.period_s;
     // The shipped floater's hydrodynamic table: the harmonic models' excitation coefficients.
     let hydro = wec_model::HydroTable::default();
+    let topic_events = topic_events_enabled(settings);
     let mut wecs: Vec<WecOutputs> = Vec::with_capacity(ids.len());
     for &id in ids {
         let mut outputs = Vec::with_capacity(d.filters.len());
@@ -317,7 +341,7 @@ fn open_channels(
             let filter = Filter::new(kind, &settings.wec, &hydro, est.tuning(kind), period_s)?;
             outputs.push(Output {
                 channel: Channel::new(id, filter, est.input.clone()),
-                estimates: TopicPublisher::open(node, &estimate_service(id, kind))?,
+                estimates: open_output(node, &estimate_service(id, kind), topic_events)?,
                 forecast: match &est.forecast {
                     f if f.enabled => Some(ForecastOutput {
                         publisher: TopicPublisher::open(node, &forecast_service(id, kind))?,
@@ -328,7 +352,7 @@ fn open_channels(
                     }),
                     _ => None,
                 },
-                status: TopicPublisher::open(node, &status_service(id, kind))?,
+                status: open_output(node, &status_service(id, kind), topic_events)?,
                 processing_ns: wec_process::latency::latency_histogram(),
                 received_at_last_status: 0,
                 reported_stale: false,
@@ -360,7 +384,7 @@ fn wait_config(settings: &DaemonSettings) -> WaitConfig {
 /// What one thread's event loop works with.
 struct Loop<'a> {
     settings: &'a DaemonSettings,
-    /// Notified once per pass that published an estimate.
+    /// Notified once per pass that published an estimate or heartbeats.
     ticks: &'a TickNotifier,
     shutdown: &'a Shutdown,
     start_ns: u64,
@@ -417,6 +441,9 @@ impl Loop<'_> {
                 for out in wecs.iter_mut().flatten() {
                     publish_status(out, now, start_ns, elapsed_s, d.wait, self.status_flags)?;
                 }
+                // Heartbeats wake the tick's readers too (the only wake-up a status reader
+                // gets with `daemon.topic_events` off).
+                self.ticks.notify()?;
                 last_status_ns = now;
                 next_status_ns = now + status_period_ns;
             }

@@ -411,9 +411,29 @@ impl Deployment {
 }
 
 /// A command with `args`, the value of each flag given as text.
+///
+/// The child inherits no descriptor but its standard streams: iceoryx2 opens its files (static
+/// service configs, port tags, node details) without `O_CLOEXEC`, so without this every
+/// process the harness starts held a copy of the harness's own heartbeat subscribers' files,
+/// two per WEC read, in its open-file budget.
 fn command(bin: &Path, args: &[String]) -> Command {
+    use std::os::unix::process::CommandExt;
     let mut cmd = Command::new(bin);
     cmd.args(args);
+    // SAFETY: `close_range` is async-signal-safe and touches no memory; it runs in the child
+    // between fork and exec, after the standard streams are in place.
+    unsafe {
+        cmd.pre_exec(|| {
+            // Descriptors 3 and up close at exec. Old kernels without close_range (ENOSYS)
+            // keep them: a larger open-file count, not an error.
+            libc::close_range(
+                3,
+                libc::c_uint::MAX,
+                libc::CLOSE_RANGE_CLOEXEC as libc::c_int,
+            );
+            Ok(())
+        });
+    }
     cmd
 }
 

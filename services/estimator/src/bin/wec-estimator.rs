@@ -6,7 +6,9 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
-use wec_config::{ConfigError, EstimatorConfig, FilterKind, WaitMode, Wake, WecConfig};
+use wec_config::{
+    ConfigError, EstimatorConfig, FilterKind, TopicEvents, WaitMode, Wake, WecConfig,
+};
 use wec_estimator::daemon::{DaemonSettings, run};
 use wec_process::cli::{self, Failure};
 use wec_process::{LogFormat, init_logging};
@@ -30,6 +32,17 @@ enum WakeArg {
     Tick,
     /// Each WEC's own topic notifications.
     PerTopic,
+}
+
+/// Whether each estimate and status topic has its own event service (`daemon.topic_events`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum TopicEventsArg {
+    /// `on` up to 256 WECs, `off` above.
+    Auto,
+    /// Every estimate and status topic notifies its own event service.
+    On,
+    /// Only `wec/tick/estimates` is notified: three open files less per topic.
+    Off,
 }
 
 /// wec-estimator: the estimator daemon. Subscribes to wec/{id}/sensors, runs the EKF (or KF)
@@ -63,9 +76,14 @@ struct Args {
     /// for all WECs, from the publisher) or `per-topic` (each WEC's own notifications).
     #[arg(long, value_enum)]
     wake: Option<WakeArg>,
-    /// Publish no f_ex forecasts (`[forecast] enabled = false`): a WEC then holds 17 file
-    /// descriptors instead of 24, which on a machine whose hard open-file limit is 20,000 is
-    /// the difference between 800 and 1,000 WECs.
+    /// Whether each estimate and status topic has its own event service, overriding
+    /// `daemon.topic_events`: `off` leaves only the estimates tick (`wec/tick/estimates`) to
+    /// wake clients and saves three open files per topic, which 1,000 WECs need under a
+    /// 20,000 open-file limit; `auto` is `on` up to 256 WECs.
+    #[arg(long, value_enum)]
+    topic_events: Option<TopicEventsArg>,
+    /// Publish no f_ex forecasts (`[forecast] enabled = false`): each WEC and filter then
+    /// holds 7 open files less (8 with a forecast subscriber).
     #[arg(long)]
     no_forecast: bool,
     /// Threads to spread the WECs over, overriding `daemon.threads`; thread k is pinned to CPU
@@ -138,6 +156,13 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
         estimator.daemon.wake = match w {
             WakeArg::Tick => Wake::Tick,
             WakeArg::PerTopic => Wake::PerTopic,
+        };
+    }
+    if let Some(t) = args.topic_events {
+        estimator.daemon.topic_events = match t {
+            TopicEventsArg::Auto => TopicEvents::Auto,
+            TopicEventsArg::On => TopicEvents::On,
+            TopicEventsArg::Off => TopicEvents::Off,
         };
     }
     if args.no_forecast {
