@@ -2,15 +2,16 @@
 //! serving many WECs notifies one tick per period, the daemon spread over threads wakes once per
 //! tick, drains every WEC and notifies the estimates' tick; a reader of every WEC waits on that
 //! tick alone, and a client of one WEC still listens on its own topic. A publisher that sends no
-//! tick is served with `--wake per-topic`.
+//! tick is served with `--wake per-topic`. With `--topic-events off` a client of one WEC
+//! follows the estimates' tick instead.
 //!
 //! Nothing is timed: the tests count estimates per WEC and sequence number.
 
 use std::time::{Duration, Instant};
 
 use wec_messages::{
-    ESTIMATES_TICK_SERVICE, Estimate, FilterKind, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SensorSample,
-    estimate_service, sensors_service,
+    ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, FilterKind, SENSOR_F_EM_VALID,
+    SENSOR_Z_VALID, SensorSample, estimate_service, sensors_service, status_service,
 };
 use wec_tests::{Deployment, start_estimator, wait_until};
 use wec_transport::{
@@ -190,4 +191,85 @@ fn a_publisher_without_the_tick_is_served_per_topic_and_still_read_at_the_timeou
         );
         assert_eq!(tally.first_bad(N as usize), None, "wake {wake}");
     }
+}
+
+#[test]
+fn with_topic_events_off_a_one_wec_client_follows_the_estimates_tick_without_loss() {
+    const SECONDS: usize = 4;
+    let n = SECONDS * 1000;
+    let mut d = Deployment::new("farmoff");
+    start_estimator(&mut d, &["--wec-ids", "..3", "--topic-events", "off"]);
+    let log = d.log("estimator");
+    assert!(log.contains("topic_events=false"), "{log}");
+    let node = open_node(&d.prefix, "test-farm-off-client").unwrap();
+    // a controller of WEC 1 alone: its estimates and heartbeats, woken by the estimates' tick
+    let estimates = TickGroup::<Estimate>::open(
+        &node,
+        ESTIMATES_TICK_SERVICE,
+        &[estimate_service(1, FilterKind::Ekf)],
+    )
+    .unwrap();
+    let status = TickGroup::<EstimatorStatus>::open(
+        &node,
+        ESTIMATES_TICK_SERVICE,
+        &[status_service(1, FilterKind::Ekf)],
+    )
+    .unwrap();
+    d.start(
+        "plant",
+        "wec-sim",
+        &[
+            "run",
+            "--scenario",
+            "s3",
+            "--wec-count",
+            "3",
+            "--duration",
+            &SECONDS.to_string(),
+            "--no-truth",
+        ],
+    );
+    let mut single = Tally::new(1, n + 10);
+    let mut heartbeats = 0;
+    let waitables: [&dyn Waitable; 2] = [&estimates, &status];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&waitables).unwrap();
+    let shutdown = Shutdown::new();
+    let mut plant_done_at = None;
+    let deadline = Instant::now() + LONG;
+    while Instant::now() < deadline {
+        waiter.wait(&shutdown).unwrap();
+        while let Some(e) = estimates.subscribers()[0].try_recv().unwrap() {
+            assert_eq!(e.wec_id, 1);
+            single.0[0][e.seq as usize] += 1;
+        }
+        while let Some(s) = status.subscribers()[0].try_recv().unwrap() {
+            assert_eq!(s.wec_id, 1);
+            heartbeats += 1;
+        }
+        if plant_done_at.is_none() && !d.running("plant") {
+            plant_done_at = Some(Instant::now());
+        }
+        if plant_done_at.is_some_and(|t| t.elapsed() > Duration::from_millis(1500)) {
+            break;
+        }
+    }
+    d.expect_success("plant", STOP);
+    d.stop("estimator", STOP);
+    assert_eq!(
+        single.first_bad(n),
+        None,
+        "(_, lost, duplicated) at WEC 1's client"
+    );
+    assert!(
+        heartbeats >= SECONDS - 1,
+        "{heartbeats} heartbeats in {SECONDS} s"
+    );
+    let stats = waiter.stats();
+    // Woken by the tick: at least one wake-up per 10 estimates (the timeouts alone would give
+    // a few per second).
+    assert!(
+        stats.event_wakeups >= (n / 10) as u64,
+        "woken by the tick: {stats:?}"
+    );
 }

@@ -17,6 +17,7 @@
 //!   end-to-end and per-stage latencies in HdrHistograms ([`hist`]) and accounts for every
 //!   sequence number.
 //!
+//! * [`series`]: `wec-soak --series 1,10,100`: one soak per count and the CPU-vs-count figure.
 //! * [`relay`]: `wec-soak relay`, the bare relay of `wec-soak --baseline`: the estimator's
 //!   transport without its work, the floor the run is compared with.
 //!
@@ -31,6 +32,7 @@ pub mod procstat;
 pub mod publish;
 pub mod relay;
 pub mod report;
+pub mod series;
 
 /// Pins the calling thread to `cpu` and switches it to SCHED_FIFO at `fifo`, as asked; each
 /// refusal is a warning, not an error. Returns true if something asked for was refused.

@@ -58,6 +58,27 @@ fn main() -> ExitCode {
 /// could not start (bad arguments, missing binaries, a configuration error).
 fn soak(args: &SoakArgs) -> Result<(), Failure> {
     let shutdown = Shutdown::install()?;
+    if !args.series.is_empty() {
+        let points = orchestrate::run_series(args, &shutdown).map_err(Failure::Usage)?;
+        print!("\n{}", wec_soak::series::table(&points));
+        println!(
+            "series: {}, {}",
+            args.out.join("series.json").display(),
+            args.out.join("cpu-vs-count.png").display()
+        );
+        return if points.iter().all(|p| p.passed) && points.len() == args.series.len() {
+            Ok(())
+        } else {
+            Err(Failure::Runtime(anyhow::anyhow!(
+                "the series failed at {:?} WECs",
+                points
+                    .iter()
+                    .filter(|p| !p.passed)
+                    .map(|p| p.wecs)
+                    .collect::<Vec<_>>()
+            )))
+        };
+    }
     // As before the one convention: a run that cannot be set up or carried out exits 2.
     let report = orchestrate::run(args, &shutdown).map_err(Failure::Usage)?;
     print!("{}", report.table());

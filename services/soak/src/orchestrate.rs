@@ -121,6 +121,12 @@ pub struct SoakArgs {
     /// the report gives the real run's end-to-end p50 and p99.9 as ratios to the floor's.
     #[arg(long)]
     pub baseline: bool,
+    /// Run one soak per WEC count of this list (e.g. `1,10,100,1000`; `--wec-count` is then
+    /// ignored), each into `--out`/wecs-N, and write how the CPU of the estimator, the
+    /// publisher and the probe grows with the count: a table, series.json and
+    /// cpu-vs-count.png in `--out`.
+    #[arg(long, value_delimiter = ',', value_name = "COUNTS", value_parser = clap::value_parser!(u32).range(1..=MAX_SOAK_WECS as i64))]
+    pub series: Vec<u32>,
 }
 
 /// The built-in WEC configuration with the sensor period of `rate_hz`, written to `path` and
@@ -293,6 +299,43 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
         write_report(&args.out, &report)?;
     }
     Ok(report)
+}
+
+/// `--series`: one [`run`] per count into `out/wecs-N`, then the series' table, JSON and
+/// figure in `out`. Returns the points, in the order given.
+pub fn run_series(
+    args: &SoakArgs,
+    shutdown: &Shutdown,
+) -> anyhow::Result<Vec<crate::series::CountPoint>> {
+    anyhow::ensure!(!args.series.is_empty(), "--series needs at least one count");
+    let mut points = Vec::with_capacity(args.series.len());
+    for &wecs in &args.series {
+        if shutdown.requested() {
+            break;
+        }
+        let mut one = args.clone();
+        one.wecs = wecs;
+        one.series = Vec::new();
+        one.out = args.out.join(format!("wecs-{wecs}"));
+        one.prefix = args.prefix.as_ref().map(|p| format!("{p}{wecs}_"));
+        println!("wec-soak: series, {wecs} WEC(s)");
+        let report = run(&one, shutdown)?;
+        print!("{}", report.table());
+        points.push(crate::series::CountPoint::of(&report));
+    }
+    std::fs::create_dir_all(&args.out)?;
+    std::fs::write(
+        args.out.join("series.json"),
+        serde_json::to_string_pretty(&points)?,
+    )?;
+    let title = format!(
+        "wec-soak: CPU against WEC count, {} Hz, {:.0} s per run, wait {}",
+        args.rate,
+        args.duration,
+        args.wait.as_str()
+    );
+    crate::series::draw(&points, &title, &args.out.join("cpu-vs-count.png"))?;
+    Ok(points)
 }
 
 /// One run: the estimator (or, `relay`, the bare relay) between the publisher and the probe.

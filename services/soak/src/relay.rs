@@ -18,6 +18,8 @@ use wec_transport::{
     monotonic_ns, open_node,
 };
 
+use wec_config::TopicEvents;
+
 use crate::apply_realtime;
 use crate::probe::{MAX_SOAK_WECS, RoleArgs};
 
@@ -71,12 +73,29 @@ pub fn run(relay: &RelayArgs, shutdown: &Shutdown) -> anyhow::Result<()> {
         tracing::warn!("keeping the open-file limit: {e}");
     }
     let node = open_node(&args.prefix, "wec-soak-relay")?;
+    // The estimator's default `daemon.topic_events = "auto"`: the topics' own event services
+    // only up to 256 WECs (beyond, their open files do not fit a 20,000 limit at 1,000 WECs).
+    let topic_events = TopicEvents::Auto.enabled_for(args.wecs as usize);
+    let open = |name: String| {
+        if topic_events {
+            TopicPublisher::open(&node, &name)
+        } else {
+            TopicPublisher::open_without_notifier(&node, &name)
+        }
+    };
+    let open_status = |name: String| {
+        if topic_events {
+            TopicPublisher::open(&node, &name)
+        } else {
+            TopicPublisher::open_without_notifier(&node, &name)
+        }
+    };
     let mut lanes = (0..args.wecs)
         .map(|id| {
             Ok(Lane {
                 id,
-                estimates: TopicPublisher::open(&node, &estimate_service(id, FilterKind::Ekf))?,
-                status: TopicPublisher::open(&node, &status_service(id, FilterKind::Ekf))?,
+                estimates: open(estimate_service(id, FilterKind::Ekf))?,
+                status: open_status(status_service(id, FilterKind::Ekf))?,
                 received: 0,
                 last_seq: 0,
             })
@@ -159,6 +178,8 @@ fn relay_loop(
             for lane in lanes.iter() {
                 heartbeat(lane, start_ns, 0)?;
             }
+            // As the daemon: heartbeats wake the tick's readers too.
+            tick.notify()?;
             next_heartbeat_ns = now + HEARTBEAT_NS;
         }
     }
