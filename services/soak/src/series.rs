@@ -84,6 +84,9 @@ pub fn table(points: &[CountPoint]) -> String {
     out
 }
 
+/// A line of the figure: process, colour, its CPU in a point.
+type Line = (&'static str, RGBColor, fn(&CountPoint) -> f64);
+
 /// Draws the CPU of each process against the WEC count (log axis) into `path`.
 pub fn draw(points: &[CountPoint], title: &str, path: &Path) -> anyhow::Result<()> {
     anyhow::ensure!(
@@ -118,7 +121,7 @@ fn draw_inner(
         .x_desc("WECs in one daemon (log scale)")
         .y_desc("mean CPU, % of one core")
         .draw()?;
-    let lines: [(&str, RGBColor, fn(&CountPoint) -> f64); 3] = [
+    let lines: [Line; 3] = [
         ("estimator", RED, |p| p.estimator_cpu_pct),
         ("publisher", BLUE, |p| p.publisher_cpu_pct),
         ("probe", GREEN, |p| p.probe_cpu_pct),
