@@ -4,7 +4,9 @@
 //!
 //! `cargo run --release -p wec-eval --example controller_tuning [-- KEY=VALUE ...]` prints, per
 //! seed, the best passive damping and each law's electrical power and violations; KEY=VALUE
-//! overrides a field of the tuning (e.g. `force_budget=0.5 stroke_budget=0.35`).
+//! overrides a field of the tuning (e.g. `force_budget=0.5 stroke_budget=0.35`; the predictive
+//! law's as `mpc_step`, `mpc_horizon`, `mpc_force`, `mpc_soft`, `mpc_weight`, `mpc_loss`, `mpc_terminal`, `mpc_iters`,
+//! `mpc_age`, e.g. `laws=predictive mpc_horizon=24 seeds=1001,1002,1003`).
 
 use wec_config::Scenario;
 use wec_control::{ControllerKind, Tuning};
@@ -32,6 +34,15 @@ fn main() {
             "warmup" => tuning.warmup_s = f(),
             "design_step" => tuning.design_step = f(),
             "ki" => tuning.tracking_ki_n_per_m = f(),
+            "mpc_step" => tuning.predictive.step_s = f(),
+            "mpc_horizon" => tuning.predictive.horizon_steps = f() as usize,
+            "mpc_force" => tuning.predictive.force_fraction = f(),
+            "mpc_soft" => tuning.predictive.soft_stroke = f(),
+            "mpc_weight" => tuning.predictive.stroke_weight_j_per_m2 = f(),
+            "mpc_loss" => tuning.predictive.loss_weight = f(),
+            "mpc_terminal" => tuning.predictive.terminal_weight = f(),
+            "mpc_iters" => tuning.predictive.iterations = f() as usize,
+            "mpc_age" => tuning.predictive.max_forecast_age_s = f(),
             "seeds" => seeds = v.split(',').map(|s| s.parse().unwrap()).collect(),
             "scenarios" => scenarios = v.split(',').map(str::to_string).collect(),
             "laws" => laws = v.split(',').map(|s| s.parse().unwrap()).collect(),

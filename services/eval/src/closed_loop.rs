@@ -6,6 +6,10 @@
 //! estimate; the law turns the estimate into a setpoint, sent as a `PtoCommand` that the plant
 //! receives [`COMMAND_DELAY_FRACTION`] into the period after sample k (a loop latency worse than
 //! the live loop's p99, `wec-sim run --pto active`), and the plant integrates that period.
+//! A law that wants the f_ex forecast (the predictive law) gets the one the daemon would
+//! publish: written by the same channel after the first estimate and every
+//! `[forecast] every_samples`-th, at the `[forecast]` horizons (`Channel::write_forecast`),
+//! the newest one passed with every estimate as the live controller passes it.
 //!
 //! Each scenario is run with (the `power` list of `summary.json`):
 //!
@@ -27,10 +31,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::Serialize;
 use wec_config::{FilterKind, Load, Scenario};
-use wec_control::{Controller, ControllerKind, LawStatus, Setpoint, Tuning, command};
+use wec_control::{
+    Controller, ControllerKind, Forecast, ForecastSnapshot, LawStatus, Setpoint, Tuning, command,
+};
 use wec_filters::modelled_wec;
 use wec_messages::{
-    PtoCommand, TRUTH_COMMAND_CLAMPED, TRUTH_END_STOP, TRUTH_PTO_FALLBACK, TRUTH_PTO_SATURATED,
+    ExcitationForecast, PtoCommand, TRUTH_COMMAND_CLAMPED, TRUTH_END_STOP, TRUTH_PTO_FALLBACK,
+    TRUTH_PTO_SATURATED,
 };
 use wec_model::power::conjugate_limit_w;
 use wec_plant::record::sample_count;
@@ -107,6 +114,13 @@ pub fn simulate(
         }
         _ => None,
     };
+    // The forecast as the daemon publishes it, for a law that wants one.
+    let fc_cfg = &settings.estimator.forecast;
+    let wants_forecast = fc_cfg.enabled && law.as_ref().is_some_and(|l| l.wants_forecast());
+    let fc_every = u64::from(fc_cfg.every_samples.max(1));
+    let mut fc_since_last = fc_every - 1;
+    let mut fc_message = ExcitationForecast::default();
+    let mut fc_newest = ForecastSnapshot::default();
     let ts = plant.sensor_period_s();
     let n = sample_count(settings.duration_s, ts);
     let per_second = (1.0 / ts).round().max(1.0) as u64;
@@ -147,8 +161,23 @@ pub fn simulate(
             filter: feed::filter_name(LOOP_FILTER),
             seq: s.seq,
         })?;
+        if wants_forecast {
+            fc_since_last += 1;
+            if fc_since_last >= fc_every {
+                fc_since_last = 0;
+                channel.write_forecast(
+                    &estimate,
+                    fc_cfg.horizon_step_s,
+                    fc_cfg.horizon_count(),
+                    &mut fc_message,
+                );
+                // A refused forecast (converging filter) leaves none: the law falls back.
+                fc_newest.set_from_message(&fc_message);
+            }
+        }
+        let forecast = (!fc_newest.is_empty()).then_some(&fc_newest as &dyn Forecast);
         let setpoint = match (&mut law, driver) {
-            (Some(law), _) => law.update(&estimate, None),
+            (Some(law), _) => law.update(&estimate, forecast),
             (None, Driver::Damping(b)) => Setpoint::damping(b),
             _ => continue,
         };

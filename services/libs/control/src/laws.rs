@@ -60,6 +60,8 @@ pub struct Tuning {
     pub tracking_kp_n_s_per_m: f64,
     /// Velocity tracking: integral gain of the velocity loop, N/m.
     pub tracking_ki_n_per_m: f64,
+    /// The predictive law's horizon problem (its fallback is the feed-forward of this tuning).
+    pub predictive: crate::predictive::PredictiveTuning,
 }
 
 impl Default for Tuning {
@@ -76,6 +78,7 @@ impl Default for Tuning {
             design_step: 0.3,
             tracking_kp_n_s_per_m: 1e6,
             tracking_ki_n_per_m: 2e6,
+            predictive: crate::predictive::PredictiveTuning::default(),
         }
     }
 }
@@ -99,6 +102,11 @@ pub struct LawStatus {
     pub unusable_estimates: u64,
     /// Estimates on which the stroke guard acted.
     pub guarded_estimates: u64,
+    /// Predictive: horizon problems solved (one per forecast received).
+    pub solves: u64,
+    /// Predictive: usable estimates with no usable forecast (missing, stale, converging,
+    /// non-finite), on which the law fell back to the excitation feed-forward.
+    pub forecast_fallbacks: u64,
 }
 
 /// What every law shares: the limits, the guard, the estimate's rate and spectrum, the design
@@ -391,6 +399,18 @@ impl Controller for ExcitationFeedforward {
     }
 
     fn update(&mut self, e: &Estimate, _forecast: Option<&dyn Forecast>) -> Setpoint {
+        match self.unfinished(e) {
+            Ok(sp) => self.core.finish(e, sp),
+            Err(fallback) => fallback,
+        }
+    }
+}
+
+impl ExcitationFeedforward {
+    /// One estimate through the law without the guard and the force limit: `Ok` the law's
+    /// setpoint, `Err` the fallback damping (an unusable estimate). The predictive law runs its
+    /// feed-forward through this, so its design stays current while the forecast drives.
+    pub(crate) fn unfinished(&mut self, e: &Estimate) -> Result<Setpoint, Setpoint> {
         let c = &mut self.core;
         let o = c.observe(e);
         if o.redesign
@@ -403,14 +423,23 @@ impl Controller for ExcitationFeedforward {
             c.status.predicted = out;
         }
         if !o.usable {
-            return c.fallback();
+            return Err(c.fallback());
         }
-        let sp = Setpoint {
+        Ok(Setpoint {
             force_n: -self.rate_gain_s * o.f_ex_rate_n_per_s,
             damping_n_s_per_m: c.status.damping_n_s_per_m,
             stiffness_n_per_m: 0.0,
-        };
-        c.finish(e, sp)
+        })
+    }
+
+    /// The guard and the force limit on a setpoint (counted in the status).
+    pub(crate) fn finish(&mut self, e: &Estimate, sp: Setpoint) -> Setpoint {
+        self.core.finish(e, sp)
+    }
+
+    /// The status, mutable (the predictive law adds its counters).
+    pub(crate) fn status_mut(&mut self) -> &mut LawStatus {
+        &mut self.core.status
     }
 }
 

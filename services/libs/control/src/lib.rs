@@ -10,6 +10,8 @@
 //! - [`laws`]: passive damping tuned to the sea state ([`laws::PassiveDamping`]), velocity
 //!   tracking after Fusco and Ringwood ([`laws::VelocityTracking`]) and the excitation
 //!   feed-forward ([`laws::ExcitationFeedforward`]), each within the force and stroke limits;
+//! - [`predictive`]: the receding-horizon law on the f_ex forecast, with the force and stroke
+//!   limits in its problem ([`predictive::Predictive`]);
 //! - [`design`]: the frequency-domain design that tunes them to the estimated sea;
 //! - [`signal`]: the excitation force's rate and spectrum from the estimates.
 //!
@@ -41,9 +43,11 @@ use wec_model::HydroTable;
 
 pub mod design;
 pub mod laws;
+pub mod predictive;
 pub mod signal;
 
 pub use laws::{ExcitationFeedforward, LawStatus, PassiveDamping, Tuning, VelocityTracking};
+pub use predictive::{ForecastSnapshot, Predictive, PredictiveTuning};
 
 /// What the power take-off is asked to do until the next setpoint: the converter's force
 /// reference is `force_n - damping_n_s_per_m v - stiffness_n_per_m z` (its own v and z),
@@ -111,14 +115,17 @@ pub enum ControllerKind {
     VelocityTracking,
     /// Excitation feed-forward ([`ExcitationFeedforward`]).
     Feedforward,
+    /// Receding-horizon control on the f_ex forecast ([`Predictive`]).
+    Predictive,
 }
 
 impl ControllerKind {
     /// Every shipped law.
-    pub const ALL: [ControllerKind; 3] = [
+    pub const ALL: [ControllerKind; 4] = [
         ControllerKind::Passive,
         ControllerKind::VelocityTracking,
         ControllerKind::Feedforward,
+        ControllerKind::Predictive,
     ];
 
     /// The name on command lines and in reports.
@@ -127,6 +134,7 @@ impl ControllerKind {
             ControllerKind::Passive => "passive",
             ControllerKind::VelocityTracking => "velocity-tracking",
             ControllerKind::Feedforward => "feedforward",
+            ControllerKind::Predictive => "predictive",
         }
     }
 
@@ -147,6 +155,7 @@ impl ControllerKind {
             ControllerKind::Passive => Box::new(PassiveDamping::new(wec, hydro, tuning)),
             ControllerKind::VelocityTracking => Box::new(VelocityTracking::new(wec, hydro, tuning)),
             ControllerKind::Feedforward => Box::new(ExcitationFeedforward::new(wec, hydro, tuning)),
+            ControllerKind::Predictive => Box::new(Predictive::new(wec, hydro, tuning)),
         }
     }
 }
@@ -164,7 +173,9 @@ impl FromStr for ControllerKind {
         ControllerKind::ALL
             .into_iter()
             .find(|k| k.as_str() == s)
-            .ok_or_else(|| format!("`{s}`: must be one of passive, velocity-tracking, feedforward"))
+            .ok_or_else(|| {
+                format!("`{s}`: must be one of passive, velocity-tracking, feedforward, predictive")
+            })
     }
 }
 
