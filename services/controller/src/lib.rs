@@ -10,7 +10,8 @@
 //! 3. compute a control quantity from each estimate: here the impedance-matching reference
 //!    velocity `v_ref = f_ex / (2 B(omega_p))` ([`control`]) and, with `--controller`, the
 //!    power take-off's setpoint from a law of `wec-control` (passive damping tuned to the sea,
-//!    velocity tracking, excitation feed-forward), published as a `PtoCommand` on
+//!    velocity tracking, excitation feed-forward, the predictive law on the f_ex forecast of
+//!    `wec/{id}/forecast/{ekf,kf}`), published as a `PtoCommand` on
 //!    `wec/{id}/pto/command` for the newest estimate of each wake-up;
 //! 4. measure the end-to-end latency of each estimate, `CLOCK_MONOTONIC` at receipt minus the
 //!    sensor's send time carried in `Estimate::sensor_send_time_ns`

@@ -22,7 +22,7 @@ use wec_transport::{Shutdown, WaitConfig, WaitMode, open_node};
 /// radiation damping of the hydrodynamic table, and measures the end-to-end latency of every
 /// estimate (receipt minus the sensor's send time).
 ///
-/// With `--controller passive|velocity-tracking|feedforward` it also drives the WEC's power
+/// With `--controller passive|velocity-tracking|feedforward|predictive` it also drives the WEC's power
 /// take-off: each estimate goes through the control law (wec-control), and the setpoint for the
 /// newest one is published as a PtoCommand on wec/{id}/pto/command, which the plant's active
 /// converter applies (`wec-sim run --pto active`).
@@ -46,7 +46,9 @@ struct Args {
     filter: FilterKind,
 
     /// The control law driving the power take-off: `passive` (damping tuned to the estimated
-    /// sea), `velocity-tracking` (Fusco and Ringwood), `feedforward` (excitation feed-forward).
+    /// sea), `velocity-tracking` (Fusco and Ringwood), `feedforward` (excitation feed-forward),
+    /// `predictive` (receding-horizon on the f_ex forecast, wec/{id}/forecast/{filter}, which it
+    /// subscribes to; the feed-forward while no fresh forecast arrives).
     /// Without it the controller only computes and reports v_ref.
     #[arg(long, value_name = "LAW")]
     controller: Option<ControllerKind>,

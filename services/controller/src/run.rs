@@ -7,10 +7,15 @@ use std::time::Duration;
 
 use serde::Serialize;
 use wec_config::WecConfig;
-use wec_control::{Controller, ControllerKind, LawStatus, Setpoint, command};
+use wec_control::{
+    Controller, ControllerKind, Forecast, ForecastSnapshot, LawStatus, Setpoint, command,
+};
 use wec_formats::CsvWriter;
 use wec_messages::SeqTracker;
-use wec_messages::{Estimate, FilterKind, PtoCommand, estimate_service, pto_command_service};
+use wec_messages::{
+    Estimate, ExcitationForecast, FilterKind, PtoCommand, estimate_service, forecast_service,
+    pto_command_service,
+};
 use wec_model::HydroTable;
 use wec_transport::{
     IpcNode, Shutdown, TopicPublisher, TopicSubscriber, TransportError, WaitConfig, WaitOutcome,
@@ -212,6 +217,16 @@ pub fn run(
         .pto
         .as_ref()
         .map(|p| p.kind.build(&p.wec, &p.hydro, config.wec_id));
+    // A law that plans on the f_ex forecast subscribes to the estimator's forecasts of the same
+    // filter (`wec/{id}/forecast/{filter}`) and is handed the newest with every estimate.
+    let forecasts = match &law {
+        Some(l) if l.wants_forecast() => Some(TopicSubscriber::<ExcitationForecast>::open(
+            node,
+            &forecast_service(config.wec_id, config.filter),
+        )?),
+        _ => None,
+    };
+    let mut forecast = ForecastSnapshot::default();
     let commands = match &config.pto {
         Some(_) => Some(TopicPublisher::<PtoCommand>::open(
             node,
@@ -247,7 +262,17 @@ pub fn run(
         //    the wait returns so the loop sees shutdown and the report timer.
         let outcome = waiter.wait(&estimates, shutdown)?;
 
-        // 3. Drain every queued estimate, not just one per wake-up.
+        // 3. The newest forecast first (it follows its estimate, so it is there by the time the
+        //    next estimate is), then every queued estimate, not just one per wake-up.
+        if let Some(sub) = &forecasts {
+            while let Some(m) = sub.try_recv()? {
+                if m.wec_id == config.wec_id {
+                    // A refused one (converging filter, bad values) leaves none: the law then
+                    // falls back to its feed-forward.
+                    forecast.set_from_message(&m);
+                }
+            }
+        }
         let mut newest: Option<(Estimate, Setpoint)> = None;
         while let Some(e) = estimates[0].try_recv()? {
             // End-to-end latency: the sensor publisher stamped `send_time_ns` with the same
@@ -261,7 +286,8 @@ pub fn run(
             //    the laws check `e.flags` themselves and hold a safe damping while the estimate
             //    is converging or reset.
             let v_ref_mps = config.law.reference_velocity_mps(e.f_ex_n);
-            let setpoint = law.as_mut().map(|l| l.update(&e, None));
+            let fc = (!forecast.is_empty()).then_some(&forecast as &dyn Forecast);
+            let setpoint = law.as_mut().map(|l| l.update(&e, fc));
             if let Some(sp) = setpoint {
                 newest = Some((e, sp));
             }
@@ -469,6 +495,95 @@ mod tests {
         let json = serde_json::to_value(&summary).unwrap();
         assert_eq!(json["latency_ns"]["count"], 97);
         assert_eq!(json["filter"], "kf");
+    }
+
+    /// The predictive law subscribes to the forecasts of its filter and plans on them: every
+    /// forecast received before its estimate is solved on; none beyond the force limit.
+    #[test]
+    fn the_predictive_law_plans_on_the_forecasts() {
+        let prefix = format!("wecctlmpc{}_", std::process::id());
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "controller_mpc_test").unwrap();
+        let wec = WecConfig::default();
+        let lim = wec.converter.force_limit_n;
+        let config = ControllerConfig {
+            wec_id: 3,
+            filter: FilterKind::Ekf,
+            law: ImpedanceMatching::new(13.0, &HydroTable::default()).unwrap(),
+            wait: WaitConfig::event(),
+            duration: Some(Duration::from_millis(1500)),
+            pto: Some(PtoControl {
+                kind: ControllerKind::Predictive,
+                wec,
+                hydro: HydroTable::default(),
+            }),
+        };
+        let publisher_prefix = prefix.clone();
+        let publisher = std::thread::spawn(move || {
+            let node = open_node(&publisher_prefix, "controller_mpc_test_pub").unwrap();
+            let commands =
+                TopicSubscriber::<PtoCommand>::open(&node, &pto_command_service(3)).unwrap();
+            let estimates =
+                TopicPublisher::<Estimate>::open(&node, &estimate_service(3, FilterKind::Ekf))
+                    .unwrap();
+            let forecasts = TopicPublisher::<ExcitationForecast>::open(
+                &node,
+                &forecast_service(3, FilterKind::Ekf),
+            )
+            .unwrap();
+            let mut received = Vec::new();
+            let poll = |received: &mut Vec<PtoCommand>| {
+                while let Some(c) = commands.try_recv().unwrap() {
+                    received.push(c);
+                }
+            };
+            for _ in 0..30 {
+                poll(&mut received);
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            for seq in 0..20u64 {
+                // A forecast first, then the next estimate: the law has it when that arrives.
+                forecasts
+                    .send_with(|m| {
+                        *m = ExcitationForecast {
+                            seq,
+                            wec_id: 3,
+                            horizon_step_s: 0.25,
+                            horizon_count: 33,
+                            ..ExcitationForecast::default()
+                        };
+                        for j in 0..33 {
+                            m.f_ex_n[j] = 4e5 * (0.5 * (seq as f64 * 1e-3 + j as f64 * 0.25)).sin();
+                        }
+                    })
+                    .unwrap();
+                estimates
+                    .send_with(|e| {
+                        e.seq = seq;
+                        e.wec_id = 3;
+                        e.z_m = 0.5;
+                        e.sensor_send_time_ns = 1000 + seq;
+                    })
+                    .unwrap();
+                std::thread::sleep(Duration::from_millis(5));
+                poll(&mut received);
+            }
+            for _ in 0..50 {
+                std::thread::sleep(Duration::from_millis(10));
+                poll(&mut received);
+            }
+            received
+        });
+        let mut report = Vec::new();
+        let summary = run(&node, &config, &Shutdown::new(), None, &mut report).unwrap();
+        let received = publisher.join().unwrap();
+        assert_eq!(summary.estimates, 20);
+        assert_eq!(summary.controller, Some("predictive"));
+        let law = summary.law.unwrap();
+        assert!(law.solves >= 10, "{law:?}");
+        assert_eq!(received.len() as u64, summary.commands);
+        assert!(received.iter().all(|c| c.force_n.abs() <= lim));
+        assert!(received.iter().any(|c| c.force_n != 0.0));
     }
 
     /// With a law: a PTO command per wake-up, for the newest estimate, carrying its identity;
