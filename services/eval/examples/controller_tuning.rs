@@ -5,7 +5,7 @@
 //! `cargo run --release -p wec-eval --example controller_tuning [-- KEY=VALUE ...]` prints, per
 //! seed, the best passive damping and each law's electrical power and violations; KEY=VALUE
 //! overrides a field of the tuning (e.g. `force_budget=0.5 stroke_budget=0.35`; the predictive
-//! law's as `mpc_step`, `mpc_horizon`, `mpc_force`, `mpc_soft`, `mpc_weight`, `mpc_loss`, `mpc_terminal`, `mpc_iters`,
+//! law's as `mpc_step`, `mpc_horizon`, `mpc_force`, `mpc_soft`, `mpc_weight`, `mpc_loss`, `mpc_terminal`, `mpc_fade`, `mpc_var`, `mpc_iters`,
 //! `mpc_age`, e.g. `laws=predictive mpc_horizon=24 seeds=1001,1002,1003`).
 
 use wec_config::Scenario;
@@ -41,6 +41,8 @@ fn main() {
             "mpc_weight" => tuning.predictive.stroke_weight_j_per_m2 = f(),
             "mpc_loss" => tuning.predictive.loss_weight = f(),
             "mpc_terminal" => tuning.predictive.terminal_weight = f(),
+            "mpc_fade" => tuning.predictive.forecast_fade_s = f(),
+            "mpc_var" => tuning.predictive.variance_shrink = v == "1",
             "mpc_iters" => tuning.predictive.iterations = f() as usize,
             "mpc_age" => tuning.predictive.max_forecast_age_s = f(),
             "seeds" => seeds = v.split(',').map(|s| s.parse().unwrap()).collect(),

@@ -468,6 +468,34 @@ mod tests {
         );
     }
 
+    /// On a tuning buoy (never a scored record), the predictive law plans on the forecast the
+    /// loop feeds it and beats the constant dampings around the passive optimum, within the
+    /// limits.
+    #[test]
+    fn the_predictive_law_beats_passive_damping_on_a_tuning_buoy() {
+        let settings = EvalSettings::default()
+            .with_duration_s(100.0)
+            .with_transient_s(30.0);
+        let s1 = Scenario::builtin("s1").unwrap().for_wec(1001);
+        let t = Tuning::default();
+        let law = simulate(&s1, &settings, Driver::Law(ControllerKind::Predictive), &t).unwrap();
+        let status = law.law.unwrap();
+        assert!(status.solves > 5_000, "{status:?}");
+        assert!(
+            law.stroke_violations == 0 && law.force_violations == 0,
+            "{law:?}"
+        );
+        for b in [1.5e5, 2.7e5, 4e5] {
+            let passive = simulate(&s1, &settings, Driver::Damping(b), &t).unwrap();
+            assert!(
+                law.electrical_w > 1.2 * passive.electrical_w,
+                "{b}: {} vs {}",
+                law.electrical_w,
+                passive.electrical_w
+            );
+        }
+    }
+
     #[test]
     fn a_short_loop_runs_every_driver_and_the_law_leaves_the_fallback() {
         let settings = EvalSettings::default()

@@ -30,6 +30,10 @@
 //! reset filter, non-finite) or a usable estimate, the law is the excitation feed-forward
 //! ([`ExcitationFeedforward`]), which it runs on every estimate so that its design is current.
 
+// The solver's loops index several fixed arrays in step (convolutions over the plan): indices
+// read as the formulas in the module docs.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Matrix4, SMatrix, Vector4};
 use serde::Serialize;
 use wec_config::WecConfig;
@@ -70,6 +74,15 @@ pub struct PredictiveTuning {
     /// absorbed (without it a finite plan profits from emptying the buoy's spring into the PTO
     /// at its end, a third of a period ahead in these seas).
     pub terminal_weight: f64,
+    /// The forecast is trusted less with its horizon: its mean over an interval starting t
+    /// after now is scaled by `max(0, 1 - t / forecast_fade_s)` (the forecast's skill falls to
+    /// nothing a couple of seconds ahead in S1, docs/model.md 9.7: a plan on a forecast worse
+    /// than none loses power). `f64::INFINITY`: no fade.
+    pub forecast_fade_s: f64,
+    /// Also scale by the forecast's own confidence, `max(0, 1 - var(h) / var(f_ex))` (the
+    /// variance of the estimated f_ex over the last minutes as var(f_ex)): a better-calibrated
+    /// forecaster is then used further ahead without retuning.
+    pub variance_shrink: bool,
     /// Projected-gradient iterations per forecast.
     pub iterations: usize,
     /// A plan older than this is not used (the feed-forward takes over), s.
@@ -79,13 +92,15 @@ pub struct PredictiveTuning {
 impl Default for PredictiveTuning {
     fn default() -> Self {
         Self {
-            step_s: 0.25,
-            horizon_steps: 16,
+            step_s: 0.125,
+            horizon_steps: 32,
             force_fraction: 1.0,
             soft_stroke: 0.75,
             stroke_weight_j_per_m2: 1e6,
-            loss_weight: 1.0,
-            terminal_weight: 0.0,
+            loss_weight: 2.0,
+            terminal_weight: 0.9,
+            forecast_fade_s: f64::INFINITY,
+            variance_shrink: false,
             iterations: 20,
             max_forecast_age_s: 0.1,
         }
@@ -196,6 +211,8 @@ pub struct HorizonPlanner {
     force_max_n: f64,
     soft_stroke_m: f64,
     stroke_weight: f64,
+    fade_s: f64,
+    variance_shrink: bool,
     iterations: usize,
     inv_lipschitz: f64,
     /// The forecast's mean over each interval, N.
@@ -255,6 +272,12 @@ impl HorizonPlanner {
             force_max_n: tuning.force_fraction.clamp(0.0, 1.0) * wec.converter.force_limit_n,
             soft_stroke_m: tuning.soft_stroke.max(0.0) * wec.stroke.limit_m,
             stroke_weight: tuning.stroke_weight_j_per_m2.max(0.0),
+            fade_s: if tuning.forecast_fade_s > 0.0 {
+                tuning.forecast_fade_s
+            } else {
+                f64::INFINITY
+            },
+            variance_shrink: tuning.variance_shrink,
             iterations: tuning.iterations,
             inv_lipschitz: 0.0,
             w: [0.0; MAX_STEPS],
@@ -291,14 +314,41 @@ impl HorizonPlanner {
 
     /// Sets the forecast's mean over each interval, from `forecast` starting `offset_s` after
     /// its origin (Simpson's rule on the forecast linearly interpolated; zero beyond its last
-    /// horizon). False if the forecast has no horizons.
-    pub fn set_forecast(&mut self, forecast: &dyn Forecast, offset_s: f64) -> bool {
-        let (h, f) = (forecast.horizons_s(), forecast.f_ex_n());
+    /// horizon), each faded with its horizon (`PredictiveTuning::forecast_fade_s`,
+    /// `variance_shrink` with `signal_var_n2` the variance of f_ex). False if the forecast has
+    /// no horizons.
+    pub fn set_forecast(
+        &mut self,
+        forecast: &dyn Forecast,
+        offset_s: f64,
+        signal_var_n2: f64,
+    ) -> bool {
+        let (h, f, var) = (
+            forecast.horizons_s(),
+            forecast.f_ex_n(),
+            forecast.var_f_ex_n2(),
+        );
         let len = h.len().min(f.len());
         if len == 0 {
             return false;
         }
         let (h, f) = (&h[..len], &f[..len]);
+        let use_var = self.variance_shrink && var.len() >= len && signal_var_n2 > 0.0;
+        let mut cursor_v = 0usize;
+        let mut confidence = |t: f64| -> f64 {
+            if !use_var {
+                return 1.0;
+            }
+            while cursor_v + 1 < len && h[cursor_v + 1] <= t {
+                cursor_v += 1;
+            }
+            let v = var[cursor_v];
+            if v.is_finite() {
+                (1.0 - v / signal_var_n2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
         let mut cursor = 0usize;
         let mut at = |t: f64| -> f64 {
             if t <= h[0] {
@@ -321,7 +371,10 @@ impl HorizonPlanner {
         for i in 0..self.n {
             let t0 = offset_s + i as f64 * dt;
             let (fa, fm, fb) = (at(t0), at(t0 + 0.5 * dt), at(t0 + dt));
-            self.w[i] = (fa + 4.0 * fm + fb) / 6.0;
+            // The fade from now, not from the forecast's origin.
+            let ahead = i as f64 * dt;
+            let fade = (1.0 - ahead / self.fade_s).max(0.0) * confidence(t0 + 0.5 * dt);
+            self.w[i] = fade * (fa + 4.0 * fm + fb) / 6.0;
         }
         true
     }
@@ -472,7 +525,7 @@ impl HorizonPlanner {
         let mut lambda = 0.0;
         for _ in 0..200 {
             let norm = v[..n].iter().map(|x| x * x).sum::<f64>().sqrt();
-            if !(norm > 0.0) {
+            if norm.is_nan() || norm <= 0.0 {
                 break;
             }
             for x in v[..n].iter_mut() {
@@ -548,6 +601,9 @@ pub struct Predictive {
     last_origin: Option<u64>,
     /// The estimate the plan was made at.
     planned_at: Option<u64>,
+    /// Running mean square of the estimated f_ex (2 min time constant), N^2.
+    f_ex_ms_n2: f64,
+    ms_gain: f64,
 }
 
 impl Predictive {
@@ -568,6 +624,8 @@ impl Predictive {
             max_age_samples: (age / period_s).round() as u64,
             last_origin: None,
             planned_at: None,
+            f_ex_ms_n2: 0.0,
+            ms_gain: (period_s / 120.0).min(1.0),
         }
     }
 
@@ -595,7 +653,7 @@ impl Predictive {
         }
         if !self
             .planner
-            .set_forecast(forecast, age as f64 * self.period_s)
+            .set_forecast(forecast, age as f64 * self.period_s, self.f_ex_ms_n2)
         {
             return;
         }
@@ -643,6 +701,7 @@ impl Controller for Predictive {
             }
         };
         self.radiation.step(e.v_mps);
+        self.f_ex_ms_n2 += self.ms_gain * (e.f_ex_n * e.f_ex_n - self.f_ex_ms_n2);
         if let Some(f) = forecast {
             self.plan_on(e, f);
         }
@@ -698,7 +757,7 @@ mod tests {
             },
         );
         let fc = forecast(0, |t| 3e5 * (0.6 * t).cos());
-        assert!(p.set_forecast(&fc, 0.0));
+        assert!(p.set_forecast(&fc, 0.0, 0.0));
         let mut x0 = HeaveState::zeros();
         x0[Z] = 1.0;
         x0[V] = -0.3;
@@ -766,7 +825,7 @@ mod tests {
         );
         // A wave that would carry the floater 2.3 m out with no PTO force.
         let fc = forecast(0, |t| 4.5e5 * (0.5 * t).sin());
-        assert!(p.set_forecast(&fc, 0.0));
+        assert!(p.set_forecast(&fc, 0.0, 0.0));
         let x0 = HeaveState::zeros();
         p.reset();
         let free_max = p
@@ -790,7 +849,7 @@ mod tests {
                 ..PredictiveTuning::default()
             },
         );
-        loose.set_forecast(&fc, 0.0);
+        loose.set_forecast(&fc, 0.0, 0.0);
         loose.solve(&x0);
         let loose_max = loose
             .predicted_heave(&x0)
