@@ -55,8 +55,9 @@ struct Args {
     /// iceoryx2 prefix; default: one of the demo's own, so it never meets another deployment.
     #[arg(long)]
     prefix: Option<String>,
-    /// Close the loop with this control law (`passive`, `velocity-tracking`, `feedforward`):
-    /// the controller drives the plant's active converter. Without it the plant keeps the
+    /// Close the loop with this control law (`passive`, `velocity-tracking`, `feedforward`,
+    /// `predictive`, which plans on the estimator's f_ex forecast): the controller drives the
+    /// plant's active converter. Without it the plant keeps the
     /// scenario's passive load and the controller only listens.
     #[arg(long, value_name = "LAW")]
     controller: Option<ControllerKind>,
