@@ -100,7 +100,8 @@ fn evaluation_writes_summary_report_and_figure() {
             "passive-best",
             "passive",
             "velocity-tracking",
-            "feedforward"
+            "feedforward",
+            "predictive"
         ]
     );
     for row in power {
