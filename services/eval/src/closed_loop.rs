@@ -8,7 +8,7 @@
 //! the live loop's p99, `wec-sim run --pto active`), and the plant integrates that period.
 //! A law that wants the f_ex forecast (the predictive law) gets the one the daemon would
 //! publish: written by the same channel after the first estimate and every
-//! `[forecast] every_samples`-th, at the `[forecast]` horizons (`Channel::write_forecast`),
+//! `[forecast] every_samples`-th, at the `[forecast]` horizons, by the daemon's forecaster (`Channel::write_forecast_with`),
 //! the newest one passed with every estimate as the live controller passes it.
 //!
 //! Each scenario is run with (the `power` list of `summary.json`):
@@ -34,7 +34,7 @@ use wec_config::{FilterKind, Load, Scenario};
 use wec_control::{
     Controller, ControllerKind, Forecast, ForecastSnapshot, LawStatus, Setpoint, Tuning, command,
 };
-use wec_filters::modelled_wec;
+use wec_filters::{ExcitationForecaster, modelled_wec};
 use wec_messages::{
     ExcitationForecast, PtoCommand, TRUTH_COMMAND_CLAMPED, TRUTH_END_STOP, TRUTH_PTO_FALLBACK,
     TRUTH_PTO_SATURATED,
@@ -120,6 +120,9 @@ pub fn simulate(
     let fc_every = u64::from(fc_cfg.every_samples.max(1));
     let mut fc_since_last = fc_every - 1;
     let mut fc_message = ExcitationForecast::default();
+    // The daemon's forecaster (`[forecast] method`), fed with every estimate as the daemon does.
+    let mut forecaster = ExcitationForecaster::new(fc_cfg, plant.sensor_period_s())
+        .map_err(|e| EvalError::Settings(e.to_string()))?;
     let mut fc_newest = ForecastSnapshot::default();
     let ts = plant.sensor_period_s();
     let n = sample_count(settings.duration_s, ts);
@@ -162,10 +165,17 @@ pub fn simulate(
             seq: s.seq,
         })?;
         if wants_forecast {
+            forecaster.observe(
+                estimate.seq,
+                estimate.f_ex_n,
+                estimate.var_f_ex_n2,
+                estimate.flags,
+            );
             fc_since_last += 1;
             if fc_since_last >= fc_every {
                 fc_since_last = 0;
-                channel.write_forecast(
+                channel.write_forecast_with(
+                    &mut forecaster,
                     &estimate,
                     fc_cfg.horizon_step_s,
                     fc_cfg.horizon_count(),
