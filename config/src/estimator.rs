@@ -230,8 +230,8 @@ impl Wake {
     }
 }
 
-fn default_max_gated_fraction() -> f64 {
-    0.01
+fn default_suspend_gate_median_nis() -> f64 {
+    2.0
 }
 
 /// What the daemon accepts as a sample.
@@ -244,12 +244,12 @@ pub struct InputRules {
     pub max_abs_f_em_n: f64,
     /// An innovation whose NIS exceeds this skips the update (chi-square, 1 degree of freedom).
     pub nis_gate: f64,
-    /// When more than this fraction of one second's innovations exceed the gate, the gate is
-    /// not outliers' but a filter whose noise is understated (a consistent filter exceeds 25 once
-    /// in 1.7 million): the gate is suspended, updates are applied, until a second's fraction is
-    /// back under it. 1 never suspends.
-    #[serde(default = "default_max_gated_fraction")]
-    pub max_gated_fraction: f64,
+    /// When the median NIS of one second's innovations exceeds this, the filter's noise is
+    /// understated (a sensor noisier than R: every innovation is wide, where outliers are a few),
+    /// and gating starves the filter of the tails of the real signal: the gate is suspended for
+    /// the next second. A consistent filter's median NIS is 0.45 (chi-square, 1 dof).
+    #[serde(default = "default_suspend_gate_median_nis")]
+    pub suspend_gate_median_nis: f64,
     /// A gap of more missing samples than this resets the filter instead of predicting through it.
     pub max_gap_samples: u64,
     /// The input is stale after this many sensor periods without a sample.
@@ -636,11 +636,10 @@ impl EstimatorConfig {
         v.positive("input.max_abs_z_m", inp.max_abs_z_m, "m")?;
         v.positive("input.max_abs_f_em_n", inp.max_abs_f_em_n, "N")?;
         v.positive("input.nis_gate", inp.nis_gate, "(chi-square, 1 dof)")?;
-        v.check(
-            inp.max_gated_fraction > 0.0 && inp.max_gated_fraction <= 1.0,
-            "input.max_gated_fraction",
-            inp.max_gated_fraction,
-            "must be a fraction > 0 and <= 1",
+        v.positive(
+            "input.suspend_gate_median_nis",
+            inp.suspend_gate_median_nis,
+            "(chi-square, 1 dof)",
         )?;
         v.check(
             inp.max_gap_samples >= 1,

@@ -14,10 +14,11 @@
 //! 4. a non-finite or physically impossible value, a sample not flagged valid, or a sample time
 //!    that goes backwards is rejected: the filter predicts only (flag SAMPLE_REJECTED);
 //! 5. an innovation whose NIS exceeds the gate skips the update (flag UPDATE_GATED), unless the
-//!    gate is suspended: when over `max_gated_fraction` of a second's innovations exceeded it,
-//!    the filter's measurement noise is understated (a sensor noisier than its data sheet), and
-//!    gating the tails of every second starves the filter of its measurements; updates are then
-//!    applied (counted in `gate_suspended`) until a second's fraction is back under the limit;
+//!    gate is suspended: when the median NIS of a second's innovations exceeded
+//!    `suspend_gate_median_nis`, every innovation is wide, not a few: the filter's measurement
+//!    noise is understated (a sensor noisier than its data sheet), and gating the tails of
+//!    every second starves the filter of its measurements; updates are then applied (counted in
+//!    `gate_suspended`) until a second's median is back under the limit;
 //! 6. a non-finite state or covariance after the step resets the filter (flag FILTER_RESET) and
 //!    the reset state is published instead, so a controller never receives a non-finite number.
 //!
@@ -85,8 +86,8 @@ pub struct Channel {
     /// rejected samples).
     last_f_em_n: f64,
     counters: Counters,
-    /// The gate's rate check: innovations in this second, those beyond the gate, and whether
-    /// the gate is suspended.
+    /// The gate's check: innovations in this second, those whose NIS exceeded
+    /// `suspend_gate_median_nis`, and whether the gate is suspended.
     gate_checked: u32,
     gate_exceeded: u32,
     gate_off: bool,
@@ -221,17 +222,16 @@ impl Channel {
         self.gate_off
     }
 
-    /// One innovation's NIS into the gate's rate check; at the end of each second, whether the
-    /// gate is suspended for the next.
+    /// One innovation's NIS into the gate's check; at the end of each second, whether the gate
+    /// is suspended for the next (more than half the second's NIS above the limit: its median).
     #[inline]
     fn check_gate_rate(&mut self, nis: f64) {
         self.gate_checked += 1;
-        if beyond(nis, self.rules.nis_gate) {
+        if beyond(nis, self.rules.suspend_gate_median_nis) {
             self.gate_exceeded += 1;
         }
         if self.gate_checked >= self.gate_window {
-            self.gate_off = f64::from(self.gate_exceeded)
-                > self.rules.max_gated_fraction * f64::from(self.gate_window);
+            self.gate_off = 2 * self.gate_exceeded > self.gate_window;
             (self.gate_checked, self.gate_exceeded) = (0, 0);
         }
     }
@@ -427,9 +427,9 @@ mod tests {
         assert!(c.add_up());
     }
 
-    /// A few outliers a second stay gated; a sensor four times noisier than the filter's R
-    /// exceeds the gate in a fifth of its samples, and the gate steps aside (counted) instead of
-    /// starving the filter, then returns when the noise does.
+    /// Outliers stay gated, even 100 a second; a sensor four times noisier than the filter's R
+    /// widens every innovation, and the gate steps aside (counted) instead of starving the
+    /// filter, then returns when the noise does.
     #[test]
     fn the_gate_holds_outliers_and_steps_aside_for_understated_noise() {
         use rand::SeedableRng;
@@ -439,18 +439,18 @@ mod tests {
             |sd: f64, rng: &mut rand_chacha::ChaCha8Rng| Normal::new(0.0, sd).unwrap().sample(rng);
         let mut ch = channel(FilterKind::Ekf);
         let mut seq = 0u64;
-        // 20 s of the filter's own noise (1 mm), with 5 outliers of 0.1 m every second.
+        // 20 s of the filter's own noise (1 mm), with 100 outliers of 0.1 m every second.
         for _ in 0..20_000 {
             let mut s = sample(seq);
             s.z_m += noise(1e-3, &mut rng);
-            if seq % 1000 < 5 && seq > 5000 {
+            if seq % 10 == 0 && seq > 5000 {
                 s.z_m += 0.1;
             }
             ch.on_sample(&s, seq * TS_NS);
             seq += 1;
         }
         let c = *ch.counters();
-        assert!(c.gated >= 5 * 14, "outliers gated: {c:?}");
+        assert!(c.gated >= 100 * 14, "outliers gated: {c:?}");
         assert_eq!(c.gate_suspended, 0, "{c:?}");
         assert!(!ch.gate_suspended());
         // 10 s of 4 mm noise: the gate steps aside.

@@ -440,8 +440,12 @@ impl<const N: usize> Oscillators<N> {
         let x = &x.as_slice()[OSC..];
         for (j, (m, v)) in mean.iter_mut().zip(var.iter_mut()).enumerate() {
             let horizon_s = j as f64 * step_s;
+            // The mean pair by pair, in the order of `excitation_force_n` (horizon 0 is the
+            // estimate to the last bit).
+            *m = (0..Self::COMPONENTS)
+                .map(|i| row[OSC + 2 * i] * x[2 * i] + row[OSC + 2 * i + 1] * x[2 * i + 1])
+                .sum();
             let r = &row[OSC..];
-            *m = dot_slices(r, x);
             // r^T D r: D r by columns, then a dot.
             let mut dr = [0.0; N];
             let dr = &mut dr[OSC..];
