@@ -443,7 +443,7 @@ mod tests {
         for _ in 0..20_000 {
             let mut s = sample(seq);
             s.z_m += noise(1e-3, &mut rng);
-            if seq % 10 == 0 && seq > 5000 {
+            if seq.is_multiple_of(10) && seq > 5000 {
                 s.z_m += 0.1;
             }
             ch.on_sample(&s, seq * TS_NS);
