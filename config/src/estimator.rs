@@ -218,6 +218,12 @@ pub enum Wake {
     /// Each WEC's own topic notifications wake the daemon (one wake-up per sample, at most
     /// 256 WECs per thread): for publishers that do not send the tick.
     PerTopic,
+    /// Woken by `wec/tick/sensors` like `tick`, the daemon reads one batch per period from
+    /// `wec/farm/sensors` (every WEC's sample in one slice) instead of one topic per WEC, and
+    /// sends each pass's estimates as one batch on `wec/farm/estimate/{filter}` besides each
+    /// WEC's own topic (sent there only while a subscriber is connected): for farms of
+    /// hundreds of WECs, whose per-WEC loans and receives would fill a core.
+    Farm,
 }
 
 impl Wake {
@@ -226,6 +232,7 @@ impl Wake {
         match self {
             Wake::Tick => "tick",
             Wake::PerTopic => "per-topic",
+            Wake::Farm => "farm",
         }
     }
 }

@@ -645,6 +645,22 @@ pub const SENSORS_TICK_SERVICE: &str = "wec/tick/sensors";
 /// controller, a probe, a gateway) sleeps on it and drains every `wec/{id}/estimate/{filter}`.
 pub const ESTIMATES_TICK_SERVICE: &str = "wec/tick/estimates";
 
+/// The farm's sensor batches: payload a slice of [`SensorSample`] (`[wec::SensorSample.v1]`),
+/// one sample per period from each publisher of many WECs, holding one `SensorSample` per WEC
+/// it serves (each names its `wec_id`), followed by a notification of
+/// [`SENSORS_TICK_SERVICE`]. A daemon with `daemon.wake = "farm"` reads only this service: one
+/// loan, one send and one receive per period instead of one per WEC (`messages/README.md`,
+/// "Farm batches").
+pub const FARM_SENSORS_SERVICE: &str = "wec/farm/sensors";
+
+/// The farm's estimate batches of filter `kind`: `wec/farm/estimate/ekf` or
+/// `wec/farm/estimate/kf`, payload a slice of [`Estimate`]: one sample per daemon pass (per
+/// thread) holding every estimate of that pass, followed by a notification of
+/// [`ESTIMATES_TICK_SERVICE`].
+pub fn farm_estimate_service(kind: FilterKind) -> String {
+    format!("wec/farm/estimate/{}", kind.as_str())
+}
+
 #[cfg(test)]
 mod enum_tests {
     use super::*;

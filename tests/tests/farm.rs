@@ -3,20 +3,23 @@
 //! tick, drains every WEC and notifies the estimates' tick; a reader of every WEC waits on that
 //! tick alone, and a client of one WEC still listens on its own topic. A publisher that sends no
 //! tick is served with `--wake per-topic`. With `--topic-events off` a client of one WEC
-//! follows the estimates' tick instead.
+//! follows the estimates' tick instead. With `--wake farm` the samples come as one batch per
+//! period on `wec/farm/sensors` and the estimates go out as batches too.
 //!
 //! Nothing is timed: the tests count estimates per WEC and sequence number.
 
 use std::time::{Duration, Instant};
 
 use wec_messages::{
-    ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, FilterKind, SENSOR_F_EM_VALID,
-    SENSOR_Z_VALID, SensorSample, estimate_service, sensors_service, status_service,
+    ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, FARM_SENSORS_SERVICE, FilterKind,
+    SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE, SensorSample, estimate_service,
+    farm_estimate_service, sensors_service, status_service,
 };
 use wec_tests::{Deployment, start_estimator, wait_until};
 use wec_transport::{
-    Shutdown, TickGroup, TopicPublisher, TopicSubscriber, WaitConfig, Waitable, Waiter,
-    monotonic_ns, open_node, sleep_until_monotonic_ns,
+    BatchPublisher, BatchSubscriber, Shutdown, TickGroup, TickNotifier, TopicPublisher,
+    TopicSubscriber, WaitConfig, Waitable, Waiter, monotonic_ns, open_node,
+    sleep_until_monotonic_ns,
 };
 
 const LONG: Duration = Duration::from_secs(120);
@@ -271,5 +274,154 @@ fn with_topic_events_off_a_one_wec_client_follows_the_estimates_tick_without_los
     assert!(
         stats.event_wakeups >= (n / 10) as u64,
         "woken by the tick: {stats:?}"
+    );
+}
+
+/// A valid sample of WEC `id`, period `k` at 1 kHz.
+fn sample(id: u32, k: u64) -> SensorSample {
+    SensorSample {
+        seq: k,
+        sample_time_ns: k * 1_000_000,
+        z_m: 0.01 * (k as f64 * 1e-3).sin(),
+        f_em_n: 0.0,
+        wec_id: id,
+        flags: SENSOR_Z_VALID | SENSOR_F_EM_VALID,
+        ..SensorSample::default()
+    }
+}
+
+#[test]
+fn farm_batches_reach_a_batch_reader_and_a_one_wec_client_and_an_unknown_wec_is_counted() {
+    // Sparse ids, over two threads.
+    const IDS: [u32; 4] = [3, 7, 12, 9_000];
+    const UNKNOWN: u32 = 99;
+    const N: u64 = 2000;
+    let mut d = Deployment::new("farmbatch");
+    start_estimator(
+        &mut d,
+        &[
+            "--wec-ids",
+            "3,7,12,9000",
+            "--threads",
+            "2",
+            "--wake",
+            "farm",
+        ],
+    );
+    let node = open_node(&d.prefix, "test-farm-batches").unwrap();
+    let batches = BatchSubscriber::<Estimate>::open(
+        &node,
+        &farm_estimate_service(FilterKind::Ekf),
+        ESTIMATES_TICK_SERVICE,
+    )
+    .unwrap();
+    let one =
+        TopicSubscriber::<Estimate>::open(&node, &estimate_service(7, FilterKind::Ekf)).unwrap();
+    // The publisher of the farm: one batch per period, the unknown WEC's sample among them.
+    let prefix = d.prefix.clone();
+    let publisher = std::thread::spawn(move || {
+        let node = open_node(&prefix, "test-farm-pub").unwrap();
+        let out = BatchPublisher::<SensorSample>::open(&node, FARM_SENSORS_SERVICE, 8).unwrap();
+        let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE).unwrap();
+        let start = monotonic_ns();
+        for k in 0..N {
+            sleep_until_monotonic_ns(start + k * 1_000_000);
+            let send_ns = monotonic_ns();
+            out.send_with(IDS.len() + 1, |i| SensorSample {
+                send_time_ns: send_ns,
+                ..sample(IDS.get(i).copied().unwrap_or(UNKNOWN), k)
+            })
+            .unwrap();
+            tick.notify().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    });
+    let mut farm = Tally::new(IDS.len(), N as usize + 10);
+    let mut single = Tally::new(1, N as usize + 10);
+    let mut foreign = 0;
+    let waitables: [&dyn Waitable; 2] = [&batches, &one];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&waitables).unwrap();
+    let shutdown = Shutdown::new();
+    let deadline = Instant::now() + LONG;
+    while Instant::now() < deadline && farm.total() < IDS.len() * N as usize {
+        waiter.wait(&shutdown).unwrap();
+        while batches
+            .recv_each(|e| match IDS.iter().position(|&id| id == e.wec_id) {
+                Some(w) => farm.0[w][e.seq as usize] += 1,
+                None => foreign += 1,
+            })
+            .unwrap()
+            .is_some()
+        {}
+        while let Some(e) = one.try_recv().unwrap() {
+            assert_eq!(e.wec_id, 7);
+            single.0[0][e.seq as usize] += 1;
+        }
+    }
+    publisher.join().unwrap();
+    d.stop("estimator", STOP);
+    assert_eq!(
+        farm.first_bad(N as usize),
+        None,
+        "(WEC, lost, duplicated) at the batch reader"
+    );
+    assert_eq!(farm.total(), IDS.len() * N as usize);
+    assert_eq!(
+        foreign, 0,
+        "no estimate for a WEC the daemon does not serve"
+    );
+    assert_eq!(
+        single.first_bad(N as usize),
+        None,
+        "(_, lost, duplicated) at WEC 7's client"
+    );
+    let log = d.log("estimator");
+    assert!(
+        log.contains(&format!("unknown_wec={N}")),
+        "the unknown WEC's samples are counted once (thread 0)\n{log}"
+    );
+    assert_eq!(log.matches("estimator thread stopped").count(), 2, "{log}");
+}
+
+#[test]
+fn the_soak_with_farm_batches_and_its_floor_loses_nothing() {
+    let mut d = Deployment::new("farmsoak");
+    let out = d.path("report");
+    let out_arg = out.display().to_string();
+    d.start(
+        "soak",
+        "wec-soak",
+        &[
+            "--duration",
+            "3",
+            "--wec-count",
+            "30",
+            "--threads",
+            "2",
+            "--wake",
+            "farm",
+            "--baseline",
+            "--out",
+            &out_arg,
+        ],
+    );
+    d.expect_success("soak", Duration::from_secs(240));
+    let stdout = d.stdout("soak");
+    for json in [
+        out.join("soak.json"),
+        out.join("baseline").join("soak.json"),
+    ] {
+        let text = std::fs::read_to_string(&json).expect("soak.json");
+        assert!(
+            text.contains("\"lost\": 0,"),
+            "{}:\n{stdout}",
+            json.display()
+        );
+    }
+    assert!(stdout.contains("wake farm"), "{stdout}");
+    assert!(
+        stdout.contains("sent 90000, received 90000, lost 0"),
+        "{stdout}"
     );
 }

@@ -12,13 +12,13 @@ use hdrhistogram::Histogram;
 use wec_config::{EstimatorConfig, Wake, WecConfig};
 use wec_messages::{
     ESTIMATES_TICK_SERVICE, Estimate as EstimateMsg, EstimatorStatus, ExcitationForecast,
-    FilterKind, SENSORS_TICK_SERVICE, STATUS_CONVERGING, STATUS_RT_DEGRADED, STATUS_SHUTTING_DOWN,
-    STATUS_STALE_INPUT, SensorSample, estimate_service, forecast_service, sensors_service,
-    status_service,
+    FARM_SENSORS_SERVICE, FilterKind, SENSORS_TICK_SERVICE, STATUS_CONVERGING, STATUS_RT_DEGRADED,
+    STATUS_SHUTTING_DOWN, STATUS_STALE_INPUT, SensorSample, estimate_service,
+    farm_estimate_service, forecast_service, sensors_service, status_service,
 };
 use wec_transport::{
-    Shutdown, TickGroup, TickNotifier, TopicPublisher, TopicSubscriber, WaitConfig, WaitMode,
-    WaitOutcome, Waitable, Waiter, monotonic_ns, open_node,
+    BatchPublisher, BatchSubscriber, Shutdown, TickGroup, TickNotifier, TopicPublisher,
+    TopicSubscriber, WaitConfig, WaitMode, WaitOutcome, Waitable, Waiter, monotonic_ns, open_node,
 };
 
 use wec_filters::channel::{Channel, Counters};
@@ -54,6 +54,8 @@ struct ForecastOutput {
     count: usize,
     /// Estimates since the last forecast (starts at `every - 1`: the first estimate has one).
     since_last: u64,
+    /// The topic had a subscriber at the last look ([`refresh_readers`]).
+    read: bool,
 }
 
 impl ForecastOutput {
@@ -71,6 +73,11 @@ impl ForecastOutput {
             return Ok(());
         }
         self.since_last = 0;
+        // Nobody to read it: the forecaster has observed the estimate, the forecast is not
+        // computed (with 1,000 WECs most forecast topics have no reader).
+        if !self.read {
+            return Ok(());
+        }
         let (step_s, count) = (self.step_s, self.count);
         let forecaster = &mut self.forecaster;
         self.publisher.send_with(|slot| {
@@ -88,11 +95,14 @@ struct Output {
     forecast: Option<ForecastOutput>,
     status: TopicPublisher<EstimatorStatus>,
     /// Receipt to estimate sent, ns, over the current status period.
-    processing_ns: Histogram<u64>,
+    processing_ns: Histogram<u32>,
     /// Received count at the last status message (for the input rate).
     received_at_last_status: u64,
     /// Whether the last check found the input stale (a heartbeat goes out on the transition).
     reported_stale: bool,
+    /// The estimate topic had a subscriber at the last look ([`refresh_readers`]): estimates go
+    /// out on it only then.
+    estimates_read: bool,
 }
 
 /// The outputs of one WEC (one per filter).
@@ -275,7 +285,8 @@ fn serve_share(
             )?];
             let mut waiter = waiter.attach(&group)?;
             serving();
-            let last = loop_.serve(group[0].subscribers(), &mut wecs, &mut waiter)?;
+            let subs = group[0].subscribers();
+            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| drain_topics(subs, wecs))?;
             (last, waiter.stats())
         }
         Wake::PerTopic => {
@@ -285,7 +296,20 @@ fn serve_share(
                 .collect::<Result<Vec<_>, _>>()?;
             let mut waiter = waiter.attach(&sensors)?;
             serving();
-            let last = loop_.serve(&sensors, &mut wecs, &mut waiter)?;
+            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| drain_topics(&sensors, wecs))?;
+            (last, waiter.stats())
+        }
+        Wake::Farm => {
+            let batch = [BatchSubscriber::<SensorSample>::open(
+                &node,
+                FARM_SENSORS_SERVICE,
+                SENSORS_TICK_SERVICE,
+            )?];
+            let mut farm = Farm::open(&node, settings, k, ids)?;
+            let mut waiter = waiter.attach(&batch)?;
+            serving();
+            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| farm.drain(&batch[0], wecs))?;
+            farm.log_counts();
             (last, waiter.stats())
         }
     };
@@ -359,13 +383,15 @@ fn open_channels(
                         step_s: f.horizon_step_s,
                         count: f.horizon_count(),
                         since_last: u64::from(f.every_samples) - 1,
+                        read: true,
                     }),
                     _ => None,
                 },
                 status: open_output(node, &status_service(id, kind), topic_events)?,
-                processing_ns: wec_process::latency::latency_histogram(),
+                processing_ns: wec_process::latency::heartbeat_histogram(),
                 received_at_last_status: 0,
                 reported_stale: false,
+                estimates_read: true,
             });
         }
         wecs.push(outputs);
@@ -407,12 +433,13 @@ impl Loop<'_> {
     /// estimates, then one estimates tick; heartbeats every status period (and at once when an
     /// input goes stale), a summary log line every log period, the systemd watchdog (thread 0).
     /// Returns when shutdown is requested, with the time of the last heartbeat.
-    /// `sensors[i]` feeds the channels of `wecs[i]`.
+    /// `drain` takes every queued sample through the channels of `wecs` and says whether an
+    /// estimate was published.
     fn serve<W: Waitable>(
         &self,
-        sensors: &[TopicSubscriber<SensorSample>],
         wecs: &mut [WecOutputs],
         waiter: &mut wec_transport::AttachedWaiter<'_, W>,
+        mut drain: impl FnMut(&mut [WecOutputs]) -> anyhow::Result<bool>,
     ) -> anyhow::Result<u64> {
         let d = &self.settings.estimator.daemon;
         let start_ns = self.start_ns;
@@ -422,17 +449,13 @@ impl Loop<'_> {
         let mut next_status_ns = start_ns + status_period_ns;
         let mut last_status_ns = start_ns;
         let mut next_log_ns = start_ns + log_period_ns;
+        let mut reader_cursor = 0;
         loop {
             if waiter.wait(self.shutdown)? == WaitOutcome::Shutdown {
                 return Ok(last_status_ns);
             }
-            let mut published = false;
-            for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
-                while let Some(sample) = sub.try_recv()? {
-                    published |= process(&sample, outputs)?;
-                }
-            }
-            if published {
+            refresh_readers(wecs, &mut reader_cursor);
+            if drain(wecs)? {
                 self.ticks.notify()?;
             }
             let now = monotonic_ns();
@@ -465,6 +488,249 @@ impl Loop<'_> {
     }
 }
 
+/// Where a WEC id's samples go: a table indexed by id (`daemon.wecs` holds ids below 10,000,
+/// so at most 10,000 slots). No hashing per sample, no allocation after start.
+#[derive(Debug)]
+struct Router(Vec<Option<(usize, usize)>>);
+
+impl Router {
+    fn new(places: Vec<(u32, (usize, usize))>) -> Self {
+        let len = places
+            .iter()
+            .map(|&(id, _)| id as usize + 1)
+            .max()
+            .unwrap_or(0);
+        let mut table = vec![None; len];
+        for (id, place) in places {
+            table[id as usize] = Some(place);
+        }
+        Router(table)
+    }
+
+    #[inline]
+    fn get(&self, id: u32) -> Option<(usize, usize)> {
+        self.0.get(id as usize).copied().flatten()
+    }
+}
+
+/// One thread's side of the farm batches (`daemon.wake = "farm"`, `messages/README.md`, "Farm
+/// batches"): where each WEC's sample goes, and per filter the batch publisher of the
+/// estimates and the estimates of the batch being answered.
+struct Farm {
+    /// WEC id -> (thread serving it, its index in that thread's share), for every WEC of the
+    /// daemon: a sample for another thread's WEC is that thread's, one for no WEC is counted.
+    route: Router,
+    thread: usize,
+    /// Per filter of `daemon.filters`.
+    outputs: Vec<FarmEstimates>,
+    /// Batches taken, and their samples for no WEC of the daemon (counted by thread 0 only).
+    batches: u64,
+    unknown_wec: u64,
+    /// The counts are logged every `daemon.log_period_s` (checked once per pass).
+    log_period_ns: u64,
+    next_log_ns: u64,
+}
+
+struct FarmEstimates {
+    publisher: BatchPublisher<EstimateMsg>,
+    /// The estimates of the batch in hand and the share index of each one's WEC.
+    estimates: Vec<EstimateMsg>,
+    origin: Vec<usize>,
+    /// Estimates beyond a batch's room (an input batch holding more than four samples of each
+    /// WEC): sent on their WEC's own topic only, and counted here.
+    overflowed: u64,
+}
+
+impl Farm {
+    fn open(
+        node: &wec_transport::IpcNode,
+        settings: &DaemonSettings,
+        thread: usize,
+        ids: &[u32],
+    ) -> anyhow::Result<Self> {
+        let d = &settings.estimator.daemon;
+        let mut places = Vec::with_capacity(d.wecs.len());
+        for (k, share) in shares(&d.wecs, d.threads as usize).iter().enumerate() {
+            for (i, &id) in share.iter().enumerate() {
+                places.push((id, (k, i)));
+            }
+        }
+        let route = Router::new(places);
+        let room = 4 * ids.len().max(1);
+        let outputs = d
+            .filters
+            .iter()
+            .map(|&kind| {
+                Ok(FarmEstimates {
+                    publisher: BatchPublisher::open(node, &farm_estimate_service(kind), room)?,
+                    estimates: Vec::with_capacity(room),
+                    origin: Vec::with_capacity(room),
+                    overflowed: 0,
+                })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(Self {
+            route,
+            thread,
+            outputs,
+            batches: 0,
+            unknown_wec: 0,
+            log_period_ns: (d.log_period_s * 1e9) as u64,
+            next_log_ns: monotonic_ns() + (d.log_period_s * 1e9) as u64,
+        })
+    }
+
+    /// Every queued batch: each of this thread's samples through its WEC's channels (the
+    /// estimates also on each WEC's own topic while it has a subscriber), then that batch's
+    /// estimates sent as one batch per filter. True if an estimate was published.
+    fn drain(
+        &mut self,
+        batch: &BatchSubscriber<SensorSample>,
+        wecs: &mut [WecOutputs],
+    ) -> anyhow::Result<bool> {
+        let mut published = false;
+        loop {
+            let mut failed = None;
+            // A batch arrives whole: one receipt time for all its samples.
+            let receive_ns = monotonic_ns();
+            let taken = batch.recv_each(|sample| {
+                if failed.is_some() {
+                    return;
+                }
+                match self.route.get(sample.wec_id) {
+                    Some((k, i)) if k == self.thread => {
+                        if let Err(e) = process_into_batch(
+                            sample,
+                            receive_ns,
+                            &mut wecs[i],
+                            i,
+                            &mut self.outputs,
+                        ) {
+                            failed = Some(e);
+                        }
+                    }
+                    Some(_) => {}
+                    None => self.unknown_wec += u64::from(self.thread == 0),
+                }
+            })?;
+            if let Some(e) = failed {
+                return Err(e);
+            }
+            if taken.is_none() {
+                let now = monotonic_ns();
+                if now >= self.next_log_ns {
+                    self.log_counts();
+                    self.next_log_ns = now + self.log_period_ns;
+                }
+                return Ok(published);
+            }
+            self.batches += 1;
+            for (f, out) in self.outputs.iter_mut().enumerate() {
+                if out.estimates.is_empty() {
+                    continue;
+                }
+                let mut send_ns = 0;
+                out.publisher.send_with(out.estimates.len(), |j| {
+                    if j == 0 {
+                        send_ns = monotonic_ns();
+                    }
+                    let mut e = out.estimates[j];
+                    e.send_time_ns = send_ns;
+                    e
+                })?;
+                for (e, &i) in out.estimates.iter().zip(&out.origin) {
+                    wecs[i][f]
+                        .processing_ns
+                        .saturating_record(send_ns.saturating_sub(e.receive_time_ns).max(1));
+                }
+                out.estimates.clear();
+                out.origin.clear();
+                published = true;
+            }
+        }
+    }
+
+    fn log_counts(&self) {
+        tracing::info!(
+            thread = self.thread,
+            batches = self.batches,
+            unknown_wec = self.unknown_wec,
+            overflowed = self.outputs.iter().map(|o| o.overflowed).sum::<u64>(),
+            "farm batches"
+        );
+    }
+}
+
+/// One sample of a farm batch through every channel of its WEC (`i` in the share): each
+/// estimate queued for its filter's batch, sent on the WEC's own topic while it has a
+/// subscriber, its forecast when due.
+#[inline]
+fn process_into_batch(
+    sample: &SensorSample,
+    receive_ns: u64,
+    outputs: &mut [Output],
+    i: usize,
+    batches: &mut [FarmEstimates],
+) -> anyhow::Result<()> {
+    for (out, batch) in outputs.iter_mut().zip(batches.iter_mut()) {
+        if let Some(estimate) = out.channel.on_sample(sample, receive_ns) {
+            if out.estimates_read {
+                out.estimates.send_with(|slot| {
+                    *slot = estimate;
+                    slot.send_time_ns = monotonic_ns();
+                })?;
+            }
+            if batch.estimates.len() < batch.estimates.capacity() {
+                batch.estimates.push(estimate);
+                batch.origin.push(i);
+            } else {
+                batch.overflowed += 1;
+            }
+            if let Some(f) = &mut out.forecast {
+                f.after(&out.channel, &estimate)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Outputs whose readers are looked up per pass, round robin: all of them each pass up to
+/// this many, else each within `outputs / READERS_PER_PASS` passes (at 1,000 WECs and 1 kHz,
+/// 32 ms). Looking up a topic's subscribers reads its shared dynamic config, which costs as
+/// much as a filter step: once per sample it was a fifth of the daemon's time at 1,000 WECs.
+const READERS_PER_PASS: usize = 32;
+
+/// Looks up whether the next [`READERS_PER_PASS`] outputs' estimate and forecast topics have
+/// subscribers. An estimate or forecast nobody subscribes to is not sent (history 0: a later
+/// subscriber would not receive it either); a new subscriber is seen within the round.
+fn refresh_readers(wecs: &mut [WecOutputs], cursor: &mut usize) {
+    let n = wecs.len();
+    for _ in 0..READERS_PER_PASS.min(n) {
+        *cursor = (*cursor + 1) % n;
+        for out in &mut wecs[*cursor] {
+            out.estimates_read = out.estimates.subscriber_count() > 0;
+            if let Some(f) = &mut out.forecast {
+                f.read = f.publisher.subscriber_count() > 0;
+            }
+        }
+    }
+}
+
+/// Every queued sample of each WEC's own topic (`sensors[i]` feeds `wecs[i]`) through its
+/// channels. True if an estimate was published.
+fn drain_topics(
+    sensors: &[TopicSubscriber<SensorSample>],
+    wecs: &mut [WecOutputs],
+) -> anyhow::Result<bool> {
+    let mut published = false;
+    for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
+        while let Some(sample) = sub.try_recv()? {
+            published |= process(&sample, outputs)?;
+        }
+    }
+    Ok(published)
+}
+
 /// One sample through every channel of its WEC: the estimate sent (and its forecast when
 /// due), the processing time recorded. True if an estimate was published.
 #[inline]
@@ -477,11 +743,17 @@ fn process(sample: &SensorSample, outputs: &mut [Output]) -> anyhow::Result<bool
             // each estimate: send_time_ns - receive_time_ns (not the publish and the
             // notification after the stamp).
             let mut send_ns = receive_ns;
-            out.estimates.send_with(|slot| {
-                *slot = estimate;
+            if out.estimates_read {
+                out.estimates.send_with(|slot| {
+                    *slot = estimate;
+                    send_ns = monotonic_ns();
+                    slot.send_time_ns = send_ns;
+                })?;
+            } else {
+                // Nobody reads this WEC's topic (history 0: a later subscriber would not get
+                // it either); the estimate counts as published and its time as if sent.
                 send_ns = monotonic_ns();
-                slot.send_time_ns = send_ns;
-            })?;
+            }
             out.processing_ns
                 .saturating_record(send_ns.saturating_sub(receive_ns).max(1));
             // After the estimate (its latency is not the forecast's).

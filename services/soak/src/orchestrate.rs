@@ -112,9 +112,12 @@ pub struct SoakArgs {
     /// Threads of the estimator (`wec-estimator --threads`).
     #[arg(long, default_value_t = 1)]
     pub threads: u32,
-    /// What wakes the estimator: `tick` (one notification per period for all WECs) or
-    /// `per-topic` (each WEC's own; at most 256 WECs per thread).
-    #[arg(long, default_value = "tick", value_parser = ["tick", "per-topic"])]
+    /// What wakes the estimator: `tick` (one notification per period for all WECs),
+    /// `per-topic` (each WEC's own; at most 256 WECs per thread) or `farm` (the publisher
+    /// sends each tick's samples as one batch on `wec/farm/sensors`, the estimator answers
+    /// each with one batch on `wec/farm/estimate/ekf`, which the probe reads; synthetic
+    /// source only).
+    #[arg(long, default_value = "tick", value_parser = ["tick", "per-topic", "farm"])]
     pub wake: String,
     /// First run the floor: the same publisher and probe around a bare relay (`wec-soak relay`:
     /// the estimator's transport without its work) for the same duration, then the real run;
@@ -381,6 +384,9 @@ fn prepare(args: &SoakArgs) -> anyhow::Result<Plan> {
             args.duration
         );
     }
+    if args.wake == "farm" && args.source != Source::Synthetic {
+        bail!("--wake farm: the farm batches come from the synthetic source (--source synthetic)");
+    }
     let out = &args.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let wec_toml = out.join("wec.toml");
@@ -505,6 +511,9 @@ fn role_args(plan: &Plan, role: &str, cpu: Option<usize>) -> Vec<String> {
     .into();
     flag_values(&mut args, "--cpu", cpu);
     flag_values(&mut args, "--fifo", a.fifo);
+    if a.wake == "farm" {
+        args.push("--farm".to_string());
+    }
     args
 }
 
@@ -555,7 +564,9 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     }
     let estimator_cmd = if plan.relay {
         let mut relay_args = role_args(plan, "relay", a.cpu_estimator);
-        relay_args.extend([s("--wake"), a.wake.clone()]);
+        if a.wake != "farm" {
+            relay_args.extend([s("--wake"), a.wake.clone()]);
+        }
         command(&plan.me, &relay_args)
     } else {
         command(&plan.estimator_bin, &est_args)
@@ -591,6 +602,9 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
             ];
             flag_values(&mut pa, "--cpu", a.cpu_publisher);
             flag_values(&mut pa, "--fifo", a.fifo);
+            if a.wake == "farm" {
+                pa.push(s("--farm"));
+            }
             Child::start("publisher", command(&plan.me, &pa), &a.out)?
         }
         Some(bin) => {

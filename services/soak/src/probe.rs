@@ -25,10 +25,11 @@ use serde::{Deserialize, Serialize};
 use wec_config::{EstimatorConfig, WaitMode};
 use wec_messages::{
     ESTIMATE_FILTER_RESET, ESTIMATE_GAP_FILLED, ESTIMATE_SAMPLE_REJECTED, ESTIMATES_TICK_SERVICE,
-    Estimate, FilterKind, estimate_service,
+    Estimate, FilterKind, estimate_service, farm_estimate_service,
 };
 use wec_transport::{
-    Shutdown, TickGroup, WaitConfig, WaitOutcome, WaitStats, Waiter, monotonic_ns, open_node,
+    BatchSubscriber, Shutdown, TickGroup, WaitConfig, WaitOutcome, WaitStats, Waiter, monotonic_ns,
+    open_node,
 };
 
 use crate::apply_realtime;
@@ -62,6 +63,11 @@ pub struct RoleArgs {
     /// SCHED_FIFO priority (a warning if not permitted).
     #[arg(long)]
     pub fifo: Option<i32>,
+    /// Read (probe) or write (relay) the farm batches, `wec/farm/sensors` and
+    /// `wec/farm/estimate/ekf`, as the estimator with `--wake farm` (`messages/README.md`,
+    /// "Farm batches").
+    #[arg(long)]
+    pub farm: bool,
 }
 
 /// `wec-soak probe`: the latency probe (started by `wec-soak`, not by hand).
@@ -395,6 +401,9 @@ pub fn run(probe: &ProbeArgs, shutdown: &Shutdown) -> anyhow::Result<ProbeReport
         tracing::warn!("keeping the open-file limit: {e}");
     }
     let node = open_node(&args.prefix, "wec-soak-probe")?;
+    if args.farm {
+        return run_farm(args, &node, shutdown, rt_degraded);
+    }
     // Woken once per estimator pass by the estimates' tick, whatever the number of WECs.
     let names: Vec<String> = (0..args.wecs)
         .map(|id| estimate_service(id, FilterKind::Ekf))
@@ -420,6 +429,56 @@ pub fn run(probe: &ProbeArgs, shutdown: &Shutdown) -> anyhow::Result<ProbeReport
         for (i, sub) in subs.iter().enumerate() {
             while let Some(e) = sub.try_recv()? {
                 rec.record(i, &e, monotonic_ns());
+            }
+        }
+        rec.roll(monotonic_ns());
+        if outcome == WaitOutcome::Shutdown {
+            break;
+        }
+    }
+    let stats = waiter.stats();
+    tracing::info!(?stats, "probe stopped");
+    rec.finish(stats, rt_degraded)
+}
+
+/// The probe of a farm: each estimator pass's estimates as one batch of
+/// `wec/farm/estimate/ekf`, woken by the estimates' tick.
+fn run_farm(
+    args: &RoleArgs,
+    node: &wec_transport::IpcNode,
+    shutdown: &Shutdown,
+    rt_degraded: bool,
+) -> anyhow::Result<ProbeReport> {
+    let batch = [BatchSubscriber::<Estimate>::open(
+        node,
+        &farm_estimate_service(FilterKind::Ekf),
+        ESTIMATES_TICK_SERVICE,
+    )?];
+    let mut waiter = Waiter::new(wait_config(args.wait, args.rate))?;
+    let mut waiter = waiter.attach(&batch)?;
+    let mut rec = Recorder::new(args.wecs, 4 * 3600);
+    tracing::info!(
+        wecs = args.wecs,
+        wait = args.wait.as_str(),
+        "probe subscribed to the farm batches"
+    );
+    println!("ready: 1 farm batch topic");
+    std::io::stdout().flush().context("stdout")?;
+    loop {
+        let outcome = waiter.wait(shutdown)?;
+        loop {
+            let receipt_ns = monotonic_ns();
+            // An id beyond the run's WECs lands on WEC 0's tracker, which counts it foreign.
+            let taken = batch[0].recv_each(|e| {
+                let index = if e.wec_id < args.wecs {
+                    e.wec_id as usize
+                } else {
+                    0
+                };
+                rec.record(index, e, receipt_ns);
+            })?;
+            if taken.is_none() {
+                break;
             }
         }
         rec.roll(monotonic_ns());

@@ -18,11 +18,12 @@ use std::path::PathBuf;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use wec_messages::{
-    SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE, SensorSample, sensors_service,
+    FARM_SENSORS_SERVICE, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE, SensorSample,
+    sensors_service,
 };
 use wec_transport::{
-    Shutdown, TickNotifier, TopicPublisher, monotonic_ns, open_node, set_timer_slack_ns,
-    sleep_until_monotonic_ns,
+    BatchPublisher, Shutdown, TickNotifier, TopicPublisher, monotonic_ns, open_node,
+    set_timer_slack_ns, sleep_until_monotonic_ns,
 };
 
 use crate::apply_realtime;
@@ -59,6 +60,16 @@ pub struct PublishArgs {
     /// Write the summary (samples sent per WEC) to this JSON file at exit.
     #[arg(long)]
     pub json_summary: PathBuf,
+    /// Send each tick's samples as one batch on `wec/farm/sensors` (`messages/README.md`,
+    /// "Farm batches") instead of one sample per WEC topic.
+    #[arg(long)]
+    pub farm: bool,
+}
+
+/// Where the samples go: one topic per WEC, or one farm batch per tick.
+enum Output {
+    Topics(Vec<TopicPublisher<SensorSample>>),
+    Farm(BatchPublisher<SensorSample>),
 }
 
 /// What the publisher did.
@@ -112,9 +123,19 @@ pub fn run(args: &PublishArgs, shutdown: &Shutdown) -> anyhow::Result<PublishSum
         tracing::warn!("keeping the open-file limit: {e}");
     }
     let node = open_node(&args.prefix, "wec-soak-publish")?;
-    let publishers = (0..args.wecs)
-        .map(|id| TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)))
-        .collect::<Result<Vec<_>, _>>()?;
+    let output = if args.farm {
+        Output::Farm(BatchPublisher::open(
+            &node,
+            FARM_SENSORS_SERVICE,
+            args.wecs as usize,
+        )?)
+    } else {
+        Output::Topics(
+            (0..args.wecs)
+                .map(|id| TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)))
+                .collect::<Result<Vec<_>, _>>()?,
+        )
+    };
     let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE)?;
     let period_ns = 1_000_000_000 / u64::from(args.rate);
     let ticks = (args.duration * f64::from(args.rate)).round() as u64;
@@ -129,6 +150,7 @@ pub fn run(args: &PublishArgs, shutdown: &Shutdown) -> anyhow::Result<PublishSum
         wecs = args.wecs,
         ticks,
         spin_us = spin_ns / 1_000,
+        farm = args.farm,
         prefix = %args.prefix,
         "synthetic publisher running"
     );
@@ -152,12 +174,25 @@ pub fn run(args: &PublishArgs, shutdown: &Shutdown) -> anyhow::Result<PublishSum
             late_ticks += 1;
         }
         max_late_ns = max_late_ns.max(late_ns);
-        for (id, publisher) in (0u32..).zip(&publishers) {
-            let sample = synthetic(id, k, period_ns);
-            publisher.send_with(|slot| {
-                *slot = sample;
-                slot.send_time_ns = monotonic_ns();
-            })?;
+        match &output {
+            Output::Topics(publishers) => {
+                for (id, publisher) in (0u32..).zip(publishers) {
+                    let sample = synthetic(id, k, period_ns);
+                    publisher.send_with(|slot| {
+                        *slot = sample;
+                        slot.send_time_ns = monotonic_ns();
+                    })?;
+                }
+            }
+            Output::Farm(batch) => {
+                // One time stamp for the batch, taken before it is written: every sample's
+                // latency then includes the writing of those before it.
+                let send_ns = monotonic_ns();
+                batch.send_with(args.wecs as usize, |i| SensorSample {
+                    send_time_ns: send_ns,
+                    ..synthetic(i as u32, k, period_ns)
+                })?;
+            }
         }
         // One wake-up per tick for all WECs (messages/README.md, "Ticks").
         tick.notify()?;

@@ -10,12 +10,13 @@
 //! estimator's own work: input checks, the filter step, the forecast, the bookkeeping.
 
 use wec_messages::{
-    ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, FilterKind, SENSORS_TICK_SERVICE,
-    STATUS_SHUTTING_DOWN, SensorSample, estimate_service, sensors_service, status_service,
+    ESTIMATES_TICK_SERVICE, Estimate, EstimatorStatus, FARM_SENSORS_SERVICE, FilterKind,
+    SENSORS_TICK_SERVICE, STATUS_SHUTTING_DOWN, SensorSample, estimate_service,
+    farm_estimate_service, sensors_service, status_service,
 };
 use wec_transport::{
-    Shutdown, TickGroup, TickNotifier, TopicPublisher, TopicSubscriber, WaitOutcome, Waiter,
-    monotonic_ns, open_node,
+    BatchPublisher, BatchSubscriber, Shutdown, TickGroup, TickNotifier, TopicPublisher,
+    TopicSubscriber, WaitOutcome, Waiter, monotonic_ns, open_node,
 };
 
 use wec_config::TopicEvents;
@@ -110,7 +111,28 @@ pub fn run(relay: &RelayArgs, shutdown: &Shutdown) -> anyhow::Result<()> {
         "bare relay running"
     );
     let start_ns = monotonic_ns();
-    if relay.wake == "per-topic" {
+    if args.farm {
+        let batch = [BatchSubscriber::<SensorSample>::open(
+            &node,
+            FARM_SENSORS_SERVICE,
+            SENSORS_TICK_SERVICE,
+        )?];
+        let out = BatchPublisher::<Estimate>::open(
+            &node,
+            &farm_estimate_service(FilterKind::Ekf),
+            4 * args.wecs as usize,
+        )?;
+        let mut waiter = waiter.attach(&batch)?;
+        farm_loop(
+            &batch[0],
+            &out,
+            &mut lanes,
+            &tick,
+            shutdown,
+            start_ns,
+            || waiter.wait(shutdown),
+        )?;
+    } else if relay.wake == "per-topic" {
         let subs = (0..args.wecs)
             .map(|id| TopicSubscriber::<SensorSample>::open(&node, &sensors_service(id)))
             .collect::<Result<Vec<_>, _>>()?;
@@ -182,6 +204,79 @@ fn relay_loop(
             tick.notify()?;
             next_heartbeat_ns = now + HEARTBEAT_NS;
         }
+    }
+    Ok(())
+}
+
+/// The relay of a farm: each sensor batch answered by one estimate batch, as the daemon with
+/// `wake = "farm"` does (each WEC's own topic only while it has a subscriber).
+fn farm_loop(
+    batch: &BatchSubscriber<SensorSample>,
+    out: &BatchPublisher<Estimate>,
+    lanes: &mut [Lane],
+    tick: &TickNotifier,
+    shutdown: &Shutdown,
+    start_ns: u64,
+    mut wait: impl FnMut() -> wec_transport::Result<WaitOutcome>,
+) -> anyhow::Result<()> {
+    const HEARTBEAT_NS: u64 = 1_000_000_000;
+    let mut next_heartbeat_ns = start_ns;
+    let mut relayed_now: Vec<Estimate> = Vec::with_capacity(out.max_len());
+    let mut foreign = 0u64;
+    while !shutdown.requested() {
+        if wait()? == WaitOutcome::Shutdown {
+            break;
+        }
+        let mut any = false;
+        loop {
+            relayed_now.clear();
+            let taken = batch.recv_each(|s| {
+                let receive_ns = monotonic_ns();
+                let Some(lane) = lanes.get_mut(s.wec_id as usize) else {
+                    foreign += 1;
+                    return;
+                };
+                lane.received += 1;
+                lane.last_seq = s.seq;
+                if relayed_now.len() < relayed_now.capacity() {
+                    relayed_now.push(relayed(s, receive_ns));
+                }
+            })?;
+            if taken.is_none() {
+                break;
+            }
+            for e in &relayed_now {
+                let lane = &lanes[e.wec_id as usize];
+                if lane.estimates.subscriber_count() > 0 {
+                    lane.estimates.send_with(|slot| {
+                        *slot = *e;
+                        slot.send_time_ns = monotonic_ns();
+                    })?;
+                }
+            }
+            if !relayed_now.is_empty() {
+                let send_ns = monotonic_ns();
+                out.send_with(relayed_now.len(), |j| Estimate {
+                    send_time_ns: send_ns,
+                    ..relayed_now[j]
+                })?;
+                any = true;
+            }
+        }
+        if any {
+            tick.notify()?;
+        }
+        let now = monotonic_ns();
+        if now >= next_heartbeat_ns {
+            for lane in lanes.iter() {
+                heartbeat(lane, start_ns, 0)?;
+            }
+            tick.notify()?;
+            next_heartbeat_ns = now + HEARTBEAT_NS;
+        }
+    }
+    if foreign > 0 {
+        tracing::warn!(foreign, "samples for WECs beyond the run's");
     }
     Ok(())
 }

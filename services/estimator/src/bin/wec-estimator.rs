@@ -32,6 +32,9 @@ enum WakeArg {
     Tick,
     /// Each WEC's own topic notifications.
     PerTopic,
+    /// One batch per period on `wec/farm/sensors`, woken by the sensors' tick; each pass's
+    /// estimates also as one batch on `wec/farm/estimate/{filter}`.
+    Farm,
 }
 
 /// Whether each estimate and status topic has its own event service (`daemon.topic_events`).
@@ -73,7 +76,8 @@ struct Args {
     #[arg(long, value_name = "PREFIX")]
     prefix: Option<String>,
     /// What wakes the daemon, overriding `daemon.wake`: `tick` (one notification per period
-    /// for all WECs, from the publisher) or `per-topic` (each WEC's own notifications).
+    /// for all WECs, from the publisher), `per-topic` (each WEC's own notifications) or `farm`
+    /// (one batch of every WEC's sample per period on `wec/farm/sensors`).
     #[arg(long, value_enum)]
     wake: Option<WakeArg>,
     /// Whether each estimate and status topic has its own event service, overriding
@@ -156,6 +160,7 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
         estimator.daemon.wake = match w {
             WakeArg::Tick => Wake::Tick,
             WakeArg::PerTopic => Wake::PerTopic,
+            WakeArg::Farm => Wake::Farm,
         };
     }
     if let Some(t) = args.topic_events {

@@ -18,6 +18,15 @@ pub fn latency_histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, MAX_TRACKED_LATENCY_NS, 3).expect("valid histogram bounds")
 }
 
+/// A heartbeat's histogram (the estimator's processing time per channel over one status
+/// period): 100 ns to 10 s, 2 significant digits, 32-bit counts: about 11 kB, where the full
+/// [`latency_histogram`] is about 220 kB. A daemon of 1,000 WECs keeps one per channel,
+/// touches one per sample and clears them all every second: at the full size that was 220 MB
+/// of memory, a cache miss per sample and 220 MB cleared per second.
+pub fn heartbeat_histogram() -> Histogram<u32> {
+    Histogram::new_with_bounds(100, 10_000_000_000, 2).expect("valid histogram bounds")
+}
+
 /// The coarse per-second histogram of the latency-over-time series: 1 us to 60 s, 2 significant
 /// digits, small enough (a few thousand buckets) that reading its percentiles once a second
 /// takes microseconds.
@@ -245,6 +254,22 @@ mod tests {
         assert_eq!(back.value_at_quantile(0.5), h.value_at_quantile(0.5));
         assert!(decode("abc").is_err());
         assert!(decode("zz").is_err());
+    }
+
+    #[test]
+    fn the_heartbeat_histogram_is_small_and_within_one_percent() {
+        let mut h = heartbeat_histogram();
+        // Less than a tenth of the full histogram's memory (4-byte counts, fewer buckets).
+        assert!(h.distinct_values() * 4 * 10 < latency_histogram().distinct_values() * 8);
+        for v in [150u64, 2_345, 2_345, 870_000, 9_000_000_000] {
+            h.saturating_record(v);
+        }
+        let p50 = h.value_at_quantile(0.5) as f64;
+        assert!((p50 / 2_345.0 - 1.0).abs() < 0.01, "{p50}");
+        assert!((h.max() as f64 / 9e9 - 1.0).abs() < 0.01);
+        // Beyond the range: clamped, not lost.
+        h.saturating_record(20_000_000_000);
+        assert_eq!(h.len(), 6);
     }
 
     #[test]

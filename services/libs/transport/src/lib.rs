@@ -70,6 +70,7 @@
 
 #![warn(missing_docs)]
 
+mod batch;
 mod clock;
 mod error;
 mod node;
@@ -77,6 +78,7 @@ mod shutdown;
 mod topic;
 mod wait;
 
+pub use batch::{BATCH_QOS, BatchPublisher, BatchSubscriber};
 pub use clock::{duration_ns, monotonic_ns, set_timer_slack_ns, sleep_until_monotonic_ns};
 pub use error::{Result, TransportError};
 pub use node::{

@@ -103,7 +103,7 @@ impl Topic for ExcitationForecast {
     const QOS: TopicSpec = TopicSpec::HEARTBEAT;
 }
 
-fn service_name(name: &str) -> Result<ServiceName> {
+pub(crate) fn service_name(name: &str) -> Result<ServiceName> {
     ServiceName::new(name).map_err(|e| TransportError::InvalidServiceName {
         name: name.to_owned(),
         reason: format!("{e:?}"),
@@ -181,7 +181,10 @@ fn create_notifier(event: &EventFactory, service: &str) -> Result<Notifier<ipc::
         })
 }
 
-fn create_listener(event: &EventFactory, service: &str) -> Result<Listener<ipc::Service>> {
+pub(crate) fn create_listener(
+    event: &EventFactory,
+    service: &str,
+) -> Result<Listener<ipc::Service>> {
     event
         .listener_builder()
         .create()
@@ -503,7 +506,7 @@ impl<T: Topic> TopicSubscriber<T> {
     }
 }
 
-fn drain_listener(listener: &Listener<ipc::Service>, service: &str) -> Result<u64> {
+pub(crate) fn drain_listener(listener: &Listener<ipc::Service>, service: &str) -> Result<u64> {
     listener
         .try_wait(|_| {})
         .map_err(|source| TransportError::ListenerWait {
@@ -572,7 +575,7 @@ pub const TICK_MAX_LISTENERS: usize = 64;
 /// See [`TICK_MAX_NOTIFIERS`].
 pub const TICK_MAX_NODES: usize = 512;
 
-fn open_tick(node: &Node<ipc::Service>, service: &str) -> Result<EventFactory> {
+pub(crate) fn open_tick(node: &Node<ipc::Service>, service: &str) -> Result<EventFactory> {
     open_event(
         node,
         service,
