@@ -536,8 +536,8 @@ struct FarmEstimates {
     /// The estimates of the batch in hand and the share index of each one's WEC.
     estimates: Vec<EstimateMsg>,
     origin: Vec<usize>,
-    /// Estimates beyond a batch's room (an input batch holding more than four samples of each
-    /// WEC): sent on their WEC's own topic only, and counted here.
+    /// Estimates beyond a batch's room (an input batch holding more than 64 samples beyond one
+    /// per WEC): sent on their WEC's own topic only, and counted here.
     overflowed: u64,
 }
 
@@ -556,7 +556,8 @@ impl Farm {
             }
         }
         let route = Router::new(places);
-        let room = 4 * ids.len().max(1);
+        // One estimate per WEC and batch, and room for a few duplicates (beyond: counted).
+        let room = ids.len() + 64;
         let outputs = d
             .filters
             .iter()

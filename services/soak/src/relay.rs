@@ -120,7 +120,7 @@ pub fn run(relay: &RelayArgs, shutdown: &Shutdown) -> anyhow::Result<()> {
         let out = BatchPublisher::<Estimate>::open(
             &node,
             &farm_estimate_service(FilterKind::Ekf),
-            4 * args.wecs as usize,
+            args.wecs as usize + 64,
         )?;
         let mut waiter = waiter.attach(&batch)?;
         farm_loop(

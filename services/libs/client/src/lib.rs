@@ -50,12 +50,16 @@ use std::rc::Rc;
 use std::sync::Once;
 use std::time::Instant;
 
-use iceoryx2::port::listener::ListenerWaitError;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::{PortFactory as _, ServiceName, ipc};
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use wec_messages::{ESTIMATES_TICK_SERVICE, estimate_service, status_service};
 pub use wec_messages::{Estimate, EstimatorStatus, FilterKind};
-use wec_messages::{estimate_service, status_service};
-use wec_transport::{IpcNode, TopicSpec, TopicSubscriber, open_node};
+use wec_transport::{
+    IpcNode, TICK_MAX_LISTENERS, TICK_MAX_NODES, TICK_MAX_NOTIFIERS, TopicSpec, TopicSubscriber,
+    open_node,
+};
 
 /// Result code of every fallible function. `WEC_CLIENT_OK` (0) is success; `WEC_CLIENT_TIMEOUT`
 /// and `WEC_CLIENT_INTERRUPTED` are the normal outcomes of a wait that found nothing; every
@@ -220,10 +224,20 @@ pub struct WecSubscription {
     estimates: TopicSubscriber<Estimate>,
     /// The estimate service itself, for the number of connected publishers.
     service: PubSubFactory<ipc::Service, Estimate, ()>,
+    /// The topic's event service, for whether the daemon notifies it (`daemon.topic_events`).
+    events: EventFactory<ipc::Service>,
+    /// A listener of `wec/tick/estimates`, which the daemon notifies after every pass in every
+    /// mode: the wait sleeps on it when the topic has no notifier (a daemon of more than 256
+    /// WECs, `topic_events = "auto"`, or `"off"`).
+    tick: Listener<ipc::Service>,
     status: Option<StatusSubscription>,
     // last: the ports above drop before the node
     _client: Rc<ClientInner>,
 }
+
+/// The longest sleep on `wec/tick/estimates` before the wait looks again at whether the topic
+/// has a notifier of its own.
+const TICK_WAIT_SLICE: Duration = Duration::from_millis(20);
 
 /// What a bounded wait found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -247,8 +261,9 @@ impl WecSubscription {
     }
 
     /// Waits until an estimate is queued, `deadline` passes, or a signal interrupts. Sleeps on
-    /// the topic's listener (the estimator notifies after each estimate); a stale notification
-    /// is consumed and the wait goes on, so it never spins.
+    /// the topic's listener while the estimator notifies the topic after each estimate, else on
+    /// the estimates' tick (a daemon of more than 256 WECs); a stale notification is consumed
+    /// and the wait goes on, so it never spins.
     fn wait_until(&self, deadline: Instant, func: &str) -> Res<Waited> {
         loop {
             if self.has_estimate(func)? {
@@ -258,15 +273,25 @@ impl WecSubscription {
             if now >= deadline {
                 return Ok(Waited::Timeout);
             }
-            // Opened with `TopicSubscriber::open`, so the listener is there.
-            let Some(listener) = self.estimates.listener() else {
-                return Err(fail!(
-                    WEC_CLIENT_IPC_ERROR,
-                    "{func}: `{}` has no listener",
-                    self.service_name()
-                ));
+            // The topic's own listener while the daemon notifies the topic, else the estimates'
+            // tick (messages/README.md, "Ticks"). Opened with `TopicSubscriber::open`, so the
+            // topic's listener is there.
+            // On the tick the wait is cut into slices of TICK_WAIT_SLICE, so that a publisher
+            // that notifies the topic itself and appears meanwhile is followed on its own
+            // listener from the next slice.
+            let (listener, slice) = if self.events.dynamic_config().number_of_notifiers() > 0 {
+                let Some(listener) = self.estimates.listener() else {
+                    return Err(fail!(
+                        WEC_CLIENT_IPC_ERROR,
+                        "{func}: `{}` has no listener",
+                        self.service_name()
+                    ));
+                };
+                (listener, deadline - now)
+            } else {
+                (&self.tick, (deadline - now).min(TICK_WAIT_SLICE))
             };
-            match listener.timed_wait(|_| {}, deadline - now) {
+            match listener.timed_wait(|_| {}, slice) {
                 Ok(_) => {}
                 Err(ListenerWaitError::InterruptSignal) => {
                     // a last look: the signal may have come with a sample
@@ -519,6 +544,29 @@ fn subscribe(
         .enable_safe_overflow(spec.safe_overflow)
         .open_or_create()
         .map_err(|e| in_prefix(&format!("opening `{name}` again: {e}")))?;
+    let events = inner
+        .node
+        .service_builder(&service_name)
+        .event()
+        .max_notifiers(spec.max_publishers)
+        .max_listeners(spec.max_subscribers)
+        .max_nodes(spec.max_nodes)
+        .open_or_create()
+        .map_err(|e| in_prefix(&format!("opening the events of `{name}`: {e}")))?;
+    let tick_name =
+        ServiceName::new(ESTIMATES_TICK_SERVICE).map_err(|e| in_prefix(&format!("{e:?}")))?;
+    let tick = inner
+        .node
+        .service_builder(&tick_name)
+        .event()
+        .max_notifiers(TICK_MAX_NOTIFIERS)
+        .max_listeners(TICK_MAX_LISTENERS)
+        .max_nodes(TICK_MAX_NODES)
+        .open_or_create()
+        .map_err(|e| in_prefix(&format!("opening `{ESTIMATES_TICK_SERVICE}`: {e}")))?
+        .listener_builder()
+        .create()
+        .map_err(|e| in_prefix(&format!("listening on `{ESTIMATES_TICK_SERVICE}`: {e}")))?;
     let status = if options & WEC_CLIENT_WITH_STATUS != 0 {
         let sub =
             TopicSubscriber::<EstimatorStatus>::open(&inner.node, &status_service(wec_id, kind))
@@ -530,6 +578,8 @@ fn subscribe(
     Ok(WecSubscription {
         estimates,
         service,
+        events,
+        tick,
         status,
         _client: Rc::clone(inner),
     })
@@ -548,7 +598,9 @@ pub unsafe extern "C" fn wec_client_unsubscribe(sub: *mut WecSubscription) {
 }
 
 /// Waits up to `timeout_ms` milliseconds until an estimate is queued, without taking it.
-/// Returns at once if one is queued. Sleeps on the topic's event service (no polling).
+/// Returns at once if one is queued. Sleeps on the topic's event service, or on
+/// `wec/tick/estimates` when the daemon does not notify the topic (more than 256 WECs: its
+/// `daemon.topic_events`); no polling.
 ///
 /// Returns `WEC_CLIENT_OK` (an estimate is queued), `WEC_CLIENT_TIMEOUT`,
 /// `WEC_CLIENT_INTERRUPTED` (a signal arrived: a SIGINT/SIGTERM handler of yours ran), or an

@@ -486,3 +486,49 @@ fn a_wait_wakes_on_the_event_and_a_signal_interrupts_it() {
         wec_client_close(client);
     }
 }
+
+#[test]
+fn a_topic_without_notifier_is_followed_on_the_estimates_tick() {
+    // A daemon of more than 256 WECs (`daemon.topic_events` auto or off) does not notify each
+    // estimate topic, only `wec/tick/estimates`: a one-WEC client must wake on that tick.
+    let prefix = Prefix::new();
+    let client = open(&prefix);
+    let sub = subscribe(client, 7, "ekf", 0);
+    let p = prefix.0.clone();
+    let sender = std::thread::spawn(move || {
+        let node = open_node(&p, "test-daemon-without-topic-events").unwrap();
+        let publisher = TopicPublisher::<Estimate>::open_without_notifier(
+            &node,
+            &estimate_service(7, FilterKind::Ekf),
+        )
+        .unwrap();
+        let tick =
+            wec_transport::TickNotifier::open(&node, wec_messages::ESTIMATES_TICK_SERVICE).unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+        publisher
+            .send(&Estimate {
+                seq: 41,
+                wec_id: 7,
+                filter_kind: FilterKind::Ekf.as_u32(),
+                ..Estimate::default()
+            })
+            .unwrap();
+        tick.notify().unwrap();
+        // Keep the publisher until the client has taken the sample.
+        std::thread::sleep(Duration::from_millis(2000));
+    });
+    let start = Instant::now();
+    let mut e = Estimate::default();
+    let rc = unsafe { wec_client_take_next(sub, 10_000, &mut e) };
+    assert_eq!(rc, WEC_CLIENT_OK, "{}", last_error());
+    assert_eq!((e.seq, e.wec_id), (41, 7));
+    // Woken by the tick, not by the end of the 10 s timeout (generous: a loaded machine).
+    assert!(
+        start.elapsed() < Duration::from_secs(8),
+        "{:?}",
+        start.elapsed()
+    );
+    sender.join().unwrap();
+    unsafe { wec_client_unsubscribe(sub) };
+    unsafe { wec_client_close(client) };
+}

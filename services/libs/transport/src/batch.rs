@@ -21,14 +21,16 @@ use crate::topic::{
 };
 
 /// Quality of service of every batch service. A batch is a whole period of a farm, so a
-/// subscriber's queue of 64 holds 64 periods (64 ms at 1 kHz); shared memory per publisher is
-/// `max_subscribers x (64 + 2)` batches (at 1,000 WECs of 120-byte estimates, 63 MB of virtual
-/// memory, touched only as used).
+/// subscriber's queue of 256 holds 256 periods (a quarter of a second at 1 kHz: a reader
+/// descheduled for 100 ms on a loaded machine loses nothing); shared memory per publisher is
+/// `max_subscribers x (256 + 2)` batches (at 1,000 WECs of 120-byte estimates, 124 MB of
+/// virtual memory, touched only as used). Four subscribers: the daemon, or a farm controller,
+/// a recorder and a gateway.
 pub const BATCH_QOS: TopicSpec = TopicSpec {
     max_publishers: 16,
-    max_subscribers: 8,
+    max_subscribers: 4,
     max_nodes: 32,
-    subscriber_max_buffer_size: 64,
+    subscriber_max_buffer_size: 256,
     subscriber_max_borrowed_samples: 2,
     history_size: 0,
     safe_overflow: true,
