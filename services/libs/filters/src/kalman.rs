@@ -661,6 +661,15 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
     }
 
     fn health(&self) -> Result<(), HealthError> {
+        // Checked on every step: first without a branch per entry (`all_finite`, vectorised),
+        // then, only if something is wrong, entry by entry for the error's details.
+        let variances_positive = (0..N).fold(true, |ok, i| ok & (self.p[(i, i)] > 0.0));
+        if variances_positive
+            && crate::kernels::all_finite(self.x.as_slice())
+            && crate::kernels::all_finite(self.p.as_slice())
+        {
+            return Ok(());
+        }
         if let Some((index, &value)) = self.x.iter().enumerate().find(|(_, x)| !x.is_finite()) {
             let name = M::state_name(index);
             return Err(HealthError::NonFiniteState { index, name, value });

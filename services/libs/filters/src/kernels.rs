@@ -52,6 +52,25 @@ pub(crate) fn dot_slices(a: &[f64], b: &[f64]) -> f64 {
 
 /// Column `k` of a column-major N x N matrix.
 #[inline(always)]
+/// Whether every entry of `a` is finite, without a branch per entry: x * 0 is NaN exactly when
+/// x is infinite or NaN, and a NaN stays NaN through the sums (eight of them, so the loop
+/// vectorises).
+#[inline]
+pub(crate) fn all_finite(a: &[f64]) -> bool {
+    let mut acc = [0.0f64; 8];
+    let chunks = a.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (s, &x) in acc.iter_mut().zip(c) {
+            *s += x * 0.0;
+        }
+    }
+    for (s, &x) in acc.iter_mut().zip(rest) {
+        *s += x * 0.0;
+    }
+    acc.iter().sum::<f64>() == 0.0
+}
+
 pub(crate) fn column<const N: usize>(m: &[f64], k: usize) -> &[f64; N] {
     m[k * N..k * N + N]
         .try_into()
@@ -144,6 +163,22 @@ mod tests {
         axpy(&mut y, 2.5, &a);
         for i in 0..N {
             assert_eq!(y[i], b[i] + 2.5 * a[i]);
+        }
+    }
+
+    #[test]
+    fn all_finite_finds_any_nan_or_infinity() {
+        for len in [0usize, 1, 7, 8, 9, 49, 484] {
+            let mut a: Vec<f64> = (0..len).map(|i| (i as f64 - 3.0) * 1e300).collect();
+            assert!(all_finite(&a), "{len}");
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for at in 0..len {
+                    let keep = a[at];
+                    a[at] = bad;
+                    assert!(!all_finite(&a), "{len} {at} {bad}");
+                    a[at] = keep;
+                }
+            }
         }
     }
 
