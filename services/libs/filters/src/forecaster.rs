@@ -19,6 +19,13 @@
 //!
 //! Everything is allocated at construction: a sample, a fit and a forecast allocate nothing.
 //!
+//! **Refit phase.** A solve is O(p^3) (tens of microseconds at p = 64), once per refit period.
+//! Channels started together would all solve on the same sample, so a daemon serving many
+//! WECs would make one pass that long. [`ArForecaster::with_refit_phase`] delays each of a
+//! channel's solves by a fraction of the refit period (in sensor samples, after the decimated
+//! sample that calls for it); [`refit_phase`] spreads N channels evenly over the period. At
+//! phase 0 (the default) a solve happens on the decimated sample itself, as before.
+//!
 //! [`ExcitationForecaster`] selects at run time between this model and the filter's own
 //! (`[forecast] method`); until the AR has a fit (after `ar_order` decimated samples and a
 //! solve), and after a reset, it answers with the filter's own forecast.
@@ -86,6 +93,13 @@ pub struct ArForecaster {
     dt_s: f64,
     lambda: f64,
     refit_every: u64,
+    /// Sensor samples between the decimated sample that calls for a solve and the solve (the
+    /// refit phase, below one refit period; 0: on that sample).
+    refit_delay: u64,
+    /// Sensor samples left until the pending solve (`None`: no solve pending).
+    solve_in: Option<u64>,
+    /// Solves done since construction (attempted, whether or not R was positive definite).
+    refits: u64,
     /// The last `p * decimation + 1` estimates at the sensor rate, a ring; `head` is where the
     /// next goes.
     history: Vec<f64>,
@@ -177,6 +191,9 @@ impl ArForecaster {
             dt_s,
             lambda: (-dt_s / memory_s).exp(),
             refit_every: ((refit_period_s / dt_s).round() as u64).max(1),
+            refit_delay: 0,
+            solve_in: None,
+            refits: 0,
             history: vec![0.0; order * decimation + 1],
             head: 0,
             filled: 0,
@@ -194,6 +211,38 @@ impl ArForecaster {
             phi: vec![0.0; order],
             steps,
         })
+    }
+
+    /// The same forecaster with its solves delayed by `fraction` of the refit period (taken
+    /// modulo 1, in whole sensor samples; a non-finite fraction is 0): channel i of N built
+    /// with [`refit_phase`]`(i, N)` solves on a sample of its own. Phase 0 changes nothing.
+    #[must_use]
+    pub fn with_refit_phase(mut self, fraction: f64) -> Self {
+        let period = self.refit_period_samples();
+        let f = if fraction.is_finite() {
+            fraction.rem_euclid(1.0)
+        } else {
+            0.0
+        };
+        // Rounded, so that channel i of N <= period gets exactly its share (i * period / N).
+        self.refit_delay = (f * period as f64).round() as u64 % period;
+        self.solve_in = None;
+        self
+    }
+
+    /// The refit period in sensor samples (`ar_refit_period_s` rounded to whole AR steps).
+    pub fn refit_period_samples(&self) -> u64 {
+        self.refit_every * self.decimation as u64
+    }
+
+    /// Sensor samples between the decimated sample that calls for a solve and the solve.
+    pub fn refit_delay_samples(&self) -> u64 {
+        self.refit_delay
+    }
+
+    /// Solves of the normal equations since construction.
+    pub fn refits(&self) -> u64 {
+        self.refits
     }
 
     /// The model's order.
@@ -234,6 +283,7 @@ impl ArForecaster {
         self.rhs.fill(0.0);
         self.grid_samples = 0;
         self.since_solve = 0;
+        self.solve_in = None;
         self.coef.fill(0.0);
         self.fitted = false;
         self.resid_var_n2 = 0.0;
@@ -278,6 +328,7 @@ impl ArForecaster {
                     let held = self.past(0);
                     for k in 0..missing {
                         self.push_value(held);
+                        self.count_down();
                         self.on_grid(last + 1 + k);
                     }
                 }
@@ -287,7 +338,21 @@ impl ArForecaster {
         }
         self.last_seq = Some(seq);
         self.push_value(f_ex_n);
+        self.count_down();
         self.on_grid(seq);
+    }
+
+    /// One sensor sample towards the pending solve (if any); solves when it is due.
+    #[inline]
+    fn count_down(&mut self) {
+        match self.solve_in {
+            Some(n) if n <= 1 => {
+                self.solve_in = None;
+                self.solve();
+            }
+            Some(n) => self.solve_in = Some(n - 1),
+            None => {}
+        }
     }
 
     /// The fit's step when `seq` lies on the decimated grid and the history is full.
@@ -320,13 +385,18 @@ impl ArForecaster {
         self.since_solve += 1;
         if self.since_solve >= self.refit_every && self.grid_samples >= 2 * p as u64 {
             self.since_solve = 0;
-            self.solve();
+            if self.refit_delay == 0 {
+                self.solve();
+            } else {
+                self.solve_in = Some(self.refit_delay);
+            }
         }
     }
 
     /// Solves (R + ridge I) a = r by Cholesky; keeps the previous fit if R is not positive
     /// definite.
     fn solve(&mut self) {
+        self.refits += 1;
         let p = self.p;
         let trace: f64 = (0..p).map(|i| self.r[i * p + i]).sum();
         if !(trace.is_finite() && trace > 0.0) {
@@ -437,6 +507,18 @@ impl ArForecaster {
     }
 }
 
+/// The refit phase of channel `index` of `count` (a fraction of the refit period in [0, 1)):
+/// `index / count`, so the channels of a daemon solve on samples spread evenly over the
+/// period (with more channels than sensor samples per period, as few per sample as
+/// possible). Channel 0, and a lone channel, have phase 0.
+pub fn refit_phase(index: usize, count: usize) -> f64 {
+    if count <= 1 {
+        0.0
+    } else {
+        (index % count) as f64 / count as f64
+    }
+}
+
 /// The forecaster `[forecast] method` selects, fed by one channel's estimates.
 #[derive(Debug, Clone, PartialEq)]
 #[allow(clippy::large_enum_variant)] // one per channel, built once: no boxing on the hot path
@@ -466,6 +548,21 @@ impl ExcitationForecaster {
                 ExcitationForecaster::Autoregressive { model, scratch }
             }
         })
+    }
+
+    /// The same forecaster with the AR model's solves at `fraction` of the refit period
+    /// ([`ArForecaster::with_refit_phase`]; nothing for the filter's own method).
+    #[must_use]
+    pub fn with_refit_phase(self, fraction: f64) -> Self {
+        match self {
+            ExcitationForecaster::Autoregressive { model, scratch } => {
+                ExcitationForecaster::Autoregressive {
+                    model: model.with_refit_phase(fraction),
+                    scratch,
+                }
+            }
+            filter => filter,
+        }
     }
 
     /// The method.
@@ -641,6 +738,86 @@ mod tests {
         fc.reset();
         assert!(fc.coefficients().is_none());
         assert_eq!(fc.residual_variance_n2(), 0.0);
+    }
+
+    /// The sensor samples on which `fc` solved, over `seconds` of the sea at 1 kHz.
+    fn refit_samples(mut fc: ArForecaster, seconds: f64) -> Vec<u64> {
+        let mut at = Vec::new();
+        for k in 0..(seconds / TS) as u64 {
+            let before = fc.refits();
+            fc.push(k, sea(k as f64 * TS), 1e6);
+            if fc.refits() > before {
+                at.push(k);
+            }
+        }
+        at
+    }
+
+    #[test]
+    fn channels_of_different_phases_refit_on_different_samples() {
+        let base = ArForecaster::new(params(8, 0.25), TS, 2.0).unwrap();
+        // 1 s of refit period = 4 AR steps of 250 samples.
+        assert_eq!(base.refit_period_samples(), 1000);
+        let a = refit_samples(base.clone(), 40.0);
+        assert_eq!(
+            refit_samples(base.clone().with_refit_phase(0.0), 40.0),
+            a,
+            "phase 0 is the default"
+        );
+        let b = refit_samples(base.clone().with_refit_phase(0.5), 40.0);
+        assert!(a.len() >= 30, "{a:?}");
+        assert!(b.len() + 1 >= a.len(), "{b:?}");
+        assert!(a.windows(2).all(|w| w[1] - w[0] == 1000), "{a:?}");
+        assert!(b.windows(2).all(|w| w[1] - w[0] == 1000), "{b:?}");
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(y - x, 500, "half a period later");
+        }
+        assert!(a.iter().all(|k| !b.contains(k)));
+        // The phase is taken modulo the period; a non-finite one is 0.
+        assert_eq!(
+            base.clone().with_refit_phase(1.25).refit_delay_samples(),
+            250
+        );
+        assert_eq!(base.with_refit_phase(f64::NAN).refit_delay_samples(), 0);
+    }
+
+    #[test]
+    fn n_channels_spread_their_refits_over_the_period() {
+        let base = ArForecaster::new(params(8, 0.25), TS, 2.0).unwrap();
+        let period = base.refit_period_samples();
+        let n = 16;
+        let runs: Vec<Vec<u64>> = (0..n)
+            .map(|i| refit_samples(base.clone().with_refit_phase(refit_phase(i, n)), 30.0))
+            .collect();
+        // Each channel's first solve, as an offset in the period from channel 0's.
+        let mut offsets: Vec<u64> = runs.iter().map(|r| (r[0] - runs[0][0]) % period).collect();
+        offsets.sort_unstable();
+        offsets.dedup();
+        assert_eq!(offsets.len(), n, "every channel on a sample of its own");
+        // Evenly: consecutive offsets (round the period) period / n apart, give or take one.
+        let mut gaps: Vec<u64> = offsets.windows(2).map(|w| w[1] - w[0]).collect();
+        gaps.push(period + offsets[0] - offsets[n - 1]);
+        let even = period / n as u64;
+        assert!(gaps.iter().all(|&g| g == even || g == even + 1), "{gaps:?}");
+        // Over a whole run no two channels solve on the same sample.
+        let mut all: Vec<u64> = runs.iter().flatten().copied().collect();
+        let count = all.len();
+        all.sort_unstable();
+        all.dedup();
+        assert_eq!(all.len(), count);
+        // A daemon of as many channels as the period has samples: one solve per sample.
+        let mut delays: Vec<u64> = (0..period as usize)
+            .map(|i| {
+                base.clone()
+                    .with_refit_phase(refit_phase(i, period as usize))
+                    .refit_delay_samples()
+            })
+            .collect();
+        delays.sort_unstable();
+        delays.dedup();
+        assert_eq!(delays.len() as u64, period);
+        assert_eq!(refit_phase(0, 1000), 0.0);
+        assert_eq!(refit_phase(3, 1), 0.0);
     }
 
     #[test]

@@ -69,7 +69,9 @@ mod model;
 pub mod paper;
 
 pub use filter::{Ekf, Filter, HarmonicEkf, HarmonicKf, Kf};
-pub use forecaster::{ArForecaster, ArParameters, ExcitationForecaster, ForecasterError};
+pub use forecaster::{
+    ArForecaster, ArParameters, ExcitationForecaster, ForecasterError, refit_phase,
+};
 pub use harmonic::{HarmonicEkfModel, HarmonicKfModel, Oscillators};
 pub use kalman::{
     BuildError, Estimate, HealthError, Kalman, StateEstimator, TransitionModel, Update,
