@@ -79,7 +79,11 @@ pub struct LiveOptions {
 }
 
 /// What a run did.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+///
+/// The one definition of `wec-sim run --json-summary`: what the plant writes
+/// (`serde_json`, pretty) and what its readers read back ([`LiveSummary::read`]: `wec-demo`,
+/// `wec-soak`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LiveSummary {
     /// Buoys.
     pub wecs: u32,
@@ -95,6 +99,46 @@ pub struct LiveSummary {
     pub max_late_us: f64,
     /// The closed loop (`null` without the active power take-off).
     pub pto: Option<LoopSummary>,
+}
+
+/// A `--json-summary` file that cannot be read back.
+#[derive(Debug, thiserror::Error)]
+pub enum SummaryError {
+    /// The file cannot be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not a plant's summary.
+    #[error("{path}: not a wec-sim run summary: {source}")]
+    Format {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: serde_json::Error,
+    },
+}
+
+impl LiveSummary {
+    /// Reads back the summary `wec-sim run --json-summary` wrote to `path`.
+    pub fn read(path: &std::path::Path) -> Result<Self, SummaryError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SummaryError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_json(&text).map_err(|source| SummaryError::Format {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// The summary in `text` (the file's contents).
+    pub fn from_json(text: &str) -> Result<Self, serde_json::Error> {
+        serde_json::from_str(text)
+    }
 }
 
 /// Errors of a live run.
@@ -341,4 +385,54 @@ fn publish(b: &Buoy, s: &PlantSample) -> Result<(), LiveError> {
         })?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wec_process::latency::LatencySummary;
+
+    #[test]
+    fn the_summary_reads_back_as_written() {
+        let closed = LiveSummary {
+            wecs: 1,
+            samples_per_wec: 3000,
+            simulated_s: 3.0,
+            wall_s: 3.25,
+            late_periods: 2,
+            max_late_us: 812.5,
+            pto: Some(LoopSummary {
+                wait: WaitMode::BusyPoll,
+                commands: 2990,
+                periods: 2995,
+                late_periods: 5,
+                late_fraction: 0.25,
+                latency_ns: Some(LatencySummary {
+                    count: 2990,
+                    min: 20_000,
+                    mean: 41_000.5,
+                    p50: 40_000,
+                    p90: 45_000,
+                    p99: 60_000,
+                    p99_9: 90_000,
+                    max: 120_000,
+                }),
+                counters: PtoCounters {
+                    received: 2990,
+                    accepted: 2980,
+                    clamped: 10,
+                    ..PtoCounters::default()
+                },
+            }),
+        };
+        for s in [closed, LiveSummary::default()] {
+            let text = serde_json::to_string_pretty(&s).unwrap();
+            assert_eq!(LiveSummary::from_json(&text).unwrap(), s, "{text}");
+        }
+        let bad = serde_json::to_string(&closed)
+            .unwrap()
+            .replace("busy-poll", "spin");
+        let e = LiveSummary::from_json(&bad).unwrap_err().to_string();
+        assert!(e.contains("unknown variant `spin`"), "{e}");
+    }
 }

@@ -13,7 +13,7 @@
 //! by the deadline that closes it (the loop did not close within one sample period); periods
 //! count from the buoy's first command. Nothing here allocates after [`CommandIntake::open`].
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use wec_messages::{PtoCommand, pto_command_service};
 use wec_plant::PtoCounters;
 use wec_process::latency::{LatencyStats, LatencySummary};
@@ -27,10 +27,10 @@ use wec_transport::{
 pub const EVENT_MARGIN_NS: u64 = 200_000;
 
 /// The loop's timing and the commands' fate over a run, all buoys together.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LoopSummary {
     /// How the plant waited for commands: `event` or `busy-poll`.
-    pub wait: &'static str,
+    pub wait: WaitMode,
     /// Commands received.
     pub commands: u64,
     /// Periods since each buoy's first command, summed over the buoys.
@@ -163,7 +163,7 @@ impl CommandIntake {
     /// The run so far, with the converters' counters summed by the caller.
     pub fn summary(&self, counters: PtoCounters) -> LoopSummary {
         LoopSummary {
-            wait: self.mode.as_str(),
+            wait: self.mode,
             commands: self.commands,
             periods: self.periods,
             late_periods: self.late,

@@ -522,33 +522,40 @@ fn closed_loop_report(plan: &Plan, law: ControllerKind, p: &PtoPower) {
         p.end_stop
     );
     let path = plan.out.join(PLANT_SUMMARY);
-    let Some(v) = std::fs::read_to_string(&path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-    else {
-        println!("  (no loop summary in {})", path.display());
-        return;
+    let l = match wec_sim::live::LiveSummary::read(&path) {
+        Ok(wec_sim::live::LiveSummary { pto: Some(l), .. }) => l,
+        Ok(_) => {
+            println!("  (no loop in {}: the plant ran passive)", path.display());
+            return;
+        }
+        Err(e) => {
+            println!("  (no loop summary: {e})");
+            return;
+        }
     };
-    let l = &v["pto"];
-    let us = |k: &str| l["latency_ns"][k].as_f64().map_or(f64::NAN, |x| x * 1e-3);
+    let us = |f: fn(&wec_process::latency::LatencySummary) -> u64| {
+        l.latency_ns
+            .as_ref()
+            .map_or(f64::NAN, |s| f(s) as f64 * 1e-3)
+    };
     println!(
         "  loop (sensor send -> command received by the plant, {} wait): p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.1} us; {} of {} periods late ({:.3} %)",
-        l["wait"].as_str().unwrap_or("?"),
-        us("p50"),
-        us("p99"),
-        us("p99_9"),
-        us("max"),
-        l["late_periods"],
-        l["periods"],
-        100.0 * l["late_fraction"].as_f64().unwrap_or(f64::NAN)
+        l.wait,
+        us(|s| s.p50),
+        us(|s| s.p99),
+        us(|s| s.p99_9),
+        us(|s| s.max),
+        l.late_periods,
+        l.periods,
+        100.0 * l.late_fraction
     );
-    let c = &l["counters"];
+    let c = &l.counters;
     println!(
         "  commands: {} received, {} applied ({} clamped), {} rejected as stale",
-        c["received"],
-        c["accepted"].as_u64().unwrap_or(0) + c["clamped"].as_u64().unwrap_or(0),
-        c["clamped"],
-        c["rejected_stale"]
+        c.received,
+        c.accepted + c.clamped,
+        c.clamped,
+        c.rejected_stale
     );
 }
 

@@ -22,7 +22,7 @@
 //! Nothing here allocates, locks or logs: the process counts ([`PtoCounters`]) and logs the
 //! fallback's transitions ([`PtoSupervisor::take_transition`]).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use wec_config::WecConfig;
 use wec_messages::{
     PtoCommand, TRUTH_COMMAND_CLAMPED, TRUTH_COMMAND_REJECTED, TRUTH_PTO_ACTIVE, TRUTH_PTO_FALLBACK,
@@ -62,7 +62,7 @@ impl Verdict {
 }
 
 /// Counts of the commands and of the periods, since the plant started.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PtoCounters {
     /// Commands received.
     pub received: u64,

@@ -114,7 +114,7 @@ pub struct WindowLatency {
 }
 
 /// Latency of a whole run, ns: what `--json-summary` writes under `latency_ns`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LatencySummary {
     /// Latencies recorded.
     pub count: u64,
