@@ -95,3 +95,102 @@ fn soak_with_its_floor_reports_the_ratio_to_a_bare_relay() {
     assert!(stdout.contains("against the floor"), "{stdout}");
     assert!(stdout.contains("2 thread(s)"), "{stdout}");
 }
+
+/// `--closed-loop`: the plant with its active power take-off as the source, `wec-controller`
+/// driving it from the estimates. The report has the loop section (the plant's account of the
+/// commands and their timing) and the controller's row; every process ends cleanly. No latency
+/// is asserted, only that the loop ran: most periods got their command.
+#[test]
+fn soak_runs_the_closed_loop() {
+    let duration_s: u64 = 3;
+    let mut d = Deployment::new("soakloop");
+    let out = d.path("report");
+    let out_arg = out.display().to_string();
+    let duration = duration_s.to_string();
+    d.start(
+        "soak",
+        "wec-soak",
+        &[
+            "--closed-loop",
+            "feedforward",
+            "--duration",
+            &duration,
+            "--out",
+            &out_arg,
+        ],
+    );
+    // The soak exits 0 only if no sample was lost and every process (plant, estimator, probe,
+    // controller) ran to the end and stopped cleanly.
+    d.expect_success("soak", Duration::from_secs(duration_s + 120));
+    let stdout = d.stdout("soak");
+    let text = std::fs::read_to_string(out.join("soak.json")).expect("soak.json");
+    let json: serde_json::Value = serde_json::from_str(&text).expect("soak.json parses");
+    assert_eq!(json["passed"], true, "{stdout}");
+    assert_eq!(
+        json["failures"].as_array().map(Vec::len),
+        Some(0),
+        "{stdout}"
+    );
+    assert_eq!(json["config"]["source"], "plant", "{stdout}");
+    let l = &json["closed_loop"];
+    assert_eq!(l["law"], "feedforward", "{text}");
+    assert_eq!(l["plant_wait"], "event", "{text}");
+    let periods = duration_s * 1000;
+    let received = l["commands_received"].as_u64().expect("commands_received");
+    assert!(
+        received > periods / 2,
+        "only {received} commands for {periods} periods\n{stdout}"
+    );
+    assert!(
+        l["commands_applied"].as_u64().unwrap() <= received,
+        "{text}"
+    );
+    assert!(l["commands_rejected"].as_u64().is_some(), "{text}");
+    let late = l["late_periods"].as_u64().expect("late_periods");
+    let loop_periods = l["periods"].as_u64().expect("periods");
+    assert!(late <= loop_periods, "{text}");
+    assert!(l["late_fraction"].as_f64().is_some(), "{text}");
+    let lat = &l["latency_us"];
+    for key in ["p50", "p90", "p99", "p999", "max"] {
+        assert!(lat[key].as_f64().is_some(), "no loop latency {key}: {text}");
+    }
+    assert_eq!(lat["count"].as_u64(), Some(received), "{text}");
+    let controller = &json["processes"]["controller"];
+    assert!(controller["pid"].as_u64().is_some(), "{text}");
+    assert!(
+        controller["peak_rss_kb"].as_u64().unwrap_or(0) > 0,
+        "{text}"
+    );
+    // The printed report: the loop's row and lines, the controller's row.
+    for needle in [
+        "closed loop, `feedforward`",
+        "| loop ",
+        "late periods",
+        "commands: ",
+        "| controller ",
+        "result: PASS",
+    ] {
+        assert!(stdout.contains(needle), "no `{needle}` in:\n{stdout}");
+    }
+    println!("{stdout}");
+}
+
+/// Without `--closed-loop` the report has no loop section and no controller.
+#[test]
+fn soak_without_the_closed_loop_has_no_loop_section() {
+    let mut d = Deployment::new("soaknoloop");
+    let out = d.path("report");
+    let out_arg = out.display().to_string();
+    d.start(
+        "soak",
+        "wec-soak",
+        &["--duration", "2", "--source", "plant", "--out", &out_arg],
+    );
+    d.expect_success("soak", Duration::from_secs(120));
+    let text = std::fs::read_to_string(out.join("soak.json")).expect("soak.json");
+    assert!(!text.contains("\"closed_loop\""), "{text}");
+    assert!(!text.contains("\"controller\""), "{text}");
+    let stdout = d.stdout("soak");
+    assert!(!stdout.contains("closed loop"), "{stdout}");
+    assert!(!stdout.contains("| controller"), "{stdout}");
+}

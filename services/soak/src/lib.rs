@@ -17,12 +17,17 @@
 //!   end-to-end and per-stage latencies in HdrHistograms ([`hist`]) and accounts for every
 //!   sequence number.
 //!
+//! * `--closed-loop LAW`: the plant with its active power take-off as the publisher and
+//!   `wec-controller --controller LAW` between the estimates and the plant's commands; the
+//!   report adds the loop's latency (sensor send to command received by the plant), its late
+//!   periods and the commands' fate, from the plant's `--json-summary`.
 //! * [`series`]: `wec-soak --series 1,10,100`: one soak per count and the CPU-vs-count figure.
 //! * [`relay`]: `wec-soak relay`, the bare relay of `wec-soak --baseline`: the estimator's
 //!   transport without its work, the floor the run is compared with.
 //!
 //! The roles are hidden subcommands of the one binary, so a soak needs only `wec-soak`,
-//! `wec-estimator` and (for `--source plant`) `wec-sim` side by side.
+//! `wec-estimator` and (for `--source plant`) `wec-sim` side by side, and `wec-controller` for
+//! `--closed-loop`.
 
 pub use wec_process::latency as hist;
 pub mod orchestrate;

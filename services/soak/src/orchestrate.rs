@@ -7,6 +7,13 @@
 //! SIGTERM; the probe writes its histograms, the publisher its sent counts, and the report is
 //! assembled from both: lost = sent - matched.
 //!
+//! With `--closed-loop LAW` the publisher is the plant with its active power take-off
+//! (`wec-sim run --pto active`) and `wec-controller --controller LAW` closes the loop between
+//! the estimator's estimates and the plant's commands: it starts after the estimator and the
+//! probe, before the plant, and stops with them; the report adds the plant's account of the
+//! loop (its `--json-summary`, [`wec_sim::live::LiveSummary`]) and the controller's CPU and
+//! memory.
+//!
 //! The children are started by the project's one supervisor (`wec_process::supervise`): in
 //! their own process group (a terminal's Ctrl-C reaches only `wec-soak`, which then stops them
 //! in order), with SIGTERM if `wec-soak` itself dies (`PR_SET_PDEATHSIG`).
@@ -17,7 +24,8 @@ use std::process::Command;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
-use wec_config::{Origin, WaitMode, WecConfig};
+use wec_config::{Origin, Scenario, WaitMode, WecConfig};
+use wec_control::ControllerKind;
 use wec_messages::{
     EstimatorStatus, FilterKind, STATUS_RT_DEGRADED, STATUS_SHUTTING_DOWN, status_service,
 };
@@ -32,9 +40,11 @@ use crate::probe::{MAX_SOAK_WECS, ProbeReport};
 use crate::procstat::{self, ProcTrack};
 use crate::publish::PublishSummary;
 use crate::report::{
-    Baseline, Bucket, LossByStage, Machine, Processes, Report, RunConfig, SeriesPoint, Stages,
-    WecLine, machine_identity,
+    Baseline, Bucket, ClosedLoop, LossByStage, Machine, Processes, Report, RunConfig, SeriesPoint,
+    Stages, WecLine, machine_identity,
 };
+use wec_sim::live::LiveSummary;
+use wec_sim::pto::LoopSummary;
 
 /// Where the sensor samples come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -127,6 +137,14 @@ pub struct SoakArgs {
     /// cpu-vs-count.png in `--out`.
     #[arg(long, value_delimiter = ',', value_name = "COUNTS", value_parser = clap::value_parser!(u32).range(1..=MAX_SOAK_WECS as i64))]
     pub series: Vec<u32>,
+    /// Close the loop with this control law (`passive`, `velocity-tracking`, `feedforward`,
+    /// `predictive`, as `wec-controller --controller`): the source is then the plant with its
+    /// active power take-off (`wec-sim run --pto active`, `--scenario`), driven by a
+    /// `wec-controller` on the estimates; the plant and the controller wait as `--wait` says.
+    /// The report adds the loop: sensor send -> command received by the plant, late periods,
+    /// the commands' fate. One WEC; not with `--baseline`.
+    #[arg(long, value_name = "LAW")]
+    pub closed_loop: Option<ControllerKind>,
 }
 
 /// The built-in WEC configuration with the sensor period of `rate_hz`, written to `path` and
@@ -184,23 +202,25 @@ fn realtime_for_pid(pid: u32, cpu: Option<usize>, fifo: Option<i32>) -> bool {
 }
 
 /// Sent count per WEC from the publisher's JSON summary: the synthetic publisher's
-/// `sent_per_wec` or `wec-sim run`'s `samples_per_wec`; plus (late ticks, max lateness us).
-fn read_publisher_summary(path: &Path) -> anyhow::Result<(u64, u64, f64, bool)> {
+/// `sent_per_wec` or `wec-sim run`'s `samples_per_wec` ([`LiveSummary`]); plus (late ticks, max
+/// lateness us), and the plant's account of the closed loop (`--pto active` only).
+#[allow(clippy::type_complexity)]
+fn read_publisher_summary(
+    path: &Path,
+) -> anyhow::Result<((u64, u64, f64, bool), Option<LoopSummary>)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     if let Ok(s) = serde_json::from_str::<PublishSummary>(&text) {
-        return Ok((s.sent_per_wec, s.late_ticks, s.max_late_us, s.rt_degraded));
+        return Ok((
+            (s.sent_per_wec, s.late_ticks, s.max_late_us, s.rt_degraded),
+            None,
+        ));
     }
-    let v: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-    let sent = v["samples_per_wec"]
-        .as_u64()
-        .with_context(|| format!("{}: no `samples_per_wec`", path.display()))?;
+    let s = LiveSummary::from_json(&text)
+        .with_context(|| format!("parsing {} (a wec-sim run summary)", path.display()))?;
     Ok((
-        sent,
-        v["late_periods"].as_u64().unwrap_or(0),
-        v["max_late_us"].as_f64().unwrap_or(0.0),
-        false,
+        (s.samples_per_wec, s.late_periods, s.max_late_us, false),
+        s.pto,
     ))
 }
 
@@ -363,6 +383,10 @@ struct Plan {
     wec_toml: PathBuf,
     probe_json: PathBuf,
     publisher_json: PathBuf,
+    /// `wec-controller` and its summary file, and the sea's peak period (`--closed-loop`).
+    controller_bin: Option<PathBuf>,
+    controller_json: PathBuf,
+    peak_period_s: f64,
     warnings: Vec<String>,
     cpu_model: String,
     cores: usize,
@@ -381,18 +405,45 @@ fn prepare(args: &SoakArgs) -> anyhow::Result<Plan> {
             args.duration
         );
     }
+    let mut args = args.clone();
+    let mut peak_period_s = 0.0;
+    if let Some(law) = args.closed_loop {
+        if args.wecs != 1 {
+            bail!(
+                "--closed-loop {law} with --wec-count {}: the closed loop runs one WEC (one \
+                 wec-controller)",
+                args.wecs
+            );
+        }
+        if args.baseline {
+            bail!("--closed-loop with --baseline: the floor (a bare relay) drives no controller");
+        }
+        // The loop's plant: the simulated one, with its active power take-off.
+        args.source = Source::Plant;
+        peak_period_s = Scenario::resolve(&args.scenario)
+            .with_context(|| format!("--scenario {}", args.scenario))?
+            .sea
+            .tp_s;
+    }
+    let args = &args;
     let out = &args.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let wec_toml = out.join("wec.toml");
     write_wec_config(args.rate, &wec_toml)?;
     let probe_json = out.join("probe.json");
     let publisher_json = out.join("publisher.json");
-    for stale in [&probe_json, &publisher_json] {
+    let controller_json = out.join("controller.json");
+    for stale in [&probe_json, &publisher_json, &controller_json] {
         let _ = std::fs::remove_file(stale);
     }
     let (cpu_model, cores) = machine_identity();
     let mut warnings = Vec::new();
-    if args.wait == WaitMode::BusyPoll && cores < 3 {
+    if args.wait == WaitMode::BusyPoll && args.closed_loop.is_some() && cores < 4 {
+        warnings.push(format!(
+            "busy-poll: the estimator, the probe, the controller and the plant each spin on a \
+             core, and this machine has {cores}: they compete for them"
+        ));
+    } else if args.wait == WaitMode::BusyPoll && cores < 3 {
         warnings.push(format!(
             "busy-poll: the estimator and the probe each spin on a core, and this machine has \
              {cores}: the publisher and everything else compete with them"
@@ -411,9 +462,15 @@ fn prepare(args: &SoakArgs) -> anyhow::Result<Plan> {
             Source::Plant => Some(sibling("wec-sim")?),
             Source::Synthetic => None,
         },
+        controller_bin: match args.closed_loop {
+            Some(_) => Some(sibling("wec-controller")?),
+            None => None,
+        },
         wec_toml,
         probe_json,
         publisher_json,
+        controller_json,
+        peak_period_s,
         warnings,
         cpu_model,
         cores,
@@ -428,8 +485,10 @@ struct Deployment {
     estimator: Child,
     probe: Child,
     publisher: Child,
-    /// publisher, estimator, probe.
-    tracks: [ProcTrack; 3],
+    /// `wec-controller` (`--closed-loop`).
+    controller: Option<Child>,
+    /// publisher, estimator, probe (and controller).
+    tracks: Vec<ProcTrack>,
     origin_ns: u64,
     load_start: f64,
     jiffies_start: (u64, u64),
@@ -571,6 +630,16 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
         a.wecs,
         shutdown,
     )?;
+    let controller = match (&plan.controller_bin, a.closed_loop) {
+        (Some(bin), Some(law)) => {
+            let c = start_controller(plan, bin, law, shutdown)?;
+            if realtime_for_pid(c.pid(), None, a.fifo) {
+                plan.warnings.push("controller: SCHED_FIFO refused".into());
+            }
+            Some(c)
+        }
+        _ => None,
+    };
     let load_start = procstat::load_average().unwrap_or(0.0);
 
     let duration = format!("{}", a.duration);
@@ -594,7 +663,7 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
             Child::start("publisher", command(&plan.me, &pa), &a.out)?
         }
         Some(bin) => {
-            let pa = vec![
+            let mut pa = vec![
                 s("run"),
                 s("--prefix"),
                 plan.prefix.clone(),
@@ -612,6 +681,13 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
                 s("--json-summary"),
                 plan.publisher_json.display().to_string(),
             ];
+            if a.closed_loop.is_some() {
+                let pto_wait = match a.wait {
+                    WaitMode::BusyPoll => "busy-poll",
+                    _ => "event",
+                };
+                pa.extend([s("--pto"), s("active"), s("--pto-wait"), s(pto_wait)]);
+            }
             let p = Child::start("publisher", command(bin, &pa), &a.out)?;
             if realtime_for_pid(p.pid(), a.cpu_publisher, a.fifo) {
                 plan.warnings
@@ -622,21 +698,26 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
     };
     let origin_ns = monotonic_ns();
     let jiffies_start = procstat::machine_jiffies().unwrap_or((0, 0));
-    let mut tracks = [
+    let mut tracks = vec![
         ProcTrack::new("publisher", publisher.pid()),
         ProcTrack::new("estimator", estimator.pid()),
         ProcTrack::new("probe", probe.pid()),
     ];
+    if let Some(c) = &controller {
+        tracks.push(ProcTrack::new("controller", c.pid()));
+    }
     for t in &mut tracks {
         t.sample(origin_ns);
     }
     println!(
-        "wec-soak: {} WEC(s) x {} Hz for {} s, wait {}, source {}, prefix {}; logs in {}",
+        "wec-soak: {} WEC(s) x {} Hz for {} s, wait {}, source {}{}, prefix {}; logs in {}",
         a.wecs,
         a.rate,
         a.duration,
         a.wait.as_str(),
         a.source.as_str(),
+        a.closed_loop
+            .map_or(String::new(), |law| format!(", closed loop `{law}`")),
         plan.prefix,
         a.out.display()
     );
@@ -646,11 +727,66 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
         estimator,
         probe,
         publisher,
+        controller,
         tracks,
         origin_ns,
         load_start,
         jiffies_start,
     })
+}
+
+/// Starts `wec-controller --controller law` on WEC 0's EKF estimates, with the soak's wait
+/// mode, rate and device, and waits until it has started (its `controller started` log line)
+/// and has had a moment to subscribe.
+fn start_controller(
+    plan: &Plan,
+    bin: &Path,
+    law: ControllerKind,
+    shutdown: &Shutdown,
+) -> anyhow::Result<Child> {
+    let a = &plan.args;
+    let ca: Vec<String> = [
+        "--prefix",
+        &plan.prefix,
+        "--wec",
+        "0",
+        "--filter",
+        "ekf",
+        "--controller",
+        law.as_str(),
+        "--wait",
+        a.wait.as_str(),
+        "--period",
+        &format!("{:?}", 1.0 / f64::from(a.rate)),
+        "--peak-period",
+        &plan.peak_period_s.to_string(),
+        "--wec-config",
+        &plan.wec_toml.display().to_string(),
+        "--json-summary",
+        &plan.controller_json.display().to_string(),
+    ]
+    .map(str::to_string)
+    .into();
+    let mut c = Child::start("controller", command(bin, &ca), &a.out)?;
+    let deadline = monotonic_ns() + ready_timeout_ns(1);
+    while !c.log_text().contains("controller started") {
+        if let Some(status) = c.poll() {
+            bail!(
+                "controller exited during start-up ({status}): {}",
+                c.log_tail(5)
+            );
+        }
+        if shutdown.requested() {
+            bail!("interrupted during start-up");
+        }
+        if monotonic_ns() > deadline {
+            bail!("controller not up: {}", c.log_tail(5));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Its subscriptions and command publisher follow the log line.
+    std::thread::sleep(Duration::from_millis(300));
+    Ok(c)
 }
 
 /// How long the estimator and the probe may take to come up: 30 s, and 150 ms more per WEC
@@ -754,7 +890,14 @@ fn sample(plan: &Plan, dep: &mut Deployment, shutdown: &Shutdown) -> anyhow::Res
             next_progress_ns += 60_000_000_000;
         }
         let mut died = false;
-        for p in [&mut dep.estimator, &mut dep.probe] {
+        for p in [
+            Some(&mut dep.estimator),
+            Some(&mut dep.probe),
+            dep.controller.as_mut(),
+        ]
+        .into_iter()
+        .flatten()
+        {
             if let Some(status) = p.poll() {
                 failures.push(format!(
                     "{} died during the run ({status}): {}",
@@ -796,8 +939,8 @@ fn sample(plan: &Plan, dep: &mut Deployment, shutdown: &Shutdown) -> anyhow::Res
     })
 }
 
-/// Lets the pipeline drain (`--drain-ms`), then stops the estimator and the probe (SIGTERM to
-/// both, then up to 10 s each) and collects the last heartbeats.
+/// Lets the pipeline drain (`--drain-ms`), then stops the estimator and the probe (and the
+/// controller; SIGTERM to all, then up to 10 s each) and collects the last heartbeats.
 fn drain_and_stop(plan: &Plan, dep: &mut Deployment, end: &mut RunEnd) -> anyhow::Result<()> {
     std::thread::sleep(Duration::from_millis(plan.args.drain_ms));
     for t in &mut dep.tracks[1..] {
@@ -805,13 +948,19 @@ fn drain_and_stop(plan: &Plan, dep: &mut Deployment, end: &mut RunEnd) -> anyhow
     }
     end.jiffies_end = procstat::machine_jiffies().unwrap_or((0, 0));
     end.load_end = procstat::load_average().unwrap_or(0.0);
-    let died_early = [!dep.estimator.running(), !dep.probe.running()];
-    dep.estimator.signal(libc::SIGTERM);
-    dep.probe.signal(libc::SIGTERM);
-    for (p, died_early) in [&mut dep.estimator, &mut dep.probe]
-        .into_iter()
-        .zip(died_early)
-    {
+    let mut children: Vec<&mut Child> = [
+        Some(&mut dep.estimator),
+        Some(&mut dep.probe),
+        dep.controller.as_mut(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let died_early: Vec<bool> = children.iter_mut().map(|p| !p.running()).collect();
+    for p in &mut children {
+        p.signal(libc::SIGTERM);
+    }
+    for (p, died_early) in children.into_iter().zip(died_early) {
         let stopped = p.stop(Duration::from_secs(10));
         if died_early || stopped.clean() {
             continue;
@@ -865,16 +1014,18 @@ fn wec_lines(
 struct Outputs {
     /// Sent per WEC, late ticks, max lateness (us), real-time setup refused.
     publisher: (Option<u64>, Option<u64>, Option<f64>, bool),
+    /// The plant's account of the closed loop.
+    plant_loop: Option<LoopSummary>,
     probe: Option<ProbeReport>,
 }
 
 /// Reads the publisher's summary and the probe's report; a missing one is a failure.
 fn read_outputs(plan: &Plan, failures: &mut Vec<String>) -> Outputs {
-    let publisher = match read_publisher_summary(&plan.publisher_json) {
-        Ok(v) => (Some(v.0), Some(v.1), Some(v.2), v.3),
+    let (publisher, plant_loop) = match read_publisher_summary(&plan.publisher_json) {
+        Ok((v, plant_loop)) => ((Some(v.0), Some(v.1), Some(v.2), v.3), plant_loop),
         Err(e) => {
             failures.push(format!("no publisher summary: {e:#}"));
-            (None, None, None, false)
+            ((None, None, None, false), None)
         }
     };
     let probe = match std::fs::read_to_string(&plan.probe_json)
@@ -887,7 +1038,11 @@ fn read_outputs(plan: &Plan, failures: &mut Vec<String>) -> Outputs {
             None
         }
     };
-    Outputs { publisher, probe }
+    Outputs {
+        publisher,
+        plant_loop,
+        probe,
+    }
 }
 
 /// The probe's per-second latency points, in seconds since the publisher started.
@@ -930,6 +1085,19 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
     let outputs = read_outputs(plan, &mut failures);
     let (sent_per_wec, late_ticks, max_late_us, publisher_degraded) = outputs.publisher;
     let probe_report = outputs.probe;
+    let closed_loop = a
+        .closed_loop
+        .zip(outputs.plant_loop.as_ref())
+        .map(|(law, l)| ClosedLoop::new(law.as_str(), l));
+    if a.closed_loop.is_some() && !interrupted {
+        match &closed_loop {
+            None => failures.push("no closed-loop account in the plant's summary".into()),
+            Some(l) if l.commands_received == 0 => {
+                failures.push("no PTO command reached the plant".into());
+            }
+            Some(_) => {}
+        }
+    }
     let mut warnings = std::mem::take(&mut plan.warnings);
     if publisher_degraded
         || heartbeats.rt_degraded
@@ -1042,11 +1210,13 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
         reordered: per_wec.iter().map(|w| w.reordered).sum(),
         loss_by_stage,
         e2e_us: Percentiles::of_ns(&e2e),
+        closed_loop,
         stages_us: stages,
         processes: Processes {
             publisher: Some(summaries[0].clone()),
             estimator: Some(summaries[1].clone()),
             probe: Some(summaries[2].clone()),
+            controller: summaries.get(3).cloned(),
         },
         publisher_late_ticks: late_ticks,
         publisher_max_late_us: max_late_us,

@@ -5,6 +5,10 @@ use std::fmt::Write as _;
 use comfy_table::{Cell, CellAlignment, ContentArrangement, Table};
 use serde::Serialize;
 
+use wec_plant::PtoCounters;
+use wec_process::latency::LatencySummary;
+use wec_sim::pto::LoopSummary;
+
 use crate::hist::Percentiles;
 use crate::probe::WaitCounts;
 use crate::procstat::{ProcPoint, ProcSummary};
@@ -104,6 +108,92 @@ pub struct Processes {
     pub estimator: Option<ProcSummary>,
     /// The probe.
     pub probe: Option<ProcSummary>,
+    /// `wec-controller` (`--closed-loop` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller: Option<ProcSummary>,
+}
+
+/// The loop's latency, sensor send to command received by the plant, us.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopLatency {
+    /// Commands timed.
+    pub count: u64,
+    /// Smallest, exact.
+    pub min: f64,
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Largest, exact.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl From<&LatencySummary> for LoopLatency {
+    fn from(s: &LatencySummary) -> Self {
+        let us = |ns: u64| ns as f64 * 1e-3;
+        Self {
+            count: s.count,
+            min: us(s.min),
+            p50: us(s.p50),
+            p90: us(s.p90),
+            p99: us(s.p99),
+            p999: us(s.p99_9),
+            max: us(s.max),
+            mean: s.mean * 1e-3,
+        }
+    }
+}
+
+/// The closed loop (`--closed-loop`): the plant's own account of the commands it received
+/// (its `--json-summary`), with the law that sent them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClosedLoop {
+    /// The control law of `wec-controller`.
+    pub law: String,
+    /// How the plant waited for the commands between its periods.
+    pub plant_wait: String,
+    /// Sensor sample sent to its command received by the plant, us (`None`: no command).
+    pub latency_us: Option<LoopLatency>,
+    /// Periods since the first command.
+    pub periods: u64,
+    /// Of those, periods whose command (from the sample that opened them) had not arrived by
+    /// the deadline that closes them.
+    pub late_periods: u64,
+    /// `late_periods / periods`.
+    pub late_fraction: f64,
+    /// Commands received by the plant.
+    pub commands_received: u64,
+    /// Commands applied (as sent or clamped to the force limit).
+    pub commands_applied: u64,
+    /// Commands rejected (another WEC's, non-finite, out of range, stale).
+    pub commands_rejected: u64,
+    /// The converter's counters, as the plant wrote them.
+    pub counters: PtoCounters,
+}
+
+impl ClosedLoop {
+    /// The section of `law` from the plant's summary of the loop.
+    pub fn new(law: &str, plant: &LoopSummary) -> Self {
+        let c = plant.counters;
+        Self {
+            law: law.to_string(),
+            plant_wait: plant.wait.as_str().to_string(),
+            latency_us: plant.latency_ns.as_ref().map(LoopLatency::from),
+            periods: plant.periods,
+            late_periods: plant.late_periods,
+            late_fraction: plant.late_fraction,
+            commands_received: c.received,
+            commands_applied: c.accepted + c.clamped,
+            commands_rejected: c.rejected(),
+            counters: c,
+        }
+    }
 }
 
 /// One WEC's account.
@@ -194,6 +284,9 @@ pub struct Report {
     pub baseline: Option<Baseline>,
     /// End to end (sensor send to probe receipt), us.
     pub e2e_us: Percentiles,
+    /// The closed loop (`--closed-loop` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub closed_loop: Option<ClosedLoop>,
     /// Per stage, us.
     pub stages_us: Stages,
     /// CPU and memory per process.
@@ -336,6 +429,9 @@ impl Report {
                 b.lost
             );
         }
+        if let Some(l) = &self.closed_loop {
+            out.push_str(&closed_loop_lines(l));
+        }
         let _ = writeln!(
             out,
             "\n  samples: sent {}, received {}, lost {}, duplicates {}, reordered {}",
@@ -365,11 +461,15 @@ impl Report {
         );
         let p = &self.processes;
         out.push('\n');
-        out.push_str(&indented(&process_table(&[
+        let mut rows = vec![
             ("publisher", &p.publisher),
             ("estimator", &p.estimator),
             ("probe", &p.probe),
-        ])));
+        ];
+        if self.closed_loop.is_some() {
+            rows.push(("controller", &p.controller));
+        }
+        out.push_str(&indented(&process_table(&rows)));
         if let Some(e) = &p.estimator {
             let _ = writeln!(
                 out,
@@ -393,6 +493,63 @@ impl Report {
         }
         out
     }
+}
+
+/// The closed loop's lines of the printed report: its latency row, the late periods and the
+/// commands' fate.
+fn closed_loop_lines(l: &ClosedLoop) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "\n  closed loop, `{}` (plant waits {}): sensor send -> command received by the plant",
+        l.law, l.plant_wait
+    );
+    let mut t = grid(&[
+        "latency (us)",
+        "p50",
+        "p90",
+        "p99",
+        "p99.9",
+        "max",
+        "commands",
+    ]);
+    match &l.latency_us {
+        Some(p) => {
+            let mut row = vec!["loop".to_string()];
+            row.extend(
+                [p.p50, p.p90, p.p99, p.p999, p.max]
+                    .iter()
+                    .map(|x| format!("{x:.1}")),
+            );
+            row.push(p.count.to_string());
+            t.add_row(row);
+        }
+        None => {
+            t.add_row(vec!["loop", "(no command)"]);
+        }
+    }
+    out.push_str(&indented(&t));
+    let c = &l.counters;
+    let _ = writeln!(
+        out,
+        "  late periods (command not in by the period's end): {} of {} ({:.3} %)\n  commands: \
+         {} received, {} applied ({} clamped), {} rejected ({} other WEC, {} non-finite, {} out \
+         of range, {} stale); {} periods in the fallback damping ({} fallbacks)",
+        l.late_periods,
+        l.periods,
+        100.0 * l.late_fraction,
+        l.commands_received,
+        l.commands_applied,
+        c.clamped,
+        l.commands_rejected,
+        c.rejected_wrong_wec,
+        c.rejected_non_finite,
+        c.rejected_out_of_range,
+        c.rejected_stale,
+        c.fallback_periods,
+        c.fallback_entries
+    );
+    out
 }
 
 /// CPU model and hardware threads of this machine.
