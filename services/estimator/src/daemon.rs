@@ -368,7 +368,7 @@ fn open_channels(
     let hydro = wec_model::HydroTable::default();
     let topic_events = topic_events_enabled(settings);
     let mut wecs: Vec<WecOutputs> = Vec::with_capacity(ids.len());
-    for &id in ids {
+    for (index, &id) in ids.iter().enumerate() {
         let mut outputs = Vec::with_capacity(d.filters.len());
         for &kind in &d.filters {
             let filter = Filter::new(kind, &settings.wec, &hydro, est.tuning(kind), period_s)?;
@@ -378,7 +378,10 @@ fn open_channels(
                 forecast: match &est.forecast {
                     f if f.enabled => Some(ForecastOutput {
                         publisher: TopicPublisher::open(node, &forecast_service(id, kind))?,
-                        forecaster: ExcitationForecaster::new(f, period_s)?,
+                        // The AR refits of a thread's channels spread over the refit
+                        // period, not all on one sample (one WEC: phase 0, as ever).
+                        forecaster: ExcitationForecaster::new(f, period_s)?
+                            .with_refit_phase(wec_filters::refit_phase(index, ids.len())),
                         every: u64::from(f.every_samples),
                         step_s: f.horizon_step_s,
                         count: f.horizon_count(),

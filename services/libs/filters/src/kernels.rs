@@ -50,8 +50,6 @@ pub(crate) fn dot_slices(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// Column `k` of a column-major N x N matrix.
-#[inline(always)]
 /// Whether every entry of `a` is finite, without a branch per entry: x * 0 is NaN exactly when
 /// x is infinite or NaN, and a NaN stays NaN through the sums (eight of them, so the loop
 /// vectorises).
@@ -71,6 +69,8 @@ pub(crate) fn all_finite(a: &[f64]) -> bool {
     acc.iter().sum::<f64>() == 0.0
 }
 
+/// Column `k` of a column-major N x N matrix.
+#[inline(always)]
 pub(crate) fn column<const N: usize>(m: &[f64], k: usize) -> &[f64; N] {
     m[k * N..k * N + N]
         .try_into()
