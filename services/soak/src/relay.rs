@@ -42,6 +42,8 @@ struct Lane {
     status: TopicPublisher<EstimatorStatus>,
     received: u64,
     last_seq: u64,
+    /// Its estimate topic had a subscriber at the last look (farm mode).
+    read: bool,
 }
 
 /// The estimate a bare relay sends for `s`: its sequence number and time stamps, no values.
@@ -99,6 +101,7 @@ pub fn run(relay: &RelayArgs, shutdown: &Shutdown) -> anyhow::Result<()> {
                 status: open_status(status_service(id, FilterKind::Ekf))?,
                 received: 0,
                 last_seq: 0,
+                read: true,
             })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
@@ -223,6 +226,7 @@ fn farm_loop(
     let mut next_heartbeat_ns = start_ns;
     let mut relayed_now: Vec<Estimate> = Vec::with_capacity(out.max_len());
     let mut foreign = 0u64;
+    let mut cursor = 0;
     while !shutdown.requested() {
         if wait()? == WaitOutcome::Shutdown {
             break;
@@ -245,9 +249,14 @@ fn farm_loop(
             if taken.is_none() {
                 break;
             }
+            // As the daemon: the per-WEC topics' readers looked up round robin, 32 per batch.
+            for _ in 0..32.min(lanes.len()) {
+                cursor = (cursor + 1) % lanes.len();
+                lanes[cursor].read = lanes[cursor].estimates.subscriber_count() > 0;
+            }
             for e in &relayed_now {
                 let lane = &lanes[e.wec_id as usize];
-                if lane.estimates.subscriber_count() > 0 {
+                if lane.read {
                     lane.estimates.send_with(|slot| {
                         *slot = *e;
                         slot.send_time_ns = monotonic_ns();
