@@ -15,12 +15,13 @@
 use wec_config::{Scenario, WecConfig};
 
 use wec_messages::{
-    PlantTruth, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE, SensorSample,
-    sensors_service, truth_service,
+    FARM_SENSORS_SERVICE, PlantTruth, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE,
+    SensorSample, sensors_service, truth_service,
 };
 use wec_model::HydroTable;
 use wec_transport::{
-    Shutdown, TickNotifier, TopicPublisher, monotonic_ns, open_node, sleep_until_monotonic_ns,
+    BatchPublisher, Shutdown, TickNotifier, TopicPublisher, monotonic_ns, open_node,
+    sleep_until_monotonic_ns,
 };
 
 use wec_plant::{Plant, PlantError, PlantSample, PtoCounters, Transition};
@@ -76,6 +77,9 @@ pub struct LiveOptions {
     /// The active power take-off: each buoy's converter follows the PTO commands, waited for
     /// in this mode (`None`: the scenario's passive load).
     pub pto: Option<WaitMode>,
+    /// Send the sensors as one batch per period on `wec/farm/sensors` (`messages/README.md`,
+    /// "Farm batches") instead of one sample per buoy on `wec/{id}/sensors`.
+    pub farm: bool,
 }
 
 /// What a run did.
@@ -160,7 +164,8 @@ struct Buoy {
     /// The newest transition not logged yet (held back by the once-a-second limit), and how
     /// many were held back.
     unlogged: Option<(Transition, u64)>,
-    sensors: TopicPublisher<SensorSample>,
+    /// `None` with farm batches.
+    sensors: Option<TopicPublisher<SensorSample>>,
     truth: Option<TopicPublisher<PlantTruth>>,
 }
 
@@ -181,7 +186,11 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
             Some(_) => builder.active_pto(id).build()?,
             None => builder.build()?,
         };
-        let sensors = TopicPublisher::open(&node, &sensors_service(id))?;
+        let sensors = if opts.farm {
+            None
+        } else {
+            Some(TopicPublisher::open(&node, &sensors_service(id))?)
+        };
         let truth = if opts.truth {
             Some(TopicPublisher::open(&node, &truth_service(id))?)
         } else {
@@ -196,6 +205,13 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
             truth,
         });
     }
+    // With farm batches: the publisher and the period's samples, written as the buoys step.
+    let mut farm = if opts.farm {
+        let publisher = BatchPublisher::open(&node, FARM_SENSORS_SERVICE, buoys.len())?;
+        Some((publisher, Vec::with_capacity(buoys.len())))
+    } else {
+        None
+    };
     let mut intake = match opts.pto {
         Some(mode) => {
             let ids: Vec<u32> = buoys.iter().map(|b| b.id).collect();
@@ -261,8 +277,16 @@ pub fn run(opts: &LiveOptions, shutdown: &Shutdown) -> Result<LiveSummary, LiveE
         }
         for b in &mut buoys {
             let s = b.plant.step();
-            publish(b, &s)?;
+            publish(b, &s, farm.as_mut().map(|(_, batch)| batch))?;
             log_transition(b);
+        }
+        if let Some((publisher, batch)) = &mut farm {
+            let send_ns = monotonic_ns();
+            publisher.send_with(batch.len(), |i| SensorSample {
+                send_time_ns: send_ns,
+                ..batch[i]
+            })?;
+            batch.clear();
         }
         tick.notify()?;
         k += 1;
@@ -351,20 +375,31 @@ fn log_transition(b: &mut Buoy) {
 }
 
 #[inline]
-fn publish(b: &Buoy, s: &PlantSample) -> Result<(), LiveError> {
+/// Sends buoy `b`'s sample on its sensor topic, or (farm batches) appends it to `batch`, and
+/// its truth.
+fn publish(
+    b: &Buoy,
+    s: &PlantSample,
+    batch: Option<&mut Vec<SensorSample>>,
+) -> Result<(), LiveError> {
     let sample_time_ns = (s.t_s * 1e9).round() as u64;
-    b.sensors.send_with(|m| {
-        *m = SensorSample {
-            seq: s.seq,
-            sample_time_ns,
-            send_time_ns: 0,
-            z_m: s.sensors.z_m,
-            f_em_n: s.sensors.f_em_n,
-            wec_id: b.id,
-            flags: SENSOR_Z_VALID | SENSOR_F_EM_VALID,
-        };
-        m.send_time_ns = monotonic_ns();
-    })?;
+    let sample = SensorSample {
+        seq: s.seq,
+        sample_time_ns,
+        send_time_ns: 0,
+        z_m: s.sensors.z_m,
+        f_em_n: s.sensors.f_em_n,
+        wec_id: b.id,
+        flags: SENSOR_Z_VALID | SENSOR_F_EM_VALID,
+    };
+    match (&b.sensors, batch) {
+        (Some(sensors), _) => sensors.send_with(|m| {
+            *m = sample;
+            m.send_time_ns = monotonic_ns();
+        })?,
+        (None, Some(batch)) => batch.push(sample),
+        (None, None) => {}
+    }
     if let Some(truth) = &b.truth {
         let t = &s.truth;
         truth.send_with(|m| {

@@ -425,3 +425,52 @@ fn the_soak_with_farm_batches_and_its_floor_loses_nothing() {
         "{stdout}"
     );
 }
+
+#[test]
+fn the_plant_sends_farm_batches_and_the_daemon_answers_every_sample() {
+    const WECS: usize = 3;
+    const SECONDS: usize = 2;
+    let n = SECONDS * 1000;
+    let mut d = Deployment::new("farmplant");
+    start_estimator(&mut d, &["--wec-ids", "..3", "--wake", "farm"]);
+    let node = open_node(&d.prefix, "test-farm-plant-reader").unwrap();
+    let batches = BatchSubscriber::<Estimate>::open(
+        &node,
+        &farm_estimate_service(FilterKind::Ekf),
+        ESTIMATES_TICK_SERVICE,
+    )
+    .unwrap();
+    d.start(
+        "plant",
+        "wec-sim",
+        &[
+            "run",
+            "--scenario",
+            "s1",
+            "--wec-count",
+            "3",
+            "--duration",
+            &SECONDS.to_string(),
+            "--no-truth",
+            "--farm",
+        ],
+    );
+    let mut farm = Tally::new(WECS, n + 10);
+    let waitables = [&batches];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&waitables).unwrap();
+    let shutdown = Shutdown::new();
+    let deadline = Instant::now() + LONG;
+    while Instant::now() < deadline && farm.total() < WECS * n {
+        waiter.wait(&shutdown).unwrap();
+        while batches
+            .recv_each(|e| farm.add(e.wec_id as usize, e))
+            .unwrap()
+            .is_some()
+        {}
+    }
+    d.expect_success("plant", STOP);
+    d.stop("estimator", STOP);
+    assert_eq!(farm.first_bad(n), None, "(WEC, lost, duplicated)");
+    assert_eq!(farm.total(), WECS * n);
+}

@@ -175,7 +175,6 @@ fn relay_loop(
     start_ns: u64,
     mut wait: impl FnMut() -> wec_transport::Result<WaitOutcome>,
 ) -> anyhow::Result<()> {
-    const HEARTBEAT_NS: u64 = 1_000_000_000;
     let mut next_heartbeat_ns = start_ns;
     while !shutdown.requested() {
         if wait()? == WaitOutcome::Shutdown {
@@ -195,18 +194,7 @@ fn relay_loop(
                 any = true;
             }
         }
-        if any {
-            tick.notify()?;
-        }
-        let now = monotonic_ns();
-        if now >= next_heartbeat_ns {
-            for lane in lanes.iter() {
-                heartbeat(lane, start_ns, 0)?;
-            }
-            // As the daemon: heartbeats wake the tick's readers too.
-            tick.notify()?;
-            next_heartbeat_ns = now + HEARTBEAT_NS;
-        }
+        after_pass(any, lanes, tick, start_ns, &mut next_heartbeat_ns)?;
     }
     Ok(())
 }
@@ -222,7 +210,6 @@ fn farm_loop(
     start_ns: u64,
     mut wait: impl FnMut() -> wec_transport::Result<WaitOutcome>,
 ) -> anyhow::Result<()> {
-    const HEARTBEAT_NS: u64 = 1_000_000_000;
     let mut next_heartbeat_ns = start_ns;
     let mut relayed_now: Vec<Estimate> = Vec::with_capacity(out.max_len());
     let mut foreign = 0u64;
@@ -272,20 +259,35 @@ fn farm_loop(
                 any = true;
             }
         }
-        if any {
-            tick.notify()?;
-        }
-        let now = monotonic_ns();
-        if now >= next_heartbeat_ns {
-            for lane in lanes.iter() {
-                heartbeat(lane, start_ns, 0)?;
-            }
-            tick.notify()?;
-            next_heartbeat_ns = now + HEARTBEAT_NS;
-        }
+        after_pass(any, lanes, tick, start_ns, &mut next_heartbeat_ns)?;
     }
     if foreign > 0 {
         tracing::warn!(foreign, "samples for WECs beyond the run's");
+    }
+    Ok(())
+}
+
+/// What both loops do after a pass: the estimates' tick if anything was relayed, and each
+/// second a heartbeat per WEC, followed by the tick too (as the daemon: heartbeats wake the
+/// tick's readers).
+fn after_pass(
+    any: bool,
+    lanes: &[Lane],
+    tick: &TickNotifier,
+    start_ns: u64,
+    next_heartbeat_ns: &mut u64,
+) -> anyhow::Result<()> {
+    const HEARTBEAT_NS: u64 = 1_000_000_000;
+    if any {
+        tick.notify()?;
+    }
+    let now = monotonic_ns();
+    if now >= *next_heartbeat_ns {
+        for lane in lanes {
+            heartbeat(lane, start_ns, 0)?;
+        }
+        tick.notify()?;
+        *next_heartbeat_ns = now + HEARTBEAT_NS;
     }
     Ok(())
 }

@@ -51,14 +51,12 @@ use std::sync::Once;
 use std::time::Instant;
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::prelude::{PortFactory as _, ServiceName, ipc};
-use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::prelude::{PortFactory as _, ipc};
 use wec_messages::{ESTIMATES_TICK_SERVICE, estimate_service, status_service};
 pub use wec_messages::{Estimate, EstimatorStatus, FilterKind};
 use wec_transport::{
-    IpcNode, TICK_MAX_LISTENERS, TICK_MAX_NODES, TICK_MAX_NOTIFIERS, TopicSpec, TopicSubscriber,
-    open_node,
+    EventFactory, IpcNode, PubSubFactory, TopicSpec, TopicSubscriber, open_node,
+    open_tick_listener, topic_services,
 };
 
 /// Result code of every fallible function. `WEC_CLIENT_OK` (0) is success; `WEC_CLIENT_TIMEOUT`
@@ -223,9 +221,9 @@ struct StatusSubscription {
 pub struct WecSubscription {
     estimates: TopicSubscriber<Estimate>,
     /// The estimate service itself, for the number of connected publishers.
-    service: PubSubFactory<ipc::Service, Estimate, ()>,
+    service: PubSubFactory<Estimate>,
     /// The topic's event service, for whether the daemon notifies it (`daemon.topic_events`).
-    events: EventFactory<ipc::Service>,
+    events: EventFactory,
     /// A listener of `wec/tick/estimates`, which the daemon notifies after every pass in every
     /// mode: the wait sleeps on it when the topic has no notifier (a daemon of more than 256
     /// WECs, `topic_events = "auto"`, or `"off"`).
@@ -528,44 +526,11 @@ fn subscribe(
     };
     let estimates =
         TopicSubscriber::<Estimate>::open(&inner.node, &name).map_err(|e| in_prefix(&e))?;
-    // The same service once more, for its dynamic state (publisher count); it exists now.
-    let spec = TopicSpec::STREAM;
-    let service_name = ServiceName::new(&name).map_err(|e| in_prefix(&format!("{e:?}")))?;
-    let service = inner
-        .node
-        .service_builder(&service_name)
-        .publish_subscribe::<Estimate>()
-        .max_publishers(spec.max_publishers)
-        .max_subscribers(spec.max_subscribers)
-        .max_nodes(spec.max_nodes)
-        .subscriber_max_buffer_size(spec.subscriber_max_buffer_size)
-        .subscriber_max_borrowed_samples(spec.subscriber_max_borrowed_samples)
-        .history_size(spec.history_size)
-        .enable_safe_overflow(spec.safe_overflow)
-        .open_or_create()
+    // The same services once more, for their dynamic state (publishers, notifiers); they
+    // exist now.
+    let (service, events) = topic_services::<Estimate>(&inner.node, &name)
         .map_err(|e| in_prefix(&format!("opening `{name}` again: {e}")))?;
-    let events = inner
-        .node
-        .service_builder(&service_name)
-        .event()
-        .max_notifiers(spec.max_publishers)
-        .max_listeners(spec.max_subscribers)
-        .max_nodes(spec.max_nodes)
-        .open_or_create()
-        .map_err(|e| in_prefix(&format!("opening the events of `{name}`: {e}")))?;
-    let tick_name =
-        ServiceName::new(ESTIMATES_TICK_SERVICE).map_err(|e| in_prefix(&format!("{e:?}")))?;
-    let tick = inner
-        .node
-        .service_builder(&tick_name)
-        .event()
-        .max_notifiers(TICK_MAX_NOTIFIERS)
-        .max_listeners(TICK_MAX_LISTENERS)
-        .max_nodes(TICK_MAX_NODES)
-        .open_or_create()
-        .map_err(|e| in_prefix(&format!("opening `{ESTIMATES_TICK_SERVICE}`: {e}")))?
-        .listener_builder()
-        .create()
+    let tick = open_tick_listener(&inner.node, ESTIMATES_TICK_SERVICE)
         .map_err(|e| in_prefix(&format!("listening on `{ESTIMATES_TICK_SERVICE}`: {e}")))?;
     let status = if options & WEC_CLIENT_WITH_STATUS != 0 {
         let sub =

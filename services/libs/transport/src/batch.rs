@@ -122,9 +122,11 @@ impl<T: Topic> BatchPublisher<T> {
         let sample = self
             .publisher
             .loan_slice_uninit(values.len())
-            .map_err(|source| self.loan_error(source))?;
+            .map_err(|source| TransportError::loan(&self.service, source))?;
         let sample = sample.write_from_slice(values);
-        sample.send().map_err(|source| self.send_error(source))?;
+        sample
+            .send()
+            .map_err(|source| TransportError::send(&self.service, source))?;
         Ok(())
     }
 
@@ -135,26 +137,12 @@ impl<T: Topic> BatchPublisher<T> {
         let sample = self
             .publisher
             .loan_slice_uninit(len)
-            .map_err(|source| self.loan_error(source))?;
+            .map_err(|source| TransportError::loan(&self.service, source))?;
         let sample = sample.write_from_fn(fill);
-        sample.send().map_err(|source| self.send_error(source))?;
+        sample
+            .send()
+            .map_err(|source| TransportError::send(&self.service, source))?;
         Ok(())
-    }
-
-    #[cold]
-    fn loan_error(&self, source: iceoryx2::port::LoanError) -> TransportError {
-        TransportError::Loan {
-            service: self.service.clone(),
-            source,
-        }
-    }
-
-    #[cold]
-    fn send_error(&self, source: iceoryx2::port::SendError) -> TransportError {
-        TransportError::Send {
-            service: self.service.clone(),
-            source,
-        }
     }
 }
 

@@ -224,3 +224,23 @@ pub enum TransportError {
         source: std::io::Error,
     },
 }
+
+impl TransportError {
+    /// A loan from `service`'s publisher failed (built off the hot path: `#[cold]`).
+    #[cold]
+    pub(crate) fn loan(service: &str, source: LoanError) -> Self {
+        TransportError::Loan {
+            service: service.to_owned(),
+            source,
+        }
+    }
+
+    /// A send on `service` failed.
+    #[cold]
+    pub(crate) fn send(service: &str, source: SendError) -> Self {
+        TransportError::Send {
+            service: service.to_owned(),
+            source,
+        }
+    }
+}

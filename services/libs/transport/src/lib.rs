@@ -87,8 +87,9 @@ pub use node::{
 };
 pub use shutdown::Shutdown;
 pub use topic::{
-    TICK_MAX_LISTENERS, TICK_MAX_NODES, TICK_MAX_NOTIFIERS, TickGroup, TickNotifier, Topic,
-    TopicPublisher, TopicSpec, TopicSubscriber, Waitable,
+    EventFactory, PubSubFactory, TICK_MAX_LISTENERS, TICK_MAX_NODES, TICK_MAX_NOTIFIERS, TickGroup,
+    TickNotifier, Topic, TopicPublisher, TopicSpec, TopicSubscriber, Waitable, open_tick_listener,
+    topic_services,
 };
 pub use wait::{
     AttachedWaiter, DEFAULT_PREDICTIVE_LATE, DEFAULT_PREDICTIVE_MARGIN, DEFAULT_WAIT_TIMEOUT,

@@ -110,9 +110,11 @@ pub(crate) fn service_name(name: &str) -> Result<ServiceName> {
     })
 }
 
-type PubSubFactory<T> =
+/// A topic's publish-subscribe service.
+pub type PubSubFactory<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
-type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+/// A topic's (or a tick's) event service.
+pub type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 
 fn open_services<T: Topic>(
     node: &Node<ipc::Service>,
@@ -128,6 +130,16 @@ fn open_services<T: Topic>(
         spec.max_nodes,
     )?;
     Ok((pubsub, event))
+}
+
+/// The publish-subscribe service and the event service of topic `name`, opened (or created)
+/// with the payload's [`Topic::QOS`] as every port of ours does: for a reader of a topic's
+/// dynamic state (its publishers and notifiers now), such as the C client.
+pub fn topic_services<T: Topic>(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> Result<(PubSubFactory<T>, EventFactory)> {
+    open_services::<T>(node, name, &T::QOS)
 }
 
 fn open_pubsub<T: Topic>(
@@ -306,9 +318,11 @@ impl<T: Topic> TopicPublisher<T> {
         let sample = self
             .publisher
             .loan_uninit()
-            .map_err(|source| self.loan_error(source))?;
+            .map_err(|source| TransportError::loan(&self.service, source))?;
         let sample = sample.write_payload(*value);
-        sample.send().map_err(|source| self.send_error(source))?;
+        sample
+            .send()
+            .map_err(|source| TransportError::send(&self.service, source))?;
         self.notify()
     }
 
@@ -323,11 +337,13 @@ impl<T: Topic> TopicPublisher<T> {
         let mut sample = self
             .publisher
             .loan_uninit()
-            .map_err(|source| self.loan_error(source))?;
+            .map_err(|source| TransportError::loan(&self.service, source))?;
         fill(sample.payload_mut().write(T::default()));
         // SAFETY: the payload was fully initialized by `write` above.
         let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(|source| self.send_error(source))?;
+        sample
+            .send()
+            .map_err(|source| TransportError::send(&self.service, source))?;
         self.notify()
     }
 
@@ -339,9 +355,11 @@ impl<T: Topic> TopicPublisher<T> {
         let sample = self
             .publisher
             .loan_uninit()
-            .map_err(|source| self.loan_error(source))?;
+            .map_err(|source| TransportError::loan(&self.service, source))?;
         let sample = sample.write_payload(*value);
-        sample.send().map_err(|source| self.send_error(source))?;
+        sample
+            .send()
+            .map_err(|source| TransportError::send(&self.service, source))?;
         Ok(())
     }
 
@@ -362,22 +380,6 @@ impl<T: Topic> TopicPublisher<T> {
         match &self.tick {
             Some(tick) => tick.notify(),
             None => Ok(()),
-        }
-    }
-
-    #[cold]
-    fn loan_error(&self, source: iceoryx2::port::LoanError) -> TransportError {
-        TransportError::Loan {
-            service: self.service.clone(),
-            source,
-        }
-    }
-
-    #[cold]
-    fn send_error(&self, source: iceoryx2::port::SendError) -> TransportError {
-        TransportError::Send {
-            service: self.service.clone(),
-            source,
         }
     }
 }
@@ -574,6 +576,15 @@ pub const TICK_MAX_NOTIFIERS: usize = 256;
 pub const TICK_MAX_LISTENERS: usize = 64;
 /// See [`TICK_MAX_NOTIFIERS`].
 pub const TICK_MAX_NODES: usize = 512;
+
+/// A listener of tick `service` (for a reader that sleeps on it without a [`TickGroup`], such as
+/// the C client of one WEC when its topic has no notifier).
+pub fn open_tick_listener(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<Listener<ipc::Service>> {
+    create_listener(&open_tick(node, service)?, service)
+}
 
 pub(crate) fn open_tick(node: &Node<ipc::Service>, service: &str) -> Result<EventFactory> {
     open_event(

@@ -52,6 +52,11 @@ pub struct Args {
     /// WaitSet, then an exact sleep to the deadline) or `busy-poll` (spins on a core).
     #[arg(long, value_parser = wec_process::cli::wait_mode_parser(), default_value_t = WaitMode::Event)]
     pub pto_wait: WaitMode,
+    /// Send the sensors as one batch per period on `wec/farm/sensors` (read by
+    /// `wec-estimator --wake farm`; `messages/README.md`, "Farm batches") instead of one
+    /// sample per WEC on `wec/{id}/sensors`; the truth stays per WEC.
+    #[arg(long)]
+    pub farm: bool,
     /// Write the run's summary (samples per WEC, lateness) to this JSON file at exit.
     #[arg(long, value_name = "FILE")]
     pub json_summary: Option<PathBuf>,
@@ -103,6 +108,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         prefix: args.prefix.clone(),
         truth: !args.no_truth,
         pto: (args.pto == PtoArg::Active).then_some(args.pto_wait),
+        farm: args.farm,
     };
     let summary = live::run(&opts, &shutdown)?;
     println!(
