@@ -172,17 +172,16 @@ impl<const N: usize> Oscillators<N> {
     /// fixed frame, the sum of the c-block of P).
     #[inline(always)]
     fn excitation_variance(&self, p: &SMatrix<f64, N, N>) -> f64 {
-        // (D h) . h over the pairs' block D (h is zero on the heave states).
+        // h^T D h over the pairs' block D (h is zero on the heave states): the sum over the
+        // pairs' columns j of h_j (D[:, j] . h), each dot over contiguous memory.
         let (h, pd) = (self.excitation_row(), p.as_slice());
         let h = &h.as_slice()[OSC..];
-        let mut ph = [0.0; N];
-        let ph = &mut ph[OSC..];
-        for (col, &hc) in (OSC..N).zip(h) {
-            for (y, x) in ph.iter_mut().zip(&pd[col * N + OSC..col * N + N]) {
-                *y += hc * x;
-            }
+        let mut sum = 0.0;
+        for (j, &hj) in h.iter().enumerate() {
+            let col = OSC + j;
+            sum += hj * dot_slices(&pd[col * N + OSC..col * N + N], h);
         }
-        dot_slices(ph, h)
+        sum
     }
 
     /// The row that maps the state in the current frame to f_ex.

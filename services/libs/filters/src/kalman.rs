@@ -543,11 +543,16 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
         let nis = innovation * innovation / s;
         let applied = nis.is_finite() && s > 0.0 && nis <= nis_gate;
         if applied {
-            let ph = self.p.column(Z).into_owned();
-            let k = ph / s;
-            self.k = k;
+            // Plain arrays rather than nalgebra's iterators: the loops vectorise.
+            let ph: [f64; N] = *crate::kernels::column(self.p.as_slice(), Z);
+            let mut k = [0.0; N];
+            for (ki, &phi) in k.iter_mut().zip(&ph) {
+                *ki = phi / s;
+            }
+            self.k = SVector::from(k);
             // x^+ = x^- + K (y - H x^-) (eq. 19, 25).
-            self.x += k * innovation;
+            let x: &mut [f64; N] = self.x.as_mut_slice().try_into().expect("N states");
+            crate::kernels::axpy(x, innovation, &k);
             // Joseph form P^+ = (I - K H) P^- (I - K H)^T + K R K^T (eq. 20, 26 in a stable
             // form). With H = e_z, I - K H is a rank-one correction of I, and the product is
             //   P^+_ij = P_ij - K_i P_zj - P_iz K_j + (P_zz + R) K_i K_j
@@ -559,12 +564,11 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             for (bi, (&ki, &phi)) in b.iter_mut().zip(k.iter().zip(ph.iter())) {
                 *bi = 0.5 * s * ki - phi;
             }
-            let k = k.as_slice();
             let pd = self.p.as_mut_slice(); // column-major
             for j in 0..N {
                 let (kj, bj) = (k[j], b[j]);
                 let col = &mut pd[j * N..j * N + N];
-                for ((c, &ki), &bi) in col.iter_mut().zip(k).zip(&b) {
+                for ((c, &ki), &bi) in col.iter_mut().zip(&k).zip(&b) {
                     *c += ki * bj + bi * kj;
                 }
             }

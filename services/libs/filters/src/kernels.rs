@@ -24,21 +24,15 @@ pub(crate) fn axpy<const N: usize>(y: &mut [f64; N], a: f64, x: &[f64; N]) {
     }
 }
 
-/// The dot product of `a` and `b`, in four interleaved partial sums.
-#[inline(always)]
-pub(crate) fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
-    dot_slices(a, b)
-}
-
-/// [`dot`] of two slices (as long as the shorter).
+/// The dot product of two slices (as long as the shorter), in four interleaved partial sums.
 #[inline(always)]
 pub(crate) fn dot_slices(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
+    // Chunks as arrays, so no index is checked and the four sums are one vector.
+    let ((ca, ra), (cb, rb)) = (a.as_chunks::<4>(), b.as_chunks::<4>());
+    for (x, y) in ca.iter().zip(cb) {
         for j in 0..4 {
             acc[j] += x[j] * y[j];
         }
@@ -83,11 +77,13 @@ pub(crate) fn column<const N: usize>(m: &[f64], k: usize) -> &[f64; N] {
 /// [G^T, D]] and F_h = [F_hh, F_ho] the heave rows,
 ///
 /// ```text
-/// F P F^T = [[T_h F_h^T, T_o], [T_o^T, D]],   T = [T_h, T_o] = F_h P,
+/// F P F^T = [[T F_h^T, T_o], [T_o^T, D]],   T = [T_h, T_o] = F_h P,
 /// ```
 ///
-/// 6 N (6 + |ho_rows|) products, `ho_rows` the heave rows where F_ho is not zero; D is not
-/// touched.
+/// `ho_rows` the heave rows where F_ho is not zero; D is not touched. Every product is an
+/// axpy over contiguous memory (row r of T from the columns of P, which are its rows; row i of
+/// T F_h^T from the columns of F_h), so nothing is summed across vector lanes but the F_ho
+/// terms, one dot product per heave row and coupled row.
 #[inline(always)]
 pub(crate) fn propagate_heave_rows<const N: usize>(
     p: &mut SMatrix<f64, N, N>,
@@ -95,48 +91,51 @@ pub(crate) fn propagate_heave_rows<const N: usize>(
     ho_rows: &[usize],
 ) {
     const H: usize = HEAVE;
-    // The heave rows of F: F_hh, and the rows of F_ho that are not zero (zero below H).
-    let mut fhh = [[0.0; H]; H];
-    for (r, row) in fhh.iter_mut().enumerate() {
-        for (k, x) in row.iter_mut().enumerate() {
-            *x = f[(r, k)];
-        }
-    }
-    let mut fho = [[0.0; N]; H];
-    let mut coupled = [false; H];
-    for &r in ho_rows {
-        coupled[r] = true;
-        for k in H..N {
-            fho[r][k] = f[(r, k)];
-        }
-    }
+    let fd = f.as_slice(); // column-major: F_rk = fd[k N + r]
     // T = F_h P (6 x N): row r of T is the sum over k of F_rk times row k of P, which is
-    // column k (P is symmetric and stored by columns), so every term is a contiguous axpy.
+    // column k (P is symmetric and stored by columns).
     let mut t = [[0.0; N]; H];
     {
         let pd = p.as_slice();
         for (r, tr) in t.iter_mut().enumerate() {
-            for (k, &a) in fhh[r].iter().enumerate() {
-                if a != 0.0 {
-                    axpy(tr, a, column(pd, k));
-                }
-            }
-            if coupled[r] {
-                for (k, &a) in fho[r].iter().enumerate().skip(H) {
+            for k in 0..H {
+                // F_hh's structural zeros are skipped where an axpy costs more than the test
+                // (N is a constant: the test is compiled out of the short rows).
+                let a = fd[k * N + r];
+                if N <= 8 || a != 0.0 {
                     axpy(tr, a, column(pd, k));
                 }
             }
         }
-    }
-    // Top-left: T F_h^T (the lower triangle, mirrored); then T_o into the heave rows and,
-    // contiguously, the heave columns.
-    for i in 0..H {
-        let ti: &[f64; H] = t[i][..H].try_into().expect("H heave entries");
-        for j in 0..=i {
-            let mut v = dot(ti, &fhh[j]);
-            if coupled[j] {
-                v += dot(&t[i], &fho[j]);
+        for &r in ho_rows {
+            for k in H..N {
+                axpy(&mut t[r], fd[k * N + r], column(pd, k));
             }
+        }
+    }
+    // Top-left T F_h^T: row i is the sum over k < H of T_ik times column k of F_hh (the first
+    // H entries of column k of F), plus, in the coupled columns j, T_o,i . F_ho,j.
+    let mut tl = [[0.0; H]; H];
+    for (tli, ti) in tl.iter_mut().zip(&t) {
+        for (k, &a) in ti[..H].iter().enumerate() {
+            let fk: &[f64; H] = fd[k * N..k * N + H].try_into().expect("H heave entries");
+            axpy(tli, a, fk);
+        }
+    }
+    let mut fho = [0.0; N];
+    for &j in ho_rows {
+        for (k, x) in fho.iter_mut().enumerate().skip(H) {
+            *x = fd[k * N + j];
+        }
+        for (tli, ti) in tl.iter_mut().zip(&t) {
+            tli[j] += dot_slices(&ti[H..], &fho[H..]);
+        }
+    }
+    // The lower triangle, mirrored (P stays exactly symmetric); then T_o into the heave rows
+    // and, contiguously, the heave columns.
+    for i in 0..H {
+        for j in 0..=i {
+            let v = tl[i][j];
             p[(i, j)] = v;
             p[(j, i)] = v;
         }
@@ -158,7 +157,7 @@ mod tests {
         let a: [f64; N] = std::array::from_fn(|i| (i as f64 * 0.7).sin());
         let b: [f64; N] = std::array::from_fn(|i| (i as f64 * 1.3).cos());
         let want: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
-        assert!((dot(&a, &b) - want).abs() < 1e-12, "N = {N}");
+        assert!((dot_slices(&a, &b) - want).abs() < 1e-12, "N = {N}");
         let mut y = b;
         axpy(&mut y, 2.5, &a);
         for i in 0..N {
