@@ -31,7 +31,9 @@ pub trait TransitionModel<const N: usize>: Sized {
 
     /// x_k^- = f(x_{k-1}^+, u_{k-1}) with u the generator force f_em in N, and writes the
     /// transition Jacobian F_{k-1} = df/dx at x_{k-1}^+ into `f` (its structural zeros, those
-    /// outside [`jacobian_pattern`](Self::jacobian_pattern), may be left as they are).
+    /// outside [`jacobian_pattern`](Self::jacobian_pattern), may be left as they are). `f` is
+    /// either zero or what the previous call wrote (the filter keeps it between steps), so
+    /// entries that do not depend on the state need only be written when it is zero.
     fn transition(
         &self,
         x: &SVector<f64, N>,

@@ -197,6 +197,9 @@ pub struct NonlinearModel {
     ts_s: f64,
     q: StateVector,
     p0: StateVector,
+    /// F = I + Ts J at any state but for F_vv, the one entry that depends on it (drag and
+    /// friction slopes).
+    f_fixed: StateMatrix,
 }
 
 impl NonlinearModel {
@@ -241,11 +244,21 @@ impl TransitionModel<STATE_DIM> for NonlinearModel {
         ts_s: f64,
     ) -> Result<Self, BuildError> {
         let (q, p0) = random_walk_noise(tuning, ts_s)?;
+        let heave = ekf_heave_model(wec, tuning)?;
+        let j = heave.jacobian(&HeaveState::zeros(), 0.0);
+        let mut f_fixed = StateMatrix::identity();
+        for r in 0..6 {
+            for c in 0..6 {
+                f_fixed[(r, c)] = if r == c { 1.0 } else { 0.0 } + j[(r, c)] * ts_s;
+            }
+        }
+        f_fixed[(V, F_EX)] = (1.0 / heave.total_mass_kg) * ts_s;
         Ok(Self {
-            heave: ekf_heave_model(wec, tuning)?,
+            heave,
             ts_s,
             q,
             p0,
+            f_fixed,
         })
     }
 
@@ -267,22 +280,21 @@ impl TransitionModel<STATE_DIM> for NonlinearModel {
     #[inline]
     fn transition(&self, x: &StateVector, u_n: f64, f: &mut StateMatrix) -> StateVector {
         // The numbers of I + Ts J and x + Ts g (continuous_jacobian, continuous_derivative),
-        // the friction law evaluated once.
-        let (d, j) = self
+        // the friction law evaluated once; of J only d(dv/dt)/dv depends on the state.
+        let (d, j_vv) = self
             .heave
-            .derivative_and_jacobian(&heave_part(x), x[F_EX], u_n, 0.0);
+            .derivative_and_velocity_slope(&heave_part(x), x[F_EX], u_n, 0.0);
         let ts = self.ts_s;
         let mut next = *x;
         for r in 0..6 {
             next[r] += d[r] * ts;
-            for c in 0..6 {
-                f[(r, c)] = if r == c { 1.0 } else { 0.0 } + j[(r, c)] * ts;
-            }
-            f[(r, F_EX)] = 0.0;
-            f[(F_EX, r)] = 0.0;
         }
-        f[(V, F_EX)] = (1.0 / self.heave.total_mass_kg) * ts;
-        f[(F_EX, F_EX)] = 1.0;
+        // F_ff = 1 once F is written: the fixed entries are copied on the first call (the
+        // filter keeps F between steps), then only F_vv changes.
+        if f[(F_EX, F_EX)] != 1.0 {
+            f.copy_from(&self.f_fixed);
+        }
+        f[(V, V)] = 1.0 + j_vv * ts;
         next
     }
 

@@ -74,6 +74,13 @@ proptest! {
         let want_f = StateMatrix::identity() + m.continuous_jacobian(&x) * 1e-3;
         prop_assert_eq!(xn, want_x);
         prop_assert_eq!(f, want_f);
+        // The filter keeps F between steps (the model then writes only what depends on the
+        // state): a second step from another state writes that state's F.
+        let other = StateVector::from([-z, 0.5 - v, q[1], q[0], q[3], q[2], -f_ex]);
+        m.transition(&other, -u, &mut f);
+        prop_assert_eq!(f, StateMatrix::identity() + m.continuous_jacobian(&other) * 1e-3);
+        m.transition(&x, u, &mut f);
+        prop_assert_eq!(f, want_f);
         // Every non-zero of F is inside the declared pattern the covariance propagation uses.
         let pattern = m.jacobian_pattern();
         for i in 0..STATE_DIM {

@@ -224,6 +224,30 @@ impl HeaveModel {
         )
     }
 
+    /// [`derivative`](Self::derivative) and the one entry of the [`jacobian`](Self::jacobian)
+    /// that depends on the state for a given v_f, d(dv/dt)/dv (drag and friction slopes over
+    /// the mass); every other entry is the same at every state (the random-walk EKF's step).
+    #[inline]
+    pub fn derivative_and_velocity_slope(
+        &self,
+        x: &HeaveState,
+        f_ex_n: f64,
+        u_n: f64,
+        v_f_mps: f64,
+    ) -> (HeaveState, f64) {
+        let (friction_n, friction_slope) = self.friction.force_and_derivative(x[V]);
+        (
+            self.derivative_with(x, f_ex_n, u_n, v_f_mps, friction_n),
+            self.velocity_slope(x[V], v_f_mps, friction_slope),
+        )
+    }
+
+    /// d(dv/dt)/dv at heave velocity v: (drag slope at v - v_f + friction slope) / M.
+    #[inline(always)]
+    fn velocity_slope(&self, v_mps: f64, v_f_mps: f64, friction_slope: f64) -> f64 {
+        (self.drag.derivative(v_mps - v_f_mps) + friction_slope) * (1.0 / self.total_mass_kg)
+    }
+
     #[inline]
     fn derivative_with(
         &self,
@@ -249,7 +273,7 @@ impl HeaveModel {
         let v = x[V];
         j[(Z, V)] = 1.0;
         j[(V, Z)] = -self.stiffness_n_per_m * inv_m;
-        j[(V, V)] = (self.drag.derivative(v - v_f_mps) + friction_slope) * inv_m;
+        j[(V, V)] = self.velocity_slope(v, v_f_mps, friction_slope);
         for k in 0..4 {
             j[(V, QR + k)] = -self.c_r[k] * inv_m;
             j[(QR + k, V)] = self.b_r[k];
