@@ -4,7 +4,9 @@
 //! estimates, what was dropped is counted (by the client that dropped it: the daemon never
 //! blocks on a reader), and everything resumes by itself.
 //!
-//! Nothing is timed: the tests count estimates and sequence numbers.
+//! Nothing is timed: the tests count estimates and sequence numbers. They also print (not
+//! assert) the daemon's processing p99 for the undisturbed WEC from its heartbeats, before,
+//! during and after the disturbance (`-- --nocapture` shows it): the "within 2x".
 
 use std::time::{Duration, Instant};
 
@@ -40,6 +42,41 @@ impl Seqs {
     }
 }
 
+/// The largest heartbeat `proc_p99_ns` of one WEC in each phase of a test, for the report.
+#[derive(Debug, Default)]
+struct PhaseP99 {
+    /// (phase name, heartbeats, largest p99 in ns)
+    phases: Vec<(&'static str, u32, u64)>,
+}
+
+impl PhaseP99 {
+    fn add(&mut self, phase: &'static str, s: &EstimatorStatus) {
+        // A heartbeat with no sample in its interval reports no percentile.
+        if s.proc_p99_ns == 0 || s.proc_p99_ns == u64::MAX {
+            return;
+        }
+        match self.phases.iter_mut().find(|(p, ..)| *p == phase) {
+            Some((_, n, max)) => {
+                *n += 1;
+                *max = (*max).max(s.proc_p99_ns);
+            }
+            None => self.phases.push((phase, 1, s.proc_p99_ns)),
+        }
+    }
+
+    fn report(&self, what: &str) {
+        let parts: Vec<String> = self
+            .phases
+            .iter()
+            .map(|(p, n, max)| format!("{p}: {:.0} us ({n} heartbeats)", *max as f64 / 1e3))
+            .collect();
+        eprintln!(
+            "{what}, largest heartbeat processing p99 -- {}",
+            parts.join("; ")
+        );
+    }
+}
+
 /// `key=value` from the controller's summary line.
 fn summary_value(text: &str, key: &str) -> Option<u64> {
     let line = text.lines().rev().find(|l| l.contains("summary"))?;
@@ -64,6 +101,10 @@ fn a_stopped_controller_and_a_slow_subscriber_lose_only_their_own_estimates_and_
     let status =
         TopicSubscriber::<EstimatorStatus>::open(&node, &status_service(0, FilterKind::Ekf))
             .unwrap();
+    let other_status =
+        TopicSubscriber::<EstimatorStatus>::open(&node, &status_service(1, FilterKind::Ekf))
+            .unwrap();
+    let mut other_p99 = PhaseP99::default();
     let controller = d.start("controller", "wec-controller", &["--wec", "0"]);
     assert!(
         d.wait_for_log("controller", "controller started", LONG),
@@ -108,6 +149,14 @@ fn a_stopped_controller_and_a_slow_subscriber_lose_only_their_own_estimates_and_
         while let Some(s) = status.try_recv().unwrap() {
             last_status = Some(s);
         }
+        let phase = match (stopped_at.is_some(), resumed) {
+            (false, _) => "before",
+            (true, false) => "WEC 0's controller stopped",
+            (true, true) => "after",
+        };
+        while let Some(s) = other_status.try_recv().unwrap() {
+            other_p99.add(phase, &s);
+        }
         let t = start.elapsed();
         if stopped_at.is_none() && t > Duration::from_secs(3) {
             // SAFETY: a signal to our own child.
@@ -126,6 +175,8 @@ fn a_stopped_controller_and_a_slow_subscriber_lose_only_their_own_estimates_and_
             break;
         }
     }
+    other_p99
+        .report("WEC 1 (its client fast) while WEC 0's controller is stopped and WEC 2's is slow");
     assert!(resumed, "the run ended before the controller was resumed");
     d.expect_success("plant", STOP);
     // the controller takes what is queued, then stops on SIGTERM and prints its summary
@@ -184,6 +235,10 @@ fn a_burst_at_ten_times_the_rate_and_a_clock_jump_are_served_and_counted() {
     let status =
         TopicSubscriber::<EstimatorStatus>::open(&node, &status_service(0, FilterKind::Ekf))
             .unwrap();
+    let other_status =
+        TopicSubscriber::<EstimatorStatus>::open(&node, &status_service(1, FilterKind::Ekf))
+            .unwrap();
+    let mut other_p99 = PhaseP99::default();
     let prefix = d.prefix.clone();
     let publisher = std::thread::spawn(move || {
         let node = open_node(&prefix, "test-burst-pub").unwrap();
@@ -222,6 +277,7 @@ fn a_burst_at_ten_times_the_rate_and_a_clock_jump_are_served_and_counted() {
     let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
     let shutdown = Shutdown::new();
     let expected = (1_000 + 20_000 + 1_000, 4_000);
+    let start = Instant::now();
     let complete = wait_until(LONG, || {
         waiter.wait(&subs, &shutdown).unwrap();
         for (w, sub) in subs.iter().enumerate() {
@@ -233,8 +289,18 @@ fn a_burst_at_ten_times_the_rate_and_a_clock_jump_are_served_and_counted() {
         while let Some(s) = status.try_recv().unwrap() {
             last_status = Some(s);
         }
+        // The publisher's phases by the clock (a heartbeat covers the second before it).
+        let phase = match start.elapsed().as_millis() {
+            0..1_000 => "before",
+            1_000..3_300 => "WEC 0's burst",
+            _ => "after",
+        };
+        while let Some(s) = other_status.try_recv().unwrap() {
+            other_p99.add(phase, &s);
+        }
         seqs[0].count >= expected.0 && seqs[1].count >= expected.1
     });
+    other_p99.report("WEC 1 while WEC 0 bursts at 10x and its clock jumps");
     let sent = publisher.join().unwrap();
     // the heartbeat after the last sample
     wait_until(Duration::from_secs(5), || {
