@@ -47,6 +47,7 @@ use wec_transport::{TopicPublisher, monotonic_ns};
 pub mod datagram;
 pub mod replay;
 pub mod udp;
+pub mod wecs;
 
 pub use datagram::{
     DATAGRAM_LEN, Datagram, DatagramError, MAGIC, decode_datagram, encode_datagram,
@@ -55,7 +56,8 @@ pub use replay::{
     Pace, ReplayConfig, ReplaySummary, SubscriberWait, replay, sleep_until_or_shutdown,
     wait_for_subscribers,
 };
-pub use udp::{UdpConfig, UdpCounters, run_udp};
+pub use udp::{UdpConfig, UdpCounters, WecsOutput, run_udp, run_udp_wecs};
+pub use wecs::{MAX_FARM_WECS, WecSet, WecSetError};
 
 /// The `SensorSample::flags` of a measurement: `SENSOR_Z_VALID` if `z_m` is finite,
 /// `SENSOR_F_EM_VALID` if `f_em_n` is finite.
@@ -112,6 +114,13 @@ pub enum BridgeError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The UDP socket could not be switched between blocking and non-blocking receives (the
+    /// drain of a bridge of many WECs).
+    #[error("UDP socket: switching non-blocking mode: {0}")]
+    NonBlocking(std::io::Error),
+    /// The outputs do not match the WECs served (a caller's mistake).
+    #[error("bridge setup: {0}")]
+    Setup(String),
 }
 
 /// What the in-process tests of [`replay`](mod@replay) and [`udp`] share.

@@ -8,14 +8,16 @@ use std::time::Duration;
 use anyhow::{Context, anyhow};
 use clap::{Parser, Subcommand};
 use wec_bridge::{
-    DATAGRAM_LEN, Pace, ReplayConfig, SubscriberWait, UdpConfig, replay, run_udp,
-    sleep_until_or_shutdown, wait_for_subscribers,
+    DATAGRAM_LEN, Pace, ReplayConfig, SubscriberWait, UdpConfig, WecSet, WecsOutput, replay,
+    run_udp, run_udp_wecs, sleep_until_or_shutdown, wait_for_subscribers,
 };
 use wec_formats::SensorsCsvReader;
-use wec_messages::{SENSORS_TICK_SERVICE, SensorSample, sensors_service};
+use wec_messages::{FARM_SENSORS_SERVICE, SENSORS_TICK_SERVICE, SensorSample, sensors_service};
 use wec_process::CommonArgs;
 use wec_process::cli::{self, Failure};
-use wec_transport::{Shutdown, TopicPublisher, duration_ns, monotonic_ns, open_node};
+use wec_transport::{
+    BatchPublisher, Shutdown, TickNotifier, TopicPublisher, duration_ns, monotonic_ns, open_node,
+};
 
 /// wec-bridge: the hardware bridge. Publishes SensorSample on wec/{id}/sensors, from a data-acquisition box
 /// over UDP or from a sensors CSV file.
@@ -44,6 +46,11 @@ enum Command {
     /// sample_time_ns u64, z_m f64, f_em_n f64. Truncated, oversized, bad-magic and
     /// other-WEC datagrams are counted and dropped; non-finite values are published with
     /// their validity flag cleared. Counters are logged every 10 s and at exit.
+    ///
+    /// One WEC (--wec ID): each sample on wec/{ID}/sensors, the sensors tick after each. Many
+    /// WECs (--wec-ids SET): after each wake-up the bridge also takes every datagram already
+    /// queued, publishes them (each on its WEC's wec/{id}/sensors, or with --farm as one batch
+    /// on wec/farm/sensors) and notifies wec/tick/sensors once.
     Udp(UdpArgs),
 }
 
@@ -101,8 +108,25 @@ struct UdpArgs {
     listen: SocketAddr,
 
     /// WEC id: datagrams carrying another id are dropped and counted.
-    #[arg(long, default_value_t = 0, value_name = "ID")]
+    #[arg(
+        long,
+        default_value_t = 0,
+        value_name = "ID",
+        conflicts_with = "wec_ids"
+    )]
     wec: u32,
+
+    /// Serve many WECs: a list (`0,3,7`), a range (`0..100`, ids 0 to 99) or a count (`..100`),
+    /// at most 10000 distinct ids. Datagrams of other ids are dropped and counted; sequence
+    /// numbers are checked per WEC.
+    #[arg(long, visible_alias = "wecs", value_name = "SET")]
+    wec_ids: Option<WecSet>,
+
+    /// Send farm batches: the samples of each wake-up as one sample of `[SensorSample]` on
+    /// wec/farm/sensors (sized once for the WECs served), instead of one sample per WEC on
+    /// wec/{id}/sensors; for an estimator started with `--wake farm`.
+    #[arg(long)]
+    farm: bool,
 
     /// Sample period of the acquisition box, seconds (for the rate report, and to log a
     /// silence of 10 periods).
@@ -235,6 +259,9 @@ fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
 }
 
 fn run_udp_bridge(args: &UdpArgs) -> Result<(), Failure> {
+    if args.farm || args.wec_ids.is_some() {
+        return run_udp_many(args);
+    }
     let shutdown = Shutdown::install()?;
     let service = sensors_service(args.wec);
     let node = open_node(&args.common.prefix, &format!("wec-bridge-udp-{}", args.wec))?;
@@ -244,6 +271,7 @@ fn run_udp_bridge(args: &UdpArgs) -> Result<(), Failure> {
     let socket = wec_bridge::udp::bind(args.listen)?;
     tracing::info!(
         listen = %args.listen,
+        local = %local_addr(&socket, args.listen),
         service,
         period_s = args.period.as_secs_f64(),
         "receiving {DATAGRAM_LEN}-byte datagrams"
@@ -253,6 +281,57 @@ fn run_udp_bridge(args: &UdpArgs) -> Result<(), Failure> {
         period: args.period,
     };
     let counters = run_udp(&socket, &publisher, &config, &shutdown)?;
+    tracing::info!("udp bridge stopped: {counters}");
+    println!("wec-bridge udp: {counters}");
+    Ok(())
+}
+
+/// The address the socket is bound to (the port the OS chose for `:0`), else the one asked for.
+fn local_addr(socket: &std::net::UdpSocket, listen: SocketAddr) -> SocketAddr {
+    socket.local_addr().unwrap_or(listen)
+}
+
+/// `--wec-ids SET` (or `--farm`): many WECs, one drain and one tick per wake-up.
+fn run_udp_many(args: &UdpArgs) -> Result<(), Failure> {
+    let wecs = match &args.wec_ids {
+        Some(set) => set.clone(),
+        None => WecSet::parse(&args.wec.to_string()).map_err(|e| Failure::Usage(e.into()))?,
+    };
+    let shutdown = Shutdown::install()?;
+    let mode = if args.farm { "farm" } else { "topics" };
+    let node = open_node(&args.common.prefix, &format!("wec-bridge-udp-{mode}"))?;
+    let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE)?;
+    let (farm, topics) = if args.farm {
+        let batches = BatchPublisher::<SensorSample>::open(&node, FARM_SENSORS_SERVICE, wecs.len())
+            .with_context(|| format!("a farm batch publisher for {} WECs", wecs.len()))?;
+        (Some(batches), Vec::new())
+    } else {
+        // A topic and its notifier per WEC: several open files each.
+        if let Err(e) = wec_process::raise_open_file_limit() {
+            tracing::warn!("keeping the open-file limit: {e}");
+        }
+        let topics = wecs
+            .ids()
+            .iter()
+            .map(|&id| TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)))
+            .collect::<Result<Vec<_>, _>>()?;
+        (None, topics)
+    };
+    let (output, service) = match &farm {
+        Some(batches) => (WecsOutput::Farm(batches), FARM_SENSORS_SERVICE.to_string()),
+        None => (WecsOutput::Topics(&topics), "wec/{id}/sensors".to_string()),
+    };
+    let socket = wec_bridge::udp::bind(args.listen)?;
+    tracing::info!(
+        listen = %args.listen,
+        local = %local_addr(&socket, args.listen),
+        wecs = %wecs,
+        count = wecs.len(),
+        service,
+        period_s = args.period.as_secs_f64(),
+        "receiving {DATAGRAM_LEN}-byte datagrams"
+    );
+    let counters = run_udp_wecs(&socket, &wecs, output, &tick, args.period, &shutdown)?;
     tracing::info!("udp bridge stopped: {counters}");
     println!("wec-bridge udp: {counters}");
     Ok(())

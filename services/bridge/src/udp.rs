@@ -9,11 +9,13 @@ use std::time::Duration;
 use wec_messages::SensorSample;
 use wec_messages::SeqTracker;
 use wec_transport::{
-    Shutdown, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
+    BatchPublisher, Shutdown, TickNotifier, TopicPublisher, duration_ns, monotonic_ns,
+    sleep_until_monotonic_ns,
 };
 
-use crate::datagram::{DatagramError, decode_datagram};
-use crate::{BridgeError, publish_measurement};
+use crate::datagram::{Datagram, DatagramError, decode_datagram};
+use crate::wecs::WecSet;
+use crate::{BridgeError, publish_measurement, validity_flags};
 
 /// Receive timeout of the socket: the longest the bridge takes to notice shutdown.
 pub const READ_TIMEOUT: Duration = Duration::from_millis(100);
@@ -65,8 +67,15 @@ pub struct UdpCounters {
     pub silences: u64,
     /// Receive errors other than the timeout.
     pub socket_errors: u64,
-    /// Sequence gaps and backward jumps of the published samples.
+    /// Sequence gaps and backward jumps of the published samples (summed over the WECs: each
+    /// WEC's numbers are tracked on their own).
     pub seq: SeqTracker,
+    /// WECs served (1 with `--wec`).
+    pub wecs: u64,
+    /// WECs of which at least one sample was published.
+    pub wecs_heard: u64,
+    /// Farm batches sent (0 unless `--farm`).
+    pub batches: u64,
 }
 
 impl UdpCounters {
@@ -95,7 +104,14 @@ impl fmt::Display for UdpCounters {
             self.silences,
             self.socket_errors,
             self.seq
-        )
+        )?;
+        if self.wecs > 1 {
+            write!(f, "; {} of {} WECs heard", self.wecs_heard, self.wecs)?;
+        }
+        if self.batches > 0 {
+            write!(f, "; {} farm batches", self.batches)?;
+        }
+        Ok(())
     }
 }
 
@@ -123,125 +139,462 @@ pub fn run_udp(
     config: &UdpConfig,
     shutdown: &Shutdown,
 ) -> Result<UdpCounters, BridgeError> {
-    let mut counters = UdpCounters::default();
+    let mut sink = OneWec {
+        wec_id: config.wec_id,
+        publisher,
+    };
+    serve(socket, &mut sink, config.period, shutdown)
+}
+
+/// Where a bridge of many WECs ([`run_udp_wecs`]) publishes.
+#[derive(Debug, Clone, Copy)]
+pub enum WecsOutput<'a> {
+    /// One farm batch per wake-up on `wec/farm/sensors` (`messages/README.md`, "Farm
+    /// batches"); the publisher's [`max_len`](BatchPublisher::max_len) is the longest batch.
+    Farm(&'a BatchPublisher<SensorSample>),
+    /// Each sample on its WEC's own `wec/{id}/sensors`: `publishers[i]` is the topic of
+    /// `wecs.ids()[i]`.
+    Topics(&'a [TopicPublisher<SensorSample>]),
+}
+
+/// Receives datagrams of every WEC of `wecs` on `socket` until shutdown, and after each
+/// wake-up drains the datagrams already queued (non-blocking) before it publishes.
+///
+/// The datagrams are classified and counted as [`run_udp`] does (`wrong_wec`: an id not in
+/// `wecs`), the sequence numbers tracked per WEC. With [`WecsOutput::Farm`] the valid samples
+/// of one wake-up go out as one batch, in arrival order, each with its [`validity_flags`] and
+/// the batch's `send_time_ns` (`CLOCK_MONOTONIC` right before the send), then `tick` is notified
+/// once. A batch that reaches the publisher's `max_len` is sent (and the tick notified) at once
+/// and the next datagrams start another: nothing is dropped. With [`WecsOutput::Topics`] each
+/// sample goes to its WEC's topic as it arrives (notifying that topic) and `tick` is notified
+/// once after the drain. Nothing is allocated per datagram.
+pub fn run_udp_wecs(
+    socket: &UdpSocket,
+    wecs: &WecSet,
+    output: WecsOutput<'_>,
+    tick: &TickNotifier,
+    period: Duration,
+    shutdown: &Shutdown,
+) -> Result<UdpCounters, BridgeError> {
+    let mut sink = ManyWecs::new(wecs, output, tick)?;
+    let mut counters = serve(socket, &mut sink, period, shutdown)?;
+    counters.batches = sink.batches;
+    Ok(counters)
+}
+
+/// The longest a drain goes on when no batch fills (a flood of rejected datagrams): after
+/// this many datagrams of one wake-up the bridge publishes what it has and looks at its
+/// shutdown flag and its counters' log again.
+pub const DRAIN_MAX_DATAGRAMS: u64 = 4096;
+
+/// What the receive loop ([`serve`]) hands the valid samples to.
+trait Sink {
+    /// After each received datagram, drain the queued ones, then [`flush`](Self::flush).
+    const DRAINS: bool;
+    /// How many WECs (the length of the per-WEC sequence trackers).
+    fn wecs(&self) -> usize;
+    /// The index of WEC `wec_id` among those served; `None`: a `wrong_wec` datagram.
+    fn index_of(&self, wec_id: u32) -> Option<usize>;
+    /// What the bridge serves, for the log of a `wrong_wec` datagram.
+    fn describe(&self) -> String;
+    /// Publishes (or queues) the valid sample `d`; `Ok(true)`: a batch was sent full, so the
+    /// drain ends here.
+    fn push(&mut self, index: usize, d: &Datagram, flags: u32) -> Result<bool, BridgeError>;
+    /// The end of a wake-up: sends what is queued and notifies the tick.
+    fn flush(&mut self) -> Result<(), BridgeError>;
+}
+
+/// `--wec ID`: each sample on its topic at once, the tick with it (the publisher's
+/// [`with_tick`](TopicPublisher::with_tick)).
+struct OneWec<'a> {
+    wec_id: u32,
+    publisher: &'a TopicPublisher<SensorSample>,
+}
+
+impl Sink for OneWec<'_> {
+    const DRAINS: bool = false;
+    fn wecs(&self) -> usize {
+        1
+    }
+    #[inline]
+    fn index_of(&self, wec_id: u32) -> Option<usize> {
+        (wec_id == self.wec_id).then_some(0)
+    }
+    fn describe(&self) -> String {
+        self.wec_id.to_string()
+    }
+    #[inline]
+    fn push(&mut self, _index: usize, d: &Datagram, _flags: u32) -> Result<bool, BridgeError> {
+        publish_measurement(
+            self.publisher,
+            d.wec_id,
+            d.seq,
+            d.sample_time_ns,
+            d.z_m,
+            d.f_em_n,
+        )?;
+        Ok(false)
+    }
+    fn flush(&mut self) -> Result<(), BridgeError> {
+        Ok(())
+    }
+}
+
+/// `--wec-ids SET`: a farm batch per wake-up, or each WEC's topic and one tick per wake-up.
+struct ManyWecs<'a> {
+    wecs: &'a WecSet,
+    output: WecsOutput<'a>,
+    tick: &'a TickNotifier,
+    /// The farm batch being filled (capacity: the publisher's `max_len`, never grown).
+    batch: Vec<SensorSample>,
+    /// Samples sent on topics since the last tick.
+    unticked: bool,
+    /// Farm batches sent.
+    batches: u64,
+}
+
+impl<'a> ManyWecs<'a> {
+    fn new(
+        wecs: &'a WecSet,
+        output: WecsOutput<'a>,
+        tick: &'a TickNotifier,
+    ) -> Result<Self, BridgeError> {
+        let capacity = match output {
+            WecsOutput::Farm(p) => p.max_len(),
+            WecsOutput::Topics(p) if p.len() != wecs.len() => {
+                return Err(BridgeError::Setup(format!(
+                    "{} topic publishers for {} WECs",
+                    p.len(),
+                    wecs.len()
+                )));
+            }
+            WecsOutput::Topics(_) => 0,
+        };
+        Ok(Self {
+            wecs,
+            output,
+            tick,
+            batch: Vec::with_capacity(capacity),
+            unticked: false,
+            batches: 0,
+        })
+    }
+
+    fn send_batch(&mut self, publisher: &BatchPublisher<SensorSample>) -> Result<(), BridgeError> {
+        let batch = &self.batch;
+        let send_time_ns = monotonic_ns();
+        publisher.send_with(batch.len(), |i| SensorSample {
+            send_time_ns,
+            ..batch[i]
+        })?;
+        self.batch.clear();
+        self.batches += 1;
+        self.tick.notify()?;
+        Ok(())
+    }
+}
+
+impl Sink for ManyWecs<'_> {
+    const DRAINS: bool = true;
+    fn wecs(&self) -> usize {
+        self.wecs.len()
+    }
+    #[inline]
+    fn index_of(&self, wec_id: u32) -> Option<usize> {
+        self.wecs.index_of(wec_id)
+    }
+    fn describe(&self) -> String {
+        self.wecs.to_string()
+    }
+    #[inline]
+    fn push(&mut self, index: usize, d: &Datagram, flags: u32) -> Result<bool, BridgeError> {
+        match self.output {
+            WecsOutput::Farm(publisher) => {
+                self.batch.push(SensorSample {
+                    seq: d.seq,
+                    sample_time_ns: d.sample_time_ns,
+                    send_time_ns: 0,
+                    z_m: d.z_m,
+                    f_em_n: d.f_em_n,
+                    wec_id: d.wec_id,
+                    flags,
+                });
+                if self.batch.len() >= publisher.max_len() {
+                    self.send_batch(publisher)?;
+                    return Ok(true);
+                }
+                Ok(false)
+            }
+            WecsOutput::Topics(publishers) => {
+                // `index` comes from `index_of`, so it is within the set; never panic on it.
+                if let Some(publisher) = publishers.get(index) {
+                    publish_measurement(
+                        publisher,
+                        d.wec_id,
+                        d.seq,
+                        d.sample_time_ns,
+                        d.z_m,
+                        d.f_em_n,
+                    )?;
+                    self.unticked = true;
+                }
+                Ok(false)
+            }
+        }
+    }
+    fn flush(&mut self) -> Result<(), BridgeError> {
+        match self.output {
+            WecsOutput::Farm(publisher) if !self.batch.is_empty() => self.send_batch(publisher),
+            WecsOutput::Farm(_) => Ok(()),
+            WecsOutput::Topics(_) => {
+                if std::mem::take(&mut self.unticked) {
+                    self.tick.notify()?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The receive loop's state besides the sink.
+struct Receiver {
+    counters: UdpCounters,
+    /// One tracker per WEC served, in the sink's order.
+    seqs: Vec<SeqTracker>,
+    first_peer: Option<SocketAddr>,
+    last_sample_ns: Option<u64>,
+    silent: bool,
+    next_log_ns: u64,
+    last_log_ns: u64,
+}
+
+impl Receiver {
+    /// Classifies, counts and (if valid) publishes one datagram; `Ok(true)` if the sink sent a
+    /// full batch.
+    #[inline]
+    fn datagram(
+        &mut self,
+        bytes: &[u8],
+        peer: SocketAddr,
+        sink: &mut impl Sink,
+    ) -> Result<bool, BridgeError> {
+        let counters = &mut self.counters;
+        counters.datagrams += 1;
+        if self.first_peer.is_none() {
+            self.first_peer = Some(peer);
+            // The rate counts from the first datagram, not from the bridge's start.
+            self.last_log_ns = monotonic_ns();
+            self.next_log_ns = self.last_log_ns + duration_ns(LOG_INTERVAL);
+            tracing::info!(%peer, "first datagram received");
+        }
+        let len = bytes.len();
+        let decoded = decode_datagram(bytes);
+        let rejected_before = counters.rejected();
+        let index = match &decoded {
+            Err(DatagramError::Truncated { .. }) => {
+                counters.truncated += 1;
+                None
+            }
+            Err(DatagramError::Oversized { .. }) => {
+                counters.oversized += 1;
+                None
+            }
+            Err(DatagramError::BadMagic { .. }) => {
+                counters.bad_magic += 1;
+                None
+            }
+            Ok(d) => {
+                let index = sink.index_of(d.wec_id);
+                counters.wrong_wec += u64::from(index.is_none());
+                index
+            }
+        };
+        if counters.rejected() > rejected_before && rejected_before < LOGGED_REJECTS {
+            let reason = match &decoded {
+                Err(e) => e.to_string(),
+                Ok(d) => format!(
+                    "WEC id {} (this bridge serves {})",
+                    d.wec_id,
+                    sink.describe()
+                ),
+            };
+            tracing::warn!(
+                %peer,
+                len,
+                "datagram rejected: {reason}{}",
+                if rejected_before + 1 == LOGGED_REJECTS {
+                    " (further rejected datagrams are counted, not logged)"
+                } else {
+                    ""
+                }
+            );
+        }
+        let (Ok(d), Some(index)) = (decoded, index) else {
+            return Ok(false);
+        };
+        counters.z_invalid += u64::from(!d.z_m.is_finite());
+        counters.f_em_invalid += u64::from(!d.f_em_n.is_finite());
+        let full = sink.push(index, &d, validity_flags(d.z_m, d.f_em_n))?;
+        counters.published += 1;
+        if let Some(seq) = self.seqs.get_mut(index) {
+            seq.observe(d.seq);
+        }
+        let now = monotonic_ns();
+        if self.silent {
+            self.silent = false;
+            let silent_s = self
+                .last_sample_ns
+                .map_or(0.0, |t| now.saturating_sub(t) as f64 * 1e-9);
+            tracing::info!(silent_s, "input resumed");
+        }
+        self.last_sample_ns = Some(now);
+        Ok(full)
+    }
+
+    /// A receive error: counted, the first logged; a short sleep so a persistent error does
+    /// not spin.
+    fn socket_error(&mut self, e: &std::io::Error) {
+        self.counters.socket_errors += 1;
+        if self.counters.socket_errors == 1 {
+            tracing::warn!("UDP receive error (further ones are counted): {e}");
+        }
+        sleep_until_monotonic_ns(monotonic_ns() + 1_000_000);
+    }
+
+    /// The counters with the sequence accounting summed over the WECs.
+    fn counters(&self) -> UdpCounters {
+        let mut c = self.counters;
+        c.wecs = self.seqs.len() as u64;
+        c.wecs_heard = self.seqs.iter().filter(|s| s.observed > 0).count() as u64;
+        c.seq = match self.seqs.as_slice() {
+            [one] => *one,
+            all => {
+                let mut sum = SeqTracker::new();
+                for s in all {
+                    sum.observed += s.observed;
+                    sum.gaps += s.gaps;
+                    sum.lost += s.lost;
+                    sum.late += s.late;
+                    sum.duplicates += s.duplicates;
+                    sum.restarts += s.restarts;
+                }
+                sum
+            }
+        };
+        c
+    }
+}
+
+fn is_quiet(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+    )
+}
+
+/// The receive loop of both modes: blocking receive with [`READ_TIMEOUT`], then (a sink that
+/// drains) the queued datagrams without blocking and a flush; silence and counter logs.
+fn serve<S: Sink>(
+    socket: &UdpSocket,
+    sink: &mut S,
+    period: Duration,
+    shutdown: &Shutdown,
+) -> Result<UdpCounters, BridgeError> {
     let mut buf = [0u8; RECV_BUFFER_LEN];
-    let silence_ns = duration_ns(config.period)
+    let silence_ns = duration_ns(period)
         .saturating_mul(u64::from(SILENCE_PERIODS))
         .max(duration_ns(READ_TIMEOUT));
-    let mut first_peer: Option<SocketAddr> = None;
-    let mut last_sample_ns: Option<u64> = None;
-    let mut silent = false;
     let start_ns = monotonic_ns();
-    let mut next_log_ns = start_ns + duration_ns(LOG_INTERVAL);
+    let mut rx = Receiver {
+        counters: UdpCounters::default(),
+        seqs: vec![SeqTracker::new(); sink.wecs()],
+        first_peer: None,
+        last_sample_ns: None,
+        silent: false,
+        next_log_ns: start_ns + duration_ns(LOG_INTERVAL),
+        last_log_ns: start_ns,
+    };
     let mut published_at_last_log = 0u64;
-    let mut last_log_ns = start_ns;
 
     while !shutdown.requested() {
         match socket.recv_from(&mut buf) {
             Ok((len, peer)) => {
-                counters.datagrams += 1;
-                if first_peer.is_none() {
-                    first_peer = Some(peer);
-                    // The rate counts from the first datagram, not from the bridge's start.
-                    last_log_ns = monotonic_ns();
-                    next_log_ns = last_log_ns + duration_ns(LOG_INTERVAL);
-                    tracing::info!(%peer, "first datagram received");
-                }
-                let decoded = decode_datagram(&buf[..len.min(RECV_BUFFER_LEN)]);
-                let rejected_before = counters.rejected();
-                match &decoded {
-                    Err(DatagramError::Truncated { .. }) => counters.truncated += 1,
-                    Err(DatagramError::Oversized { .. }) => counters.oversized += 1,
-                    Err(DatagramError::BadMagic { .. }) => counters.bad_magic += 1,
-                    Ok(d) if d.wec_id != config.wec_id => counters.wrong_wec += 1,
-                    Ok(_) => {}
-                }
-                if counters.rejected() > rejected_before && rejected_before < LOGGED_REJECTS {
-                    let reason = match &decoded {
-                        Err(e) => e.to_string(),
-                        Ok(d) => {
-                            format!("WEC id {} (this bridge serves {})", d.wec_id, config.wec_id)
-                        }
-                    };
-                    tracing::warn!(
-                        %peer,
-                        len,
-                        "datagram rejected: {reason}{}",
-                        if rejected_before + 1 == LOGGED_REJECTS {
-                            " (further rejected datagrams are counted, not logged)"
-                        } else {
-                            ""
-                        }
-                    );
-                }
-                match decoded {
-                    Err(_) => {}
-                    Ok(d) if d.wec_id != config.wec_id => {}
-                    Ok(d) => {
-                        counters.z_invalid += u64::from(!d.z_m.is_finite());
-                        counters.f_em_invalid += u64::from(!d.f_em_n.is_finite());
-                        publish_measurement(
-                            publisher,
-                            d.wec_id,
-                            d.seq,
-                            d.sample_time_ns,
-                            d.z_m,
-                            d.f_em_n,
-                        )?;
-                        counters.published += 1;
-                        counters.seq.observe(d.seq);
-                        let now = monotonic_ns();
-                        if silent {
-                            silent = false;
-                            let silent_s = last_sample_ns.map_or(0.0, |t| (now - t) as f64 * 1e-9);
-                            tracing::info!(silent_s, "input resumed");
-                        }
-                        last_sample_ns = Some(now);
+                let full = rx.datagram(&buf[..len.min(RECV_BUFFER_LEN)], peer, sink)?;
+                if S::DRAINS {
+                    if !full {
+                        drain(socket, &mut buf, &mut rx, sink)?;
                     }
+                    sink.flush()?;
                 }
             }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
-                ) => {}
-            Err(e) => {
-                counters.socket_errors += 1;
-                if counters.socket_errors == 1 {
-                    tracing::warn!("UDP receive error (further ones are counted): {e}");
-                }
-                // Do not spin on a persistent error.
-                sleep_until_monotonic_ns(monotonic_ns() + 1_000_000);
-            }
+            Err(e) if is_quiet(&e) => {}
+            Err(e) => rx.socket_error(&e),
         }
 
         let now = monotonic_ns();
-        if let Some(last) = last_sample_ns
-            && !silent
+        if let Some(last) = rx.last_sample_ns
+            && !rx.silent
             && now.saturating_sub(last) > silence_ns
         {
-            silent = true;
-            counters.silences += 1;
+            rx.silent = true;
+            rx.counters.silences += 1;
             tracing::warn!(
-                "no valid datagram for {:.3} s ({SILENCE_PERIODS} periods of {:?})",
+                "no valid datagram for {:.3} s ({SILENCE_PERIODS} periods of {period:?})",
                 (now - last) as f64 * 1e-9,
-                config.period
             );
         }
-        if now >= next_log_ns {
+        if now >= rx.next_log_ns {
+            let counters = rx.counters();
             let rate_hz = (counters.published - published_at_last_log) as f64
-                / ((now - last_log_ns) as f64 * 1e-9);
+                / (now.saturating_sub(rx.last_log_ns).max(1) as f64 * 1e-9);
             tracing::info!(
                 rate_hz,
-                expected_hz = 1.0 / config.period.as_secs_f64(),
+                expected_hz = sink.wecs() as f64 / period.as_secs_f64(),
                 "{counters}"
             );
             published_at_last_log = counters.published;
-            last_log_ns = now;
-            next_log_ns = now + duration_ns(LOG_INTERVAL);
+            rx.last_log_ns = now;
+            rx.next_log_ns = now + duration_ns(LOG_INTERVAL);
         }
     }
-    Ok(counters)
+    Ok(rx.counters())
+}
+
+/// Receives the datagrams already queued on `socket` without blocking, until none is left, a
+/// batch was sent full, or [`DRAIN_MAX_DATAGRAMS`] were read.
+fn drain(
+    socket: &UdpSocket,
+    buf: &mut [u8; RECV_BUFFER_LEN],
+    rx: &mut Receiver,
+    sink: &mut impl Sink,
+) -> Result<(), BridgeError> {
+    socket
+        .set_nonblocking(true)
+        .map_err(BridgeError::NonBlocking)?;
+    let mut result = Ok(());
+    for _ in 0..DRAIN_MAX_DATAGRAMS {
+        match socket.recv_from(buf) {
+            Ok((len, peer)) => match rx.datagram(&buf[..len.min(RECV_BUFFER_LEN)], peer, sink) {
+                Ok(false) => {}
+                Ok(true) => break,
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            },
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+            Err(e) => {
+                rx.socket_error(&e);
+                break;
+            }
+        }
+    }
+    // Back to the blocking receive with its timeout; if that fails the loop would spin.
+    socket
+        .set_nonblocking(false)
+        .map_err(BridgeError::NonBlocking)?;
+    result
 }
 
 #[cfg(test)]
@@ -249,8 +602,11 @@ mod tests {
     use super::*;
     use crate::datagram::{Datagram, encode_datagram};
     use crate::test_support::RemovePrefixFiles;
-    use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, sensors_service};
-    use wec_transport::{TopicSubscriber, open_node};
+    use wec_messages::{
+        FARM_SENSORS_SERVICE, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE,
+        sensors_service,
+    };
+    use wec_transport::{BatchSubscriber, TickGroup, TopicSubscriber, Waitable, open_node};
 
     /// In-process: datagrams over loopback, good and bad, then shutdown from another thread.
     #[test]
@@ -329,5 +685,215 @@ mod tests {
         assert!(got[1].z_m.is_nan());
         assert_eq!(got[2].flags, SENSOR_F_EM_VALID);
         assert_eq!((got[2].wec_id, got[2].sample_time_ns), (7, 3000));
+    }
+
+    fn datagram(wec_id: u32, seq: u64, z_m: f64) -> [u8; 40] {
+        encode_datagram(&Datagram {
+            wec_id,
+            seq,
+            sample_time_ns: seq * 1000,
+            z_m,
+            f_em_n: 1.5,
+        })
+    }
+
+    /// Requests `shutdown` after `ms`, from another thread (the bridge runs on this one).
+    fn stop_after(shutdown: &Shutdown, ms: u64) -> std::thread::JoinHandle<()> {
+        let shutdown = shutdown.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(ms));
+            shutdown.request();
+        })
+    }
+
+    /// In-process: the datagrams queued when the bridge wakes up go out as one farm batch in
+    /// arrival order; a batch that reaches the publisher's size goes out at once and the rest
+    /// starts the next; sequence numbers are checked per WEC; rejects are counted as with one
+    /// WEC.
+    #[test]
+    fn a_wake_up_drains_the_socket_into_one_farm_batch() {
+        let prefix = format!("wecudpfarm{}_", std::process::id());
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "udp_farm_test").unwrap();
+        let sub = BatchSubscriber::<SensorSample>::open(
+            &node,
+            FARM_SENSORS_SERVICE,
+            SENSORS_TICK_SERVICE,
+        )
+        .unwrap();
+        let wecs = WecSet::parse("0,3,7").unwrap();
+        let publisher =
+            BatchPublisher::<SensorSample>::open(&node, FARM_SENSORS_SERVICE, wecs.len()).unwrap();
+        let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE).unwrap();
+        let socket = bind("127.0.0.1:0".parse().unwrap()).unwrap();
+        let addr = socket.local_addr().unwrap();
+
+        // Everything is queued on the socket before the bridge's first receive.
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut bad_magic = datagram(3, 1, 0.1);
+        bad_magic[0] = 0;
+        let queued: [&[u8]; 10] = [
+            &datagram(0, 0, 0.1),
+            &datagram(0, 9, 0.1)[..39],
+            &datagram(3, 0, 0.1),
+            &datagram(99, 0, 0.1), // not served
+            &datagram(7, 0, 0.1),  // the batch is full: sent
+            &datagram(0, 1, 0.1),
+            &datagram(3, 2, 0.1), // WEC 3 lost its seq 1
+            &bad_magic,
+            &datagram(7, 1, f64::NAN), // full again
+            &datagram(0, 2, 0.1),      // the rest, sent when the socket is empty
+        ];
+        for d in queued {
+            tx.send_to(d, addr).unwrap();
+        }
+        let shutdown = Shutdown::new();
+        let stopper = stop_after(&shutdown, 300);
+        let counters = run_udp_wecs(
+            &socket,
+            &wecs,
+            WecsOutput::Farm(&publisher),
+            &tick,
+            Duration::from_millis(1),
+            &shutdown,
+        )
+        .unwrap();
+        stopper.join().unwrap();
+
+        assert!(
+            sub.drain_events().unwrap() >= 1,
+            "the sensors tick was notified"
+        );
+        let mut batches = Vec::new();
+        loop {
+            let mut batch = Vec::new();
+            if sub.recv_each(|s| batch.push(*s)).unwrap().is_none() {
+                break;
+            }
+            batches.push(batch);
+        }
+        let ids: Vec<Vec<(u32, u64)>> = batches
+            .iter()
+            .map(|b| b.iter().map(|s| (s.wec_id, s.seq)).collect())
+            .collect();
+        assert_eq!(
+            ids,
+            [
+                vec![(0, 0), (3, 0), (7, 0)],
+                vec![(0, 1), (3, 2), (7, 1)],
+                vec![(0, 2)]
+            ],
+            "one batch per wake-up, none longer than the WEC count"
+        );
+        let both = SENSOR_Z_VALID | SENSOR_F_EM_VALID;
+        let flags: Vec<u32> = batches.iter().flatten().map(|s| s.flags).collect();
+        assert_eq!(
+            flags,
+            [both, both, both, both, both, SENSOR_F_EM_VALID, both]
+        );
+        assert!(
+            batches[1][2].z_m.is_nan(),
+            "values are published as received"
+        );
+        assert_eq!(batches[1][1].sample_time_ns, 2000);
+        for b in &batches {
+            assert!(b[0].send_time_ns > 0);
+            assert!(b.iter().all(|s| s.send_time_ns == b[0].send_time_ns));
+        }
+        assert!(batches[0][0].send_time_ns <= batches[2][0].send_time_ns);
+
+        assert_eq!((counters.datagrams, counters.published), (10, 7));
+        assert_eq!(
+            (
+                counters.truncated,
+                counters.oversized,
+                counters.bad_magic,
+                counters.wrong_wec
+            ),
+            (1, 0, 1, 1)
+        );
+        assert_eq!((counters.z_invalid, counters.f_em_invalid), (1, 0));
+        // Per WEC: 0,1,2 / 0,2 / 0,1. One stream of all would be full of duplicates.
+        assert_eq!(
+            (
+                counters.seq.gaps,
+                counters.seq.lost,
+                counters.seq.duplicates,
+                counters.seq.late
+            ),
+            (1, 1, 0, 0)
+        );
+        assert_eq!(
+            (counters.wecs, counters.wecs_heard, counters.batches),
+            (3, 3, 3)
+        );
+        let text = counters.to_string();
+        assert!(text.contains("3 of 3 WECs heard; 3 farm batches"), "{text}");
+    }
+
+    /// In-process: `--wec-ids` without `--farm`: each sample on its WEC's own topic, the tick
+    /// after the drain.
+    #[test]
+    fn many_wecs_without_farm_publish_each_on_its_topic() {
+        let prefix = format!("wecudptopics{}_", std::process::id());
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "udp_topics_test").unwrap();
+        let wecs = WecSet::parse("5..7").unwrap();
+        let names: Vec<String> = wecs.ids().iter().map(|&id| sensors_service(id)).collect();
+        // The daemon's way of reading many WECs: their topics, woken by the tick.
+        let ticks = TickGroup::<SensorSample>::open(&node, SENSORS_TICK_SERVICE, &names).unwrap();
+        let publishers: Vec<_> = wecs
+            .ids()
+            .iter()
+            .map(|&id| TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)).unwrap())
+            .collect();
+        let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE).unwrap();
+        let socket = bind("127.0.0.1:0".parse().unwrap()).unwrap();
+        let addr = socket.local_addr().unwrap();
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        for d in [
+            datagram(6, 10, 0.1),
+            datagram(5, 20, 0.1),
+            datagram(7, 0, 0.1), // not served
+            datagram(6, 11, 0.1),
+        ] {
+            tx.send_to(&d, addr).unwrap();
+        }
+        let shutdown = Shutdown::new();
+        let stopper = stop_after(&shutdown, 300);
+        let counters = run_udp_wecs(
+            &socket,
+            &wecs,
+            WecsOutput::Topics(&publishers),
+            &tick,
+            Duration::from_millis(1),
+            &shutdown,
+        )
+        .unwrap();
+        stopper.join().unwrap();
+
+        assert!(
+            ticks.drain_events().unwrap() >= 1,
+            "the sensors tick was notified"
+        );
+        let seqs: Vec<Vec<u64>> = ticks
+            .subscribers()
+            .iter()
+            .map(|sub| {
+                let mut seqs = Vec::new();
+                while let Some(s) = sub.try_recv().unwrap() {
+                    assert_eq!(sensors_service(s.wec_id), sub.service_name());
+                    seqs.push(s.seq);
+                }
+                seqs
+            })
+            .collect();
+        assert_eq!(seqs, [vec![20], vec![10, 11]]);
+        assert_eq!(
+            (counters.published, counters.wrong_wec, counters.batches),
+            (3, 1, 0)
+        );
+        assert_eq!((counters.wecs, counters.wecs_heard), (2, 2));
+        assert_eq!(counters.seq.lost, 0);
     }
 }
