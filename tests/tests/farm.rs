@@ -474,3 +474,115 @@ fn the_plant_sends_farm_batches_and_the_daemon_answers_every_sample() {
     assert_eq!(farm.first_bad(n), None, "(WEC, lost, duplicated)");
     assert_eq!(farm.total(), WECS * n);
 }
+
+/// The bridge's 40-byte datagram (`services/bridge/README.md`), as a box would write it.
+fn datagram(wec: u32, seq: u64, t_ns: u64, z: f64, f: f64) -> Vec<u8> {
+    let mut b = Vec::with_capacity(40);
+    b.extend_from_slice(b"WEC1");
+    b.extend_from_slice(&wec.to_le_bytes());
+    b.extend_from_slice(&seq.to_le_bytes());
+    b.extend_from_slice(&t_ns.to_le_bytes());
+    b.extend_from_slice(&z.to_le_bytes());
+    b.extend_from_slice(&f.to_le_bytes());
+    b
+}
+
+/// The port `wec-bridge udp --listen 127.0.0.1:0` was given by the OS, from its log
+/// (`local=127.0.0.1:PORT`), once it listens.
+fn bridge_address(d: &Deployment, label: &str) -> String {
+    assert!(
+        d.wait_for_log(label, "receiving 40-byte datagrams", LONG),
+        "the bridge does not listen\n{}",
+        d.log(label)
+    );
+    let log = d.stderr(label);
+    let at = log.find("local=").expect("the bridge logs its address") + "local=".len();
+    log[at..]
+        .split_whitespace()
+        .next()
+        .expect("an address after local=")
+        .to_string()
+}
+
+#[test]
+fn the_bridge_sends_farm_batches_of_udp_datagrams_and_the_daemon_answers_every_sample() {
+    const IDS: [u32; 3] = [2, 5, 11];
+    const NOT_SERVED: u32 = 4;
+    const N: u64 = 2000;
+    let mut d = Deployment::new("farmbridge");
+    start_estimator(&mut d, &["--wec-ids", "2,5,11", "--wake", "farm"]);
+    let node = open_node(&d.prefix, "test-farm-bridge-reader").unwrap();
+    let batches = BatchSubscriber::<Estimate>::open(
+        &node,
+        &farm_estimate_service(FilterKind::Ekf),
+        ESTIMATES_TICK_SERVICE,
+    )
+    .unwrap();
+    d.start(
+        "bridge",
+        "wec-bridge",
+        &[
+            "udp",
+            "--listen",
+            "127.0.0.1:0",
+            "--wec-ids",
+            "2,5,11",
+            "--farm",
+            "--period",
+            "0.001",
+        ],
+    );
+    let addr = bridge_address(&d, "bridge");
+    // The acquisition box: every WEC's datagram each millisecond, and one of a WEC the bridge
+    // does not serve.
+    let sender = std::thread::spawn(move || {
+        let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let start = monotonic_ns();
+        for k in 0..N {
+            sleep_until_monotonic_ns(start + k * 1_000_000);
+            for id in IDS.into_iter().chain([NOT_SERVED]) {
+                let z_m = 0.01 * (k as f64 * 0.01 + f64::from(id)).sin();
+                tx.send_to(&datagram(id, k, k * 1_000_000, z_m, -100.0), &addr)
+                    .unwrap();
+            }
+        }
+    });
+    let mut farm = Tally::new(IDS.len(), N as usize + 10);
+    let mut foreign = 0;
+    let waitables = [&batches];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&waitables).unwrap();
+    let shutdown = Shutdown::new();
+    let deadline = Instant::now() + LONG;
+    while Instant::now() < deadline && farm.total() < IDS.len() * N as usize {
+        waiter.wait(&shutdown).unwrap();
+        while batches
+            .recv_each(|e| match IDS.iter().position(|&id| id == e.wec_id) {
+                Some(w) => farm.0[w][e.seq as usize] += 1,
+                None => foreign += 1,
+            })
+            .unwrap()
+            .is_some()
+        {}
+    }
+    sender.join().unwrap();
+    d.stop("bridge", STOP);
+    d.stop("estimator", STOP);
+    let log = d.log("bridge");
+    assert_eq!(
+        farm.first_bad(N as usize),
+        None,
+        "(WEC, lost, duplicated) at the batch reader\n{log}"
+    );
+    assert_eq!(farm.total(), IDS.len() * N as usize, "{log}");
+    assert_eq!(foreign, 0, "no estimate of a WEC nobody serves");
+    let stdout = d.stdout("bridge");
+    for counted in [
+        format!("{} datagrams, {} published", 4 * N, 3 * N),
+        format!("wrong wec {N}"),
+        "sequence: 0 lost in 0 gap(s), 0 late, 0 duplicate(s)".to_string(),
+        "3 of 3 WECs heard".to_string(),
+    ] {
+        assert!(stdout.contains(&counted), "`{counted}` in\n{log}");
+    }
+}
