@@ -530,6 +530,10 @@ fn the_bridge_sends_farm_batches_of_udp_datagrams_and_the_daemon_answers_every_s
             "--farm",
             "--period",
             "0.001",
+            // room for 40 ms of datagrams should the bridge be descheduled (capped by the
+            // kernel's rmem_max: a warning, not an error)
+            "--recv-buffer",
+            "1000000",
         ],
     );
     let addr = bridge_address(&d, "bridge");

@@ -128,6 +128,13 @@ struct UdpArgs {
     #[arg(long)]
     farm: bool,
 
+    /// Ask for a socket receive buffer of this many bytes (SO_RCVBUF), for a farm whose
+    /// datagrams must wait while the bridge is descheduled (the default holds about 200).
+    /// Linux caps it at net.core.rmem_max; the size obtained is logged, with a warning if it
+    /// is less.
+    #[arg(long, value_name = "BYTES", value_parser = clap::value_parser!(u32).range(1..=i64::from(i32::MAX)))]
+    recv_buffer: Option<u32>,
+
     /// Sample period of the acquisition box, seconds (for the rate report, and to log a
     /// silence of 10 periods).
     #[arg(long, value_name = "S", value_parser = cli::positive_seconds)]
@@ -268,7 +275,7 @@ fn run_udp_bridge(args: &UdpArgs) -> Result<(), Failure> {
     // One WEC per bridge: the sensors' tick follows every sample.
     let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?
         .with_tick(&node, SENSORS_TICK_SERVICE)?;
-    let socket = wec_bridge::udp::bind(args.listen)?;
+    let socket = bind(args)?;
     tracing::info!(
         listen = %args.listen,
         local = %local_addr(&socket, args.listen),
@@ -284,6 +291,29 @@ fn run_udp_bridge(args: &UdpArgs) -> Result<(), Failure> {
     tracing::info!("udp bridge stopped: {counters}");
     println!("wec-bridge udp: {counters}");
     Ok(())
+}
+
+/// Binds the socket and sets its receive buffer (`--recv-buffer`); logs the buffer it has.
+fn bind(args: &UdpArgs) -> Result<std::net::UdpSocket, Failure> {
+    let socket = wec_bridge::udp::bind(args.listen)?;
+    let got = match args.recv_buffer {
+        Some(bytes) => {
+            let got = wec_bridge::udp::set_recv_buffer(&socket, bytes)
+                .with_context(|| format!("--recv-buffer {bytes}: setsockopt(SO_RCVBUF)"))?;
+            if got < bytes as usize {
+                tracing::warn!(
+                    requested = bytes,
+                    got,
+                    "receive buffer smaller than asked: the kernel caps it at \
+                     net.core.rmem_max (raise it with sysctl)"
+                );
+            }
+            got
+        }
+        None => wec_bridge::udp::recv_buffer(&socket).unwrap_or(0),
+    };
+    tracing::info!(bytes = got, "socket receive buffer");
+    Ok(socket)
 }
 
 /// The address the socket is bound to (the port the OS chose for `:0`), else the one asked for.
@@ -321,7 +351,7 @@ fn run_udp_many(args: &UdpArgs) -> Result<(), Failure> {
         Some(batches) => (WecsOutput::Farm(batches), FARM_SENSORS_SERVICE.to_string()),
         None => (WecsOutput::Topics(&topics), "wec/{id}/sensors".to_string()),
     };
-    let socket = wec_bridge::udp::bind(args.listen)?;
+    let socket = bind(args)?;
     tracing::info!(
         listen = %args.listen,
         local = %local_addr(&socket, args.listen),

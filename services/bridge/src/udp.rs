@@ -4,6 +4,7 @@
 use std::fmt;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
+use std::os::fd::AsRawFd;
 use std::time::Duration;
 
 use wec_messages::SensorSample;
@@ -122,6 +123,49 @@ pub fn bind(addr: SocketAddr) -> Result<UdpSocket, BridgeError> {
         .set_read_timeout(Some(READ_TIMEOUT))
         .map_err(|source| BridgeError::Bind { addr, source })?;
     Ok(socket)
+}
+
+/// The socket's receive buffer now, bytes (`SO_RCVBUF`: what the kernel reserves, its own
+/// bookkeeping included, so a 40-byte datagram takes several hundred bytes of it).
+pub fn recv_buffer(socket: &UdpSocket) -> std::io::Result<usize> {
+    let mut value: libc::c_int = 0;
+    let mut len = std::mem::size_of::<libc::c_int>() as libc::socklen_t;
+    // SAFETY: the fd is the socket's and open for the borrow; value and len are valid for
+    // writes of the sizes passed.
+    let rc = unsafe {
+        libc::getsockopt(
+            socket.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            (&raw mut value).cast(),
+            &mut len,
+        )
+    };
+    if rc != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(usize::try_from(value).unwrap_or(0))
+}
+
+/// Asks for a receive buffer of `bytes` (`SO_RCVBUF`) and returns what the socket got: Linux
+/// caps the request at `net.core.rmem_max` and doubles it for its bookkeeping.
+pub fn set_recv_buffer(socket: &UdpSocket, bytes: u32) -> std::io::Result<usize> {
+    let value = libc::c_int::try_from(bytes).unwrap_or(libc::c_int::MAX);
+    // SAFETY: the fd is the socket's and open for the borrow; value is a c_int of the size
+    // passed.
+    let rc = unsafe {
+        libc::setsockopt(
+            socket.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            (&raw const value).cast(),
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        )
+    };
+    if rc != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    recv_buffer(socket)
 }
 
 /// Receives datagrams on `socket` and publishes each valid one until shutdown.
@@ -829,6 +873,17 @@ mod tests {
         );
         let text = counters.to_string();
         assert!(text.contains("3 of 3 WECs heard; 3 farm batches"), "{text}");
+    }
+
+    #[test]
+    fn the_receive_buffer_can_be_raised() {
+        let socket = bind("127.0.0.1:0".parse().unwrap()).unwrap();
+        let before = recv_buffer(&socket).unwrap();
+        assert!(before > 0);
+        // Linux doubles the request (bookkeeping); 64 kB is below every rmem_max we know.
+        let got = set_recv_buffer(&socket, 64 * 1024).unwrap();
+        assert!(got >= 64 * 1024, "{got}");
+        assert_eq!(recv_buffer(&socket).unwrap(), got);
     }
 
     /// In-process: `--wec-ids` without `--farm`: each sample on its WEC's own topic, the tick
