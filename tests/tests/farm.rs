@@ -4,7 +4,9 @@
 //! tick alone, and a client of one WEC still listens on its own topic. A publisher that sends no
 //! tick is served with `--wake per-topic`. With `--topic-events off` a client of one WEC
 //! follows the estimates' tick instead. With `--wake farm` the samples come as one batch per
-//! period on `wec/farm/sensors` and the estimates go out as batches too.
+//! period on `wec/farm/sensors` and the estimates go out as batches too. `wec-bridge udp
+//! --wec-ids` takes several WECs' datagrams over UDP to such a daemon, as farm batches
+//! (`--farm`) or on each WEC's topic with one tick per wake-up.
 //!
 //! Nothing is timed: the tests count estimates per WEC and sequence number.
 
@@ -504,11 +506,66 @@ fn bridge_address(d: &Deployment, label: &str) -> String {
         .to_string()
 }
 
+/// The WECs of the bridge tests, and one the bridge does not serve.
+const BRIDGE_IDS: [u32; 3] = [2, 5, 11];
+const NOT_SERVED: u32 = 4;
+const BRIDGE_N: u64 = 2000;
+
+/// Starts `wec-bridge udp --wec-ids 2,5,11` with `extra` and, on a thread, the acquisition box:
+/// each millisecond a datagram of every WEC and one of a WEC the bridge does not serve.
+fn start_bridge_and_box(d: &mut Deployment, extra: &[&str]) -> std::thread::JoinHandle<()> {
+    let mut args = vec!["udp", "--listen", "127.0.0.1:0", "--wec-ids", "2,5,11"];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&[
+        "--period",
+        "0.001",
+        // room for 40 ms of datagrams should the bridge be descheduled (capped by the
+        // kernel's rmem_max: a warning, not an error)
+        "--recv-buffer",
+        "1000000",
+    ]);
+    d.start("bridge", "wec-bridge", &args);
+    let addr = bridge_address(d, "bridge");
+    std::thread::spawn(move || {
+        let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let start = monotonic_ns();
+        for k in 0..BRIDGE_N {
+            sleep_until_monotonic_ns(start + k * 1_000_000);
+            for id in BRIDGE_IDS.into_iter().chain([NOT_SERVED]) {
+                let z_m = 0.01 * (k as f64 * 0.01 + f64::from(id)).sin();
+                tx.send_to(&datagram(id, k, k * 1_000_000, z_m, -100.0), &addr)
+                    .unwrap();
+            }
+        }
+    })
+}
+
+/// Stops the bridge and the daemon and checks the bridge's counters: every datagram of a WEC
+/// served published once, the others counted, no sequence trouble.
+fn stop_and_check_bridge(d: &mut Deployment, farm: bool) {
+    d.stop("bridge", STOP);
+    d.stop("estimator", STOP);
+    let log = d.log("bridge");
+    let stdout = d.stdout("bridge");
+    let n = BRIDGE_N;
+    let mut expected = vec![
+        format!("{} datagrams, {} published", 4 * n, 3 * n),
+        format!("wrong wec {n}"),
+        "sequence: 0 lost in 0 gap(s), 0 late, 0 duplicate(s)".to_string(),
+        "3 of 3 WECs heard".to_string(),
+    ];
+    if farm {
+        expected.push("farm batches".to_string());
+    }
+    for counted in expected {
+        assert!(stdout.contains(&counted), "`{counted}` in\n{log}");
+    }
+    assert_eq!(stdout.contains("farm batches"), farm, "{log}");
+}
+
 #[test]
 fn the_bridge_sends_farm_batches_of_udp_datagrams_and_the_daemon_answers_every_sample() {
-    const IDS: [u32; 3] = [2, 5, 11];
-    const NOT_SERVED: u32 = 4;
-    const N: u64 = 2000;
+    let n = BRIDGE_N as usize;
     let mut d = Deployment::new("farmbridge");
     start_estimator(&mut d, &["--wec-ids", "2,5,11", "--wake", "farm"]);
     let node = open_node(&d.prefix, "test-farm-bridge-reader").unwrap();
@@ -518,50 +575,18 @@ fn the_bridge_sends_farm_batches_of_udp_datagrams_and_the_daemon_answers_every_s
         ESTIMATES_TICK_SERVICE,
     )
     .unwrap();
-    d.start(
-        "bridge",
-        "wec-bridge",
-        &[
-            "udp",
-            "--listen",
-            "127.0.0.1:0",
-            "--wec-ids",
-            "2,5,11",
-            "--farm",
-            "--period",
-            "0.001",
-            // room for 40 ms of datagrams should the bridge be descheduled (capped by the
-            // kernel's rmem_max: a warning, not an error)
-            "--recv-buffer",
-            "1000000",
-        ],
-    );
-    let addr = bridge_address(&d, "bridge");
-    // The acquisition box: every WEC's datagram each millisecond, and one of a WEC the bridge
-    // does not serve.
-    let sender = std::thread::spawn(move || {
-        let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        let start = monotonic_ns();
-        for k in 0..N {
-            sleep_until_monotonic_ns(start + k * 1_000_000);
-            for id in IDS.into_iter().chain([NOT_SERVED]) {
-                let z_m = 0.01 * (k as f64 * 0.01 + f64::from(id)).sin();
-                tx.send_to(&datagram(id, k, k * 1_000_000, z_m, -100.0), &addr)
-                    .unwrap();
-            }
-        }
-    });
-    let mut farm = Tally::new(IDS.len(), N as usize + 10);
+    let sender = start_bridge_and_box(&mut d, &["--farm"]);
+    let mut farm = Tally::new(BRIDGE_IDS.len(), n + 10);
     let mut foreign = 0;
     let waitables = [&batches];
     let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
     let mut waiter = waiter.attach(&waitables).unwrap();
     let shutdown = Shutdown::new();
     let deadline = Instant::now() + LONG;
-    while Instant::now() < deadline && farm.total() < IDS.len() * N as usize {
+    while Instant::now() < deadline && farm.total() < BRIDGE_IDS.len() * n {
         waiter.wait(&shutdown).unwrap();
         while batches
-            .recv_each(|e| match IDS.iter().position(|&id| id == e.wec_id) {
+            .recv_each(|e| match BRIDGE_IDS.iter().position(|&id| id == e.wec_id) {
                 Some(w) => farm.0[w][e.seq as usize] += 1,
                 None => foreign += 1,
             })
@@ -570,23 +595,55 @@ fn the_bridge_sends_farm_batches_of_udp_datagrams_and_the_daemon_answers_every_s
         {}
     }
     sender.join().unwrap();
-    d.stop("bridge", STOP);
-    d.stop("estimator", STOP);
-    let log = d.log("bridge");
     assert_eq!(
-        farm.first_bad(N as usize),
+        farm.first_bad(n),
         None,
-        "(WEC, lost, duplicated) at the batch reader\n{log}"
+        "(WEC, lost, duplicated) at the batch reader\n{}",
+        d.log("bridge")
     );
-    assert_eq!(farm.total(), IDS.len() * N as usize, "{log}");
+    assert_eq!(farm.total(), BRIDGE_IDS.len() * n);
     assert_eq!(foreign, 0, "no estimate of a WEC nobody serves");
-    let stdout = d.stdout("bridge");
-    for counted in [
-        format!("{} datagrams, {} published", 4 * N, 3 * N),
-        format!("wrong wec {N}"),
-        "sequence: 0 lost in 0 gap(s), 0 late, 0 duplicate(s)".to_string(),
-        "3 of 3 WECs heard".to_string(),
-    ] {
-        assert!(stdout.contains(&counted), "`{counted}` in\n{log}");
+    stop_and_check_bridge(&mut d, true);
+}
+
+#[test]
+fn the_bridge_of_many_wecs_without_farm_feeds_a_tick_daemon_on_each_wecs_topic() {
+    let n = BRIDGE_N as usize;
+    let mut d = Deployment::new("tickbridge");
+    // the default wake mode: the daemon follows wec/tick/sensors and reads wec/{id}/sensors
+    start_estimator(&mut d, &["--wec-ids", "2,5,11"]);
+    let node = open_node(&d.prefix, "test-tick-bridge-reader").unwrap();
+    let names: Vec<String> = BRIDGE_IDS
+        .iter()
+        .map(|&id| estimate_service(id, FilterKind::Ekf))
+        .collect();
+    let group = TickGroup::<Estimate>::open(&node, ESTIMATES_TICK_SERVICE, &names).unwrap();
+    let sender = start_bridge_and_box(&mut d, &[]);
+    let mut tally = Tally::new(BRIDGE_IDS.len(), n + 10);
+    let groups = [&group];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&groups).unwrap();
+    let shutdown = Shutdown::new();
+    let deadline = Instant::now() + LONG;
+    while Instant::now() < deadline && tally.total() < BRIDGE_IDS.len() * n {
+        waiter.wait(&shutdown).unwrap();
+        for (w, sub) in group.subscribers().iter().enumerate() {
+            while let Some(e) = sub.try_recv().unwrap() {
+                assert_eq!(
+                    e.wec_id, BRIDGE_IDS[w],
+                    "an estimate on another WEC's topic"
+                );
+                tally.0[w][e.seq as usize] += 1;
+            }
+        }
     }
+    sender.join().unwrap();
+    assert_eq!(
+        tally.first_bad(n),
+        None,
+        "(WEC, lost, duplicated)\n{}",
+        d.log("bridge")
+    );
+    assert_eq!(tally.total(), BRIDGE_IDS.len() * n);
+    stop_and_check_bridge(&mut d, false);
 }
