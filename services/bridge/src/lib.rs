@@ -6,7 +6,11 @@
 //! does, so the estimator cannot tell them apart:
 //!
 //! * [`udp`]: `wec-bridge udp` receives one datagram per sample from a data-acquisition box;
-//!   the wire format is in [`datagram`] ([`encode_datagram`], [`decode_datagram`]);
+//!   the wire format is in [`datagram`] ([`encode_datagram`], [`decode_datagram`]). One WEC
+//!   ([`run_udp`]), or many ([`run_udp_wecs`], a [`WecSet`]): then each wake-up's queued
+//!   datagrams go out as one farm batch on
+//!   [`FARM_SENSORS_SERVICE`](wec_messages::FARM_SENSORS_SERVICE) (or on each WEC's topic)
+//!   followed by one sensors tick;
 //! * [`replay`](mod@replay): `wec-bridge csv` replays a sensors CSV (the recorder's or `wec-sim record`'s
 //!   format, read with [`wec_formats::SensorsCsvReader`]) at the file's pace or as fast as
 //!   the subscribers can take it.

@@ -1,5 +1,6 @@
 //! `wec-bridge udp`: one datagram per sample from a data-acquisition box, published as a
-//! [`SensorSample`].
+//! [`SensorSample`]: for one WEC ([`run_udp`]), or for many ([`run_udp_wecs`]: the datagrams
+//! queued at each wake-up drained into one farm batch, or onto each WEC's topic, and one tick).
 
 use std::fmt;
 use std::io::ErrorKind;
