@@ -6,7 +6,11 @@
 //! does, so the estimator cannot tell them apart:
 //!
 //! * [`udp`]: `wec-bridge udp` receives one datagram per sample from a data-acquisition box;
-//!   the wire format is in [`datagram`] ([`encode_datagram`], [`decode_datagram`]);
+//!   the wire format is in [`datagram`] ([`encode_datagram`], [`decode_datagram`]). One WEC
+//!   ([`run_udp`]), or many ([`run_udp_wecs`], a [`WecSet`]): then each wake-up's queued
+//!   datagrams go out as one farm batch on
+//!   [`FARM_SENSORS_SERVICE`](wec_messages::FARM_SENSORS_SERVICE) (or on each WEC's topic)
+//!   followed by one sensors tick;
 //! * [`replay`](mod@replay): `wec-bridge csv` replays a sensors CSV (the recorder's or `wec-sim record`'s
 //!   format, read with [`wec_formats::SensorsCsvReader`]) at the file's pace or as fast as
 //!   the subscribers can take it.
@@ -47,6 +51,7 @@ use wec_transport::{TopicPublisher, monotonic_ns};
 pub mod datagram;
 pub mod replay;
 pub mod udp;
+pub mod wecs;
 
 pub use datagram::{
     DATAGRAM_LEN, Datagram, DatagramError, MAGIC, decode_datagram, encode_datagram,
@@ -55,7 +60,8 @@ pub use replay::{
     Pace, ReplayConfig, ReplaySummary, SubscriberWait, replay, sleep_until_or_shutdown,
     wait_for_subscribers,
 };
-pub use udp::{UdpConfig, UdpCounters, run_udp};
+pub use udp::{UdpConfig, UdpCounters, WecsOutput, run_udp, run_udp_wecs};
+pub use wecs::{MAX_FARM_WECS, WecSet, WecSetError};
 
 /// The `SensorSample::flags` of a measurement: `SENSOR_Z_VALID` if `z_m` is finite,
 /// `SENSOR_F_EM_VALID` if `f_em_n` is finite.
@@ -112,6 +118,13 @@ pub enum BridgeError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The UDP socket could not be switched between blocking and non-blocking receives (the
+    /// drain of a bridge of many WECs).
+    #[error("UDP socket: switching non-blocking mode: {0}")]
+    NonBlocking(std::io::Error),
+    /// The outputs do not match the WECs served (a caller's mistake).
+    #[error("bridge setup: {0}")]
+    Setup(String),
 }
 
 /// What the in-process tests of [`replay`](mod@replay) and [`udp`] share.
