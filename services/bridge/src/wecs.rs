@@ -7,52 +7,7 @@
 
 use std::fmt;
 
-/// Most WECs one bridge serves. The farm batch publisher sizes its shared memory once for the
-/// whole set: `max_subscribers x (queue + borrowed)` batches of this many 48-byte samples
-/// (`wec_transport::BATCH_QOS`: 4 x 258 batches, about 495 MB of virtual memory at 10,000
-/// WECs, touched only as used); the estimator names topics for ids up to 9,999.
-pub const MAX_FARM_WECS: usize = 10_000;
-
-/// Why a `--wec-ids` value was refused.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum WecSetError {
-    /// Nothing, `..0`, or a range whose end is not above its start.
-    #[error("`{text}` is an empty set of WECs: give a list like `0,3,7` or a range like `0..100`")]
-    Empty {
-        /// The value given.
-        text: String,
-    },
-    /// An id that is not a number in `0 ..= 4294967295`, or a malformed range.
-    #[error(
-        "`{text}`: `{item}` is not a WEC id (a number from 0 to 4294967295); give a list like \
-         `0,3,7` or a range like `0..100`"
-    )]
-    Malformed {
-        /// The value given.
-        text: String,
-        /// The part that does not parse.
-        item: String,
-    },
-    /// The same id twice.
-    #[error("`{text}`: WEC {id} is listed twice")]
-    Duplicate {
-        /// The value given.
-        text: String,
-        /// The id.
-        id: u32,
-    },
-    /// More ids than one batch holds.
-    #[error(
-        "`{text}` has {count} WECs, more than the {MAX_FARM_WECS} one bridge serves (the farm \
-         batch is sized for the whole set at start): split the farm over several bridges"
-    )]
-    TooMany {
-        /// The value given.
-        text: String,
-        /// How many ids it has (or would have).
-        count: u64,
-    },
-}
+pub use wec_process::cli::{MAX_WEC_IDS as MAX_FARM_WECS, WecIdsError as WecSetError};
 
 /// A non-empty set of distinct WEC ids, with the index of each in the order given (list) or
 /// ascending (range). [`index_of`](Self::index_of) allocates nothing.
@@ -67,59 +22,10 @@ pub struct WecSet {
 }
 
 impl WecSet {
-    /// Parses a list (`0,3,7`), a range (`0..100`) or a count (`..100`); spaces around the
-    /// parts are ignored.
+    /// Parses a list (`0,3,7`), a range (`0..100`) or a count (`..100`), as every
+    /// `--wec-ids` is ([`wec_process::cli::parse_wec_ids`]).
     pub fn parse(text: &str) -> Result<Self, WecSetError> {
-        let malformed = |item: &str| WecSetError::Malformed {
-            text: text.to_owned(),
-            item: item.trim().to_owned(),
-        };
-        let trimmed = text.trim();
-        if trimmed.is_empty() {
-            return Err(WecSetError::Empty {
-                text: text.to_owned(),
-            });
-        }
-        let id = |s: &str| s.trim().parse::<u32>().map_err(|_| malformed(s));
-        if let Some((start, end)) = trimmed.split_once("..") {
-            let start = if start.trim().is_empty() {
-                0
-            } else {
-                id(start)?
-            };
-            let end = id(end)?;
-            let count = u64::from(end.saturating_sub(start));
-            if count == 0 {
-                return Err(WecSetError::Empty {
-                    text: text.to_owned(),
-                });
-            }
-            if count > MAX_FARM_WECS as u64 {
-                return Err(WecSetError::TooMany {
-                    text: text.to_owned(),
-                    count,
-                });
-            }
-            return Ok(Self::from_ids((start..end).collect()));
-        }
-        let mut ids = Vec::new();
-        for item in trimmed.split(',') {
-            ids.push(id(item)?);
-            if ids.len() > MAX_FARM_WECS {
-                return Err(WecSetError::TooMany {
-                    text: text.to_owned(),
-                    count: trimmed.split(',').count() as u64,
-                });
-            }
-        }
-        let set = Self::from_ids(ids);
-        if let Some(w) = set.sorted.windows(2).find(|w| w[0].0 == w[1].0) {
-            return Err(WecSetError::Duplicate {
-                text: text.to_owned(),
-                id: w[0].0,
-            });
-        }
-        Ok(set)
+        wec_process::cli::parse_wec_ids(text).map(Self::from_ids)
     }
 
     fn from_ids(ids: Vec<u32>) -> Self {
@@ -230,54 +136,13 @@ mod tests {
     }
 
     #[test]
-    fn bad_sets_are_refused_with_what_is_wrong() {
-        for empty in ["", "  ", "..0", "5..5", "9..3"] {
-            assert!(
-                matches!(WecSet::parse(empty), Err(WecSetError::Empty { .. })),
-                "{empty:?}"
-            );
-        }
-        for (bad, item) in [
-            ("1,,2", ""),
-            ("1,x", "x"),
-            ("-1", "-1"),
-            ("0..", ""),
-            ("a..4", "a"),
-            ("0..4..6", "4..6"),
-            ("4294967296", "4294967296"),
-            ("1.5", "1.5"),
-        ] {
-            match WecSet::parse(bad) {
-                Err(WecSetError::Malformed { item: found, .. }) => {
-                    assert_eq!(found, item, "{bad:?}")
-                }
-                other => panic!("{bad:?}: {other:?}"),
-            }
-        }
-        assert_eq!(
-            WecSet::parse("1,2,1"),
-            Err(WecSetError::Duplicate {
-                text: "1,2,1".into(),
-                id: 1
-            })
-        );
-        let e = WecSet::parse("0..4000000000").unwrap_err();
-        assert!(
-            matches!(
-                e,
-                WecSetError::TooMany {
-                    count: 4_000_000_000,
-                    ..
-                }
-            ),
-            "{e:?}"
-        );
-        assert!(e.to_string().contains("10000"), "{e}");
-        assert!(WecSet::parse("..10000").is_ok());
-        assert!(WecSet::parse("..10001").is_err());
-        let many: Vec<String> = (0..=MAX_FARM_WECS).map(|i| (i * 2).to_string()).collect();
+    fn bad_sets_are_refused_by_the_shared_parser() {
         assert!(matches!(
-            WecSet::parse(&many.join(",")),
+            WecSet::parse("1,2,1"),
+            Err(WecSetError::Duplicate { id: 1, .. })
+        ));
+        assert!(matches!(
+            WecSet::parse("..10001"),
             Err(WecSetError::TooMany { .. })
         ));
     }

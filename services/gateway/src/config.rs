@@ -436,13 +436,17 @@ impl GatewayConfig {
                 }
             }
         }
-        let wec_ids =
-            match &cli.wec_ids {
-                None => None,
-                Some(text) => Some(wec_process::cli::parse_wec_ids(text).map_err(|rule| {
-                    invalid(cl, "--wec-ids".into(), format!("\"{text}\""), &rule)
-                })?),
-            };
+        let wec_ids = match &cli.wec_ids {
+            None => None,
+            Some(text) => Some(wec_process::cli::parse_wec_ids(text).map_err(|e| {
+                invalid(
+                    cl,
+                    "--wec-ids".into(),
+                    format!("\"{text}\""),
+                    &e.to_string(),
+                )
+            })?),
+        };
         wec_transport::iceoryx_config(&cli.prefix).map_err(|e| {
             invalid(
                 cl,

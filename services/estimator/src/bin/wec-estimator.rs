@@ -136,11 +136,11 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
     let mut estimator = EstimatorConfig::load_or_default(args.estimator_config.as_deref())?;
     let cli = wec_config::Origin::Builtin("command line");
     if let Some(ids) = &args.wec_ids {
-        estimator.daemon.wecs = cli::parse_wec_ids(ids).map_err(|rule| ConfigError::Invalid {
+        estimator.daemon.wecs = cli::parse_wec_ids(ids).map_err(|e| ConfigError::Invalid {
             origin: cli.clone(),
             key: "--wec-ids".into(),
             value: ids.clone(),
-            rule,
+            rule: e.to_string(),
         })?;
     }
     if let Some(f) = args.filter {

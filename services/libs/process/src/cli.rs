@@ -132,17 +132,109 @@ pub fn warn_renamed_flags(renamed: &[(&str, &str)]) {
     }
 }
 
-/// The WEC ids of a `--wec-ids` flag: a list (`0,1,5`) or a count (`..N`, ids 0..N-1); the
-/// error is the rule broken, for the caller to name the flag and the value.
-pub fn parse_wec_ids(text: &str) -> Result<Vec<u32>, String> {
-    let rule = || "must be a list of WEC ids like `0,1,5` or a count like `..10`".to_string();
-    if let Some(n) = text.strip_prefix("..") {
-        let n: u32 = n.trim().parse().map_err(|_| rule())?;
-        return Ok((0..n).collect());
+/// Most WECs one `--wec-ids` names. A process sizes its memory for its whole set at start (a
+/// farm batch publisher, `wec_transport::BATCH_QOS`: 4 x 258 batches of 48-byte samples, about
+/// 495 MB of virtual memory at 10,000 WECs, touched only as used); the estimator names topics
+/// for ids up to 9,999.
+pub const MAX_WEC_IDS: usize = 10_000;
+
+/// Why a `--wec-ids` value was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum WecIdsError {
+    /// Nothing, `..0`, or a range whose end is not above its start.
+    #[error("`{text}` is an empty set of WECs: give a list like `0,3,7` or a range like `0..100`")]
+    Empty {
+        /// The value given.
+        text: String,
+    },
+    /// An id that is not a number in `0 ..= 4294967295`, or a malformed range.
+    #[error(
+        "`{text}`: `{item}` is not a WEC id (a number from 0 to 4294967295); give a list like \
+         `0,3,7` or a range like `0..100`"
+    )]
+    Malformed {
+        /// The value given.
+        text: String,
+        /// The part that does not parse.
+        item: String,
+    },
+    /// The same id twice.
+    #[error("`{text}`: WEC {id} is listed twice")]
+    Duplicate {
+        /// The value given.
+        text: String,
+        /// The id.
+        id: u32,
+    },
+    /// More ids than one process serves.
+    #[error(
+        "`{text}` has {count} WECs, more than the {MAX_WEC_IDS} one process serves (it sizes \
+         its memory for the whole set at start): split the farm over several processes"
+    )]
+    TooMany {
+        /// The value given.
+        text: String,
+        /// How many ids it has (or would have).
+        count: u64,
+    },
+}
+
+/// The WEC ids of a `--wec-ids` flag, in the order given: a list (`0,3,7`), a range (`0..100`:
+/// ids 0 to 99) or a count (`..100`, the same); spaces around the parts are ignored. Not
+/// empty, no id twice, at most [`MAX_WEC_IDS`]; a range is checked before any id is made, so
+/// `0..4000000000` is an error, not 16 GB of memory.
+pub fn parse_wec_ids(text: &str) -> Result<Vec<u32>, WecIdsError> {
+    let malformed = |item: &str| WecIdsError::Malformed {
+        text: text.to_owned(),
+        item: item.trim().to_owned(),
+    };
+    let trimmed = text.trim();
+    if trimmed.is_empty() {
+        return Err(WecIdsError::Empty {
+            text: text.to_owned(),
+        });
     }
-    text.split(',')
-        .map(|s| s.trim().parse::<u32>().map_err(|_| rule()))
-        .collect()
+    let id = |s: &str| s.trim().parse::<u32>().map_err(|_| malformed(s));
+    if let Some((start, end)) = trimmed.split_once("..") {
+        let start = if start.trim().is_empty() {
+            0
+        } else {
+            id(start)?
+        };
+        let end = id(end)?;
+        let count = u64::from(end.saturating_sub(start));
+        if count == 0 {
+            return Err(WecIdsError::Empty {
+                text: text.to_owned(),
+            });
+        }
+        if count > MAX_WEC_IDS as u64 {
+            return Err(WecIdsError::TooMany {
+                text: text.to_owned(),
+                count,
+            });
+        }
+        return Ok((start..end).collect());
+    }
+    let mut ids = Vec::new();
+    for item in trimmed.split(',') {
+        ids.push(id(item)?);
+        if ids.len() > MAX_WEC_IDS {
+            return Err(WecIdsError::TooMany {
+                text: text.to_owned(),
+                count: trimmed.split(',').count() as u64,
+            });
+        }
+    }
+    let mut sorted = ids.clone();
+    sorted.sort_unstable();
+    if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(WecIdsError::Duplicate {
+            text: text.to_owned(),
+            id: w[0],
+        });
+    }
+    Ok(ids)
 }
 
 #[cfg(test)]
@@ -183,11 +275,59 @@ mod tests {
     }
 
     #[test]
-    fn wec_ids_are_a_list_or_a_count() {
+    fn wec_ids_are_a_list_a_range_or_a_count() {
         assert_eq!(parse_wec_ids("0, 1,5"), Ok(vec![0, 1, 5]));
         assert_eq!(parse_wec_ids("..3"), Ok(vec![0, 1, 2]));
-        assert!(parse_wec_ids("..x").unwrap_err().contains("`..10`"));
-        assert!(parse_wec_ids("1,,2").is_err());
-        assert!(parse_wec_ids("-1").is_err());
+        assert_eq!(parse_wec_ids("5..8"), Ok(vec![5, 6, 7]));
+        for empty in ["", "  ", "..0", "5..5", "9..3"] {
+            assert!(
+                matches!(parse_wec_ids(empty), Err(WecIdsError::Empty { .. })),
+                "{empty:?}"
+            );
+        }
+        for (bad, item) in [
+            ("1,,2", ""),
+            ("1,x", "x"),
+            ("-1", "-1"),
+            ("..x", "x"),
+            ("0..", ""),
+            ("a..4", "a"),
+            ("0..4..6", "4..6"),
+            ("4294967296", "4294967296"),
+            ("1.5", "1.5"),
+        ] {
+            match parse_wec_ids(bad) {
+                Err(WecIdsError::Malformed { item: found, .. }) => {
+                    assert_eq!(found, item, "{bad:?}")
+                }
+                other => panic!("{bad:?}: {other:?}"),
+            }
+        }
+        assert_eq!(
+            parse_wec_ids("1,2,1"),
+            Err(WecIdsError::Duplicate {
+                text: "1,2,1".into(),
+                id: 1
+            })
+        );
+        let e = parse_wec_ids("..4000000000").unwrap_err();
+        assert!(
+            matches!(
+                e,
+                WecIdsError::TooMany {
+                    count: 4_000_000_000,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("10000"), "{e}");
+        assert!(parse_wec_ids("..10000").is_ok());
+        assert!(parse_wec_ids("..10001").is_err());
+        let many: Vec<String> = (0..=MAX_WEC_IDS).map(|i| (i * 2).to_string()).collect();
+        assert!(matches!(
+            parse_wec_ids(&many.join(",")),
+            Err(WecIdsError::TooMany { .. })
+        ));
     }
 }
