@@ -4,6 +4,9 @@
   the deployment; ``deployment.estimates(wec=0, filter="ekf", timeout=None)`` and
   ``deployment.status(...)`` iterate estimates and heartbeats, ``deployment.sensor_publisher(wec)``
   publishes sensor samples, ``deployment.collect_estimates(n)`` returns a numpy array.
+* Wave farms (``wec-estimator --wake farm``): ``deployment.farm_estimates(filter="ekf")``
+  iterates the estimate batches (one ``ESTIMATE_DTYPE`` array per batch, a row per WEC),
+  ``deployment.farm_sensor_publisher(wecs=[...])`` publishes sensor batches.
 * :mod:`wec_client.messages`: the payloads (ctypes), type names, flags, service names, QoS.
 * :mod:`wec_client.arrays`: numpy structured dtypes with the C layout (``ESTIMATE_DTYPE``).
 * :mod:`wec_client.formats`: the estimates CSV exactly as ``wec-record`` writes it.
@@ -28,6 +31,8 @@ from .arrays import (
 from .deployment import (
     WAIT_SLICE_S,
     Deployment,
+    FarmSensorPublisher,
+    FarmStream,
     SensorPublisher,
     ServiceOpenError,
     Stream,
@@ -53,6 +58,8 @@ __all__ = [
     "Deployment",
     "Stream",
     "SensorPublisher",
+    "FarmStream",
+    "FarmSensorPublisher",
     "WecClientError",
     "ServiceOpenError",
     "WecTimeoutError",

@@ -14,6 +14,7 @@ the estimator.
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import importlib.metadata
 import math
@@ -21,17 +22,24 @@ import time
 import warnings
 import weakref
 from types import TracebackType
-from typing import Any, Dict, Generic, Iterator, List, Optional, Type, TypeVar, Union
+from typing import Any, Deque, Dict, Generic, Iterator, List, Optional, Sequence, Type, TypeVar, Union
 
 import iceoryx2 as iox2
 import numpy as np
 
-from .arrays import DTYPES
+from .arrays import DTYPES, SENSOR_SAMPLE_DTYPE
 from .messages import (
+    BATCH_QOS,
     DEFAULT_PREFIX,
+    ESTIMATES_TICK_SERVICE,
+    FARM_SENSORS_SERVICE,
     HEARTBEAT_QOS,
     ICEORYX2_VERSION,
+    SENSOR_F_EM_VALID,
+    SENSOR_Z_VALID,
+    SENSORS_TICK_SERVICE,
     STREAM_QOS,
+    TICK_QOS,
     Estimate,
     EstimatorStatus,
     ExcitationForecast,
@@ -40,6 +48,7 @@ from .messages import (
     check_prefix,
     check_wec_id,
     estimate_service,
+    farm_estimate_service,
     forecast_service,
     sensor_flags,
     sensors_service,
@@ -57,6 +66,8 @@ __all__ = [
     "Deployment",
     "Stream",
     "SensorPublisher",
+    "FarmStream",
+    "FarmSensorPublisher",
 ]
 
 #: The longest single sleep in iceoryx2 (seconds): bounds the reaction to Ctrl-C, to a signal
@@ -204,7 +215,9 @@ class Deployment:
                 self._node.try_cleanup_dead_nodes()
             except Exception as e:  # not fatal: only stale resources of crashed processes stay
                 warnings.warn(f"cannot clean up dead iceoryx2 nodes of {prefix!r}: {e}", RuntimeWarning)
-        self._ports: "weakref.WeakSet[Union[Stream[Any], SensorPublisher]]" = weakref.WeakSet()
+        self._ports: "weakref.WeakSet[Union[Stream[Any], SensorPublisher, FarmStream, FarmSensorPublisher]]" = (
+            weakref.WeakSet()
+        )
 
     # -- lifecycle -------------------------------------------------------------------------
 
@@ -304,6 +317,45 @@ class Deployment:
         or a bridge does, from Python. See :class:`SensorPublisher`."""
         return SensorPublisher(self, wec)
 
+    def farm_estimates(self, filter: str = "ekf", timeout: Optional[float] = None) -> "FarmStream":
+        """Subscribes to the estimate batches of a farm daemon (``wec-estimator --wake farm``),
+        ``wec/farm/estimate/{filter}``, and returns the stream: iterate it for one numpy array of
+        ``ESTIMATE_DTYPE`` per batch (one row per WEC of the sensor batch it answers, in that
+        batch's order; copied out of shared memory, the sample released at once). It sleeps on
+        the estimates tick ``wec/tick/estimates`` and drains every queued batch after each
+        wake-up. ``timeout`` (seconds, ``None``: forever) is the longest wait for the next
+        batch; then :class:`WecTimeoutError`. See :class:`FarmStream`.
+
+        ``filter`` is ``"ekf"`` or ``"kf"``; anything else raises ``ValueError``."""
+        service = farm_estimate_service(filter)
+        hint = (
+            f"is a wec-estimator running with --prefix {self.prefix} --wake farm and the {filter} "
+            f"filter (--filter {filter} or both), and is a farm publisher (wec-sim run --farm, "
+            f"wec-soak publish --farm, a FarmSensorPublisher) sending on {FARM_SENSORS_SERVICE}?"
+        )
+        return FarmStream(self, Estimate, service, ESTIMATES_TICK_SERVICE, timeout, "estimate batch", hint)
+
+    def farm_sensors(self, timeout: Optional[float] = None) -> "FarmStream":
+        """Subscribes to the farm's sensor batches ``wec/farm/sensors`` (what ``wec-sim run
+        --farm``, ``wec-soak publish --farm`` or a :class:`FarmSensorPublisher` send; the daemon
+        with ``--wake farm`` reads them); like :meth:`farm_estimates`, one array of
+        ``SENSOR_SAMPLE_DTYPE`` per batch, following the sensors tick ``wec/tick/sensors``."""
+        hint = (
+            f"is a farm publisher (wec-sim run --farm, wec-soak publish --farm, a "
+            f"FarmSensorPublisher) running with --prefix {self.prefix}?"
+        )
+        return FarmStream(
+            self, SensorSample, FARM_SENSORS_SERVICE, SENSORS_TICK_SERVICE, timeout, "sensor batch", hint
+        )
+
+    def farm_sensor_publisher(self, wecs: Sequence[int]) -> "FarmSensorPublisher":
+        """A publisher of sensor batches on ``wec/farm/sensors`` for the WECs ``wecs`` (one
+        element per WEC and period, in this order), notifying ``wec/tick/sensors`` after each:
+        what a bridge of a farm does, for a daemon with ``--wake farm``. See
+        :class:`FarmSensorPublisher`. Raises ``ValueError`` for an empty list, a duplicate or
+        an id outside u32."""
+        return FarmSensorPublisher(self, wecs)
+
     def collect_estimates(
         self, n: int, wec: int = 0, filter: str = "ekf", timeout: Optional[float] = 10.0
     ) -> np.ndarray:
@@ -351,6 +403,47 @@ class Deployment:
         except Exception as e:
             raise self._open_error(service, step, payload, e) from e
         return pubsub, event
+
+    def _open_batch(self, payload: Type[ctypes.Structure], service: str) -> Any:
+        """Batch service ``service`` (publish-subscribe of a slice of ``payload``, no event
+        service), open_or_create with ``BATCH_QOS``, as wec-transport's ``open_batch_service``."""
+        node = self._require_open()
+        qos = BATCH_QOS
+        try:
+            return (
+                node.service_builder(iox2.ServiceName.new(service))
+                .publish_subscribe(iox2.Slice[payload])
+                .max_publishers(qos["max_publishers"])
+                .max_subscribers(qos["max_subscribers"])
+                .max_nodes(qos["max_nodes"])
+                .subscriber_max_buffer_size(qos["subscriber_max_buffer_size"])
+                .subscriber_max_borrowed_samples(qos["subscriber_max_borrowed_samples"])
+                .history_size(qos["history_size"])
+                .enable_safe_overflow(qos["enable_safe_overflow"])
+                .open_or_create()
+            )
+        except Exception as e:
+            raise self._open_error(service, "batch service", payload, e) from e
+
+    def _open_tick(self, service: str) -> Any:
+        """Tick event service ``service``, open_or_create with ``TICK_QOS`` (wec-transport's
+        ``open_tick``)."""
+        node = self._require_open()
+        try:
+            return (
+                node.service_builder(iox2.ServiceName.new(service))
+                .event()
+                .max_notifiers(TICK_QOS["max_notifiers"])
+                .max_listeners(TICK_QOS["max_listeners"])
+                .max_nodes(TICK_QOS["max_nodes"])
+                .open_or_create()
+            )
+        except Exception as e:
+            text = f"{type(e).__name__}: {e}"
+            raise ServiceOpenError(
+                f"cannot open the tick event service {service!r} in deployment {self.prefix!r}: "
+                f"{text} ({_open_hint(text)})"
+            ) from e
 
     def _open_error(
         self, service: str, step: str, payload: Type[ctypes.Structure], e: Exception
@@ -703,3 +796,394 @@ class SensorPublisher:
     def __repr__(self) -> str:
         return f"SensorPublisher({self.service!r}, prefix={self.prefix!r}, published={self.published})"
 
+
+
+def _listener_sleep(listener: Any, seconds: float) -> None:
+    """One bounded sleep on ``listener`` (returns early when notified; consumes the pending
+    notifications). A signal's interruption returns, so Python runs its handler."""
+    try:
+        listener.timed_wait(iox2.Duration.from_nanos(max(1, int(seconds * 1e9))))
+    except iox2.ListenerWaitError as e:
+        if "Interrupt" not in str(e):
+            raise
+
+
+class FarmStream:
+    """A subscription to a farm batch service (``wec/farm/estimate/{filter}`` or
+    ``wec/farm/sensors``): an iterator over its batches, each a numpy structured array (one row
+    per element of the slice; ``ESTIMATE_DTYPE`` or ``SENSOR_SAMPLE_DTYPE``) copied out of
+    shared memory before the sample is released; a context manager that unsubscribes at exit.
+    Made by :meth:`Deployment.farm_estimates` and :meth:`Deployment.farm_sensors`.
+
+    A batch service has no event service of its own: the stream listens on the tick its
+    publishers notify (``wec/tick/estimates``, ``wec/tick/sensors``), and on each wake-up first
+    consumes the tick's notifications, then takes every queued batch (``messages/README.md``,
+    "Farm batches"), so a batch sent meanwhile notifies anew and no wake-up is lost. The wait
+    sleeps in iceoryx2's timed wait in slices of at most :data:`WAIT_SLICE_S`, so Ctrl-C, signal
+    handlers and timeouts take effect within 0.1 s. The tick is also notified for passes that
+    send no batch of this service; such wake-ups yield nothing.
+
+    ``for batch in stream`` waits for each next batch for at most ``stream.timeout`` seconds
+    (``None``: forever), then raises :class:`WecTimeoutError`; it ends (``StopIteration``) only
+    after :meth:`close`. For a loop of one's own: :meth:`receive` (non-blocking), :meth:`poll`.
+    """
+
+    def __init__(
+        self,
+        deployment: Deployment,
+        payload: Type[ctypes.Structure],
+        service: str,
+        tick: str,
+        timeout: Optional[float],
+        what: str,
+        hint: str,
+    ) -> None:
+        #: The element structure (``Estimate`` or ``SensorSample``).
+        self.payload: Type[ctypes.Structure] = payload
+        #: The element dtype of every batch array.
+        self.dtype: np.dtype = DTYPES[payload]
+        #: The batch service's name (``wec/farm/estimate/ekf``, ...).
+        self.service: str = service
+        #: The tick it follows (``wec/tick/estimates``, ...).
+        self.tick: str = tick
+        #: The deployment prefix.
+        self.prefix: str = deployment.prefix
+        #: The longest wait for the next batch when iterating (seconds; ``None``: forever).
+        self.timeout: Optional[float] = _check_timeout(timeout)
+        #: Batches taken from the queue so far, and their rows.
+        self.received: int = 0
+        self.received_rows: int = 0
+        #: ``monotonic_ns()`` right after the last batch was taken from the queue (0: none yet).
+        self.last_receive_ns: int = 0
+        self._what = what
+        self._hint = hint
+        self._size = ctypes.sizeof(payload)
+        self._queue: Deque[np.ndarray] = collections.deque()
+        self._pubsub: Any = deployment._open_batch(payload, service)
+        event = deployment._open_tick(tick)
+        try:
+            self._subscriber: Any = (
+                self._pubsub.subscriber_builder().buffer_size(BATCH_QOS["subscriber_max_buffer_size"]).create()
+            )
+            self._listener: Any = event.listener_builder().create()
+        except Exception as e:
+            raise deployment._open_error(service, "subscriber", payload, e) from e
+        deployment._ports.add(self)
+
+    # -- receiving ---------------------------------------------------------------------------
+
+    def _take(self) -> Optional[np.ndarray]:
+        """The oldest batch queued in iceoryx2, copied out (the sample released), or None."""
+        if self._subscriber is None:
+            raise ValueError(f"the stream of {self.service} is closed")
+        sample = self._subscriber.receive()
+        if sample is None:
+            return None
+        try:
+            # The element count from the header: iceoryx2 0.10's Python ``sample.payload()``
+            # gives a Slice whose len() is the payload's size in bytes, not in elements
+            # (eclipse-iceoryx/iceoryx2#1533).
+            n = int(sample.header.number_of_elements)
+            out = np.empty(n, dtype=self.dtype)
+            if n:
+                ctypes.memmove(out.ctypes.data, sample.payload_ptr, n * self._size)
+        finally:
+            # A subscriber may hold only subscriber_max_borrowed_samples (2) samples.
+            sample.delete()
+        self.received += 1
+        self.received_rows += n
+        self.last_receive_ns = monotonic_ns()
+        return out
+
+    def _drain(self) -> int:
+        """Consumes the tick's pending notifications, then moves every queued batch into this
+        stream's own queue; returns how many were taken."""
+        if self._listener is not None:
+            try:
+                self._listener.try_wait()
+            except iox2.ListenerWaitError as e:
+                if "Interrupt" not in str(e):
+                    raise
+        taken = 0
+        while True:
+            batch = self._take()
+            if batch is None:
+                return taken
+            self._queue.append(batch)
+            taken += 1
+
+    def receive(self) -> Optional[np.ndarray]:
+        """The oldest batch (taking every queued one into this stream's queue first if it is
+        empty), or ``None`` if none is queued. Never blocks."""
+        if not self._queue:
+            self._drain()
+        return self._queue.popleft() if self._queue else None
+
+    def poll(self, timeout: Optional[float] = WAIT_SLICE_S) -> List[np.ndarray]:
+        """Every queued batch (oldest first); if none is queued, waits up to ``timeout`` seconds
+        (``None``: forever) for one first. An empty list if nothing arrived."""
+        timeout = _check_timeout(timeout)
+        if not self._queue:
+            self._wait_and_drain(timeout)
+        items = list(self._queue)
+        self._queue.clear()
+        return items
+
+    def get(self, timeout: Optional[float] = None) -> np.ndarray:
+        """The next batch, waiting at most ``timeout`` seconds (``None``: forever) for it; raises
+        :class:`WecTimeoutError` when the timeout passes."""
+        timeout = _check_timeout(timeout)
+        if not self._queue and not self._wait_and_drain(timeout):
+            raise self._timeout_error(timeout)  # type: ignore[arg-type]
+        return self._queue.popleft()
+
+    def _wait_and_drain(self, timeout: Optional[float]) -> bool:
+        """Drains; while nothing came, sleeps on the tick (slices of WAIT_SLICE_S) until
+        ``timeout`` passes. Whether a batch is in this stream's queue."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            if self._drain():
+                return True
+            if self._subscriber is None:
+                return False
+            slice_s = WAIT_SLICE_S
+            if deadline is not None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return False
+                slice_s = min(slice_s, remaining)
+            _listener_sleep(self._listener, slice_s)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        return self
+
+    def __next__(self) -> np.ndarray:
+        if self._subscriber is None:
+            raise StopIteration
+        return self.get(self.timeout)
+
+    @property
+    def publisher_count(self) -> int:
+        """Publishers connected to the batch service now (a farm daemon: one per thread)."""
+        if self._pubsub is None:
+            return 0
+        return int(self._pubsub.dynamic_config.number_of_publishers)
+
+    # -- lifecycle -------------------------------------------------------------------------
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._subscriber is None
+
+    def close(self) -> None:
+        """Unsubscribes (idempotent); iteration then stops. Batches already taken into this
+        stream's queue are dropped."""
+        for port in (self._subscriber, self._listener):
+            if port is not None:
+                port.delete()
+        self._subscriber = self._listener = None
+        self._pubsub = None
+        self._queue.clear()
+
+    def __enter__(self) -> "FarmStream":
+        return self
+
+    def __exit__(
+        self,
+        exc_type: Optional[Type[BaseException]],
+        exc: Optional[BaseException],
+        tb: Optional[TracebackType],
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (
+            f"FarmStream({self.service!r}, tick={self.tick!r}, prefix={self.prefix!r}, "
+            f"received={self.received})"
+        )
+
+    def _timeout_error(self, timeout: float) -> WecTimeoutError:
+        publishers = self.publisher_count
+        who = "no process publishes it" if publishers == 0 else f"{publishers} publisher(s) connected"
+        return WecTimeoutError(
+            f"no {self._what} on {self.service} in deployment {self.prefix!r} within {timeout:g} s; "
+            f"{who}: {self._hint}",
+            service=self.service,
+            prefix=self.prefix,
+            timeout_s=timeout,
+            received=self.received,
+        )
+
+
+def _u64_per_wec(value: Any, n: int, name: str) -> np.ndarray:
+    """``value`` (one integer for every WEC, or a 1-d sequence of ``n``) as ``n`` u64s;
+    ``ValueError`` for another length or shape, a non-integer or a value outside u64."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)):
+        return np.full(n, _check_u64(int(value), name), dtype=np.uint64)
+    rule = f"must be one integer in 0..=2**64-1 (u64) for all WECs, or one per WEC ({n})"
+    arr = np.asarray(value)
+    if arr.ndim != 1 or arr.shape[0] != n:
+        what = f"{arr.shape[0]} values" if arr.ndim == 1 else f"shape {arr.shape}"
+        raise ValueError(f"invalid {name}: {what} for {n} WEC(s): {rule}")
+    if arr.dtype.kind in "iu":
+        if arr.dtype.kind == "i" and n and int(arr.min()) < 0:
+            raise ValueError(f"invalid {name}: {int(arr.min())} is negative: {rule}")
+        return arr.astype(np.uint64)
+    if arr.dtype == object and all(
+        isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= int(v) <= _U64_MAX
+        for v in arr
+    ):
+        return np.array([int(v) for v in arr], dtype=np.uint64)
+    raise ValueError(f"invalid {name} (dtype {arr.dtype}): {rule}")
+
+
+def _f64_per_wec(value: Any, n: int, name: str) -> np.ndarray:
+    """``value`` (a 1-d sequence of ``n`` numbers) as ``n`` f64s; ``ValueError`` otherwise."""
+    rule = f"must be a 1-d array of one number per WEC ({n}; NaN marks a missing measurement)"
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"invalid {name}: {e}: {rule}") from None
+    if arr.ndim != 1 or arr.shape[0] != n:
+        what = f"{arr.shape[0]} values" if arr.ndim == 1 else f"shape {arr.shape}"
+        raise ValueError(f"invalid {name}: {what} for {n} WEC(s): {rule}")
+    return arr
+
+
+class FarmSensorPublisher:
+    """Publishes the sensor samples of many WECs as one batch per period on ``wec/farm/sensors``
+    (a slice of ``SensorSample``, one element per WEC of ``wecs``, in that order), then notifies
+    the sensors tick ``wec/tick/sensors``, as the Rust farm publishers (``BatchPublisher`` in
+    ``wec-sim run --farm`` / ``wec-soak publish --farm``) do; read by ``wec-estimator --wake
+    farm``. Made by :meth:`Deployment.farm_sensor_publisher`; a context manager.
+
+    The publisher's shared memory is sized once, for ``len(wecs)`` elements. Several publishers
+    may feed one daemon, each with its own WECs.
+    """
+
+    def __init__(self, deployment: Deployment, wecs: Sequence[int]) -> None:
+        if isinstance(wecs, (str, bytes)) or not hasattr(wecs, "__iter__"):
+            raise ValueError(f"invalid WEC list {wecs!r}: must be a sequence of WEC ids")
+        ids = [check_wec_id(int(w)) if isinstance(w, np.integer) else check_wec_id(w) for w in wecs]
+        if not ids:
+            raise ValueError("empty WEC list: a farm sensor publisher needs at least one WEC id")
+        dups = sorted(w for w, k in collections.Counter(ids).items() if k > 1)
+        if dups:
+            raise ValueError(f"duplicate WEC id(s) {dups} in the WEC list: each WEC once per batch")
+        #: The WEC ids, in batch order.
+        self.wec_ids: np.ndarray = np.array(ids, dtype=np.uint32)
+        #: The service name (``wec/farm/sensors``) and the tick notified after each batch.
+        self.service: str = FARM_SENSORS_SERVICE
+        self.tick: str = SENSORS_TICK_SERVICE
+        #: The deployment prefix.
+        self.prefix: str = deployment.prefix
+        #: Batches published so far.
+        self.published: int = 0
+        self._n = len(ids)
+        self._pubsub: Any = deployment._open_batch(SensorSample, self.service)
+        event = deployment._open_tick(self.tick)
+        try:
+            self._publisher: Any = (
+                self._pubsub.publisher_builder()
+                .initial_max_slice_len(self._n)
+                .allocation_strategy(iox2.AllocationStrategy.Static)
+                .create()
+            )
+            self._notifier: Any = event.notifier_builder().create()
+        except Exception as e:
+            raise deployment._open_error(self.service, "publisher", SensorSample, e) from e
+        deployment._ports.add(self)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def publish(self, seq: Any, sample_time_ns: Any, z_m: Any, f_em_n: Any) -> np.ndarray:
+        """Sends one batch (one ``SensorSample`` per WEC) and notifies the tick; returns a copy
+        of what was sent (an array of ``SENSOR_SAMPLE_DTYPE``).
+
+        ``seq`` and ``sample_time_ns``: one integer for all WECs, or one per WEC (u64);
+        ``z_m`` and ``f_em_n``: one value per WEC (arrays of ``len(wecs)``), in the order of
+        ``wecs``. ``flags`` get ``SENSOR_Z_VALID`` / ``SENSOR_F_EM_VALID`` iff the value is
+        finite (NaN marks a missing measurement). ``send_time_ns`` (every element) is
+        ``CLOCK_MONOTONIC`` right before the send. Raises ``ValueError`` for an array of another
+        length or shape, a non-numeric value, or an integer outside u64; nothing is sent then.
+        """
+        if self._publisher is None:
+            raise ValueError(f"the farm publisher of {self.service} is closed")
+        n = self._n
+        seqs = _u64_per_wec(seq, n, "seq")
+        times = _u64_per_wec(sample_time_ns, n, "sample_time_ns")
+        z = _f64_per_wec(z_m, n, "z_m")
+        f = _f64_per_wec(f_em_n, n, "f_em_n")
+        batch = np.zeros(n, dtype=SENSOR_SAMPLE_DTYPE)
+        batch["seq"] = seqs
+        batch["sample_time_ns"] = times
+        batch["z_m"] = z
+        batch["f_em_n"] = f
+        batch["wec_id"] = self.wec_ids
+        batch["flags"] = np.where(np.isfinite(z), SENSOR_Z_VALID, 0) | np.where(
+            np.isfinite(f), SENSOR_F_EM_VALID, 0
+        )
+        loan = self._publisher.loan_slice_uninit(n)
+        batch["send_time_ns"] = monotonic_ns()
+        ctypes.memmove(loan.payload_ptr, batch.ctypes.data, batch.nbytes)
+        loan.assume_init().send()
+        self._notifier.notify()
+        self.published += 1
+        return batch
+
+    @property
+    def subscriber_count(self) -> int:
+        """Subscribers of the batch service now (a farm daemon has one per thread)."""
+        if self._pubsub is None:
+            return 0
+        return int(self._pubsub.dynamic_config.number_of_subscribers)
+
+    def wait_for_subscribers(self, n: int = 1, timeout: float = 10.0) -> None:
+        """Waits until at least ``n`` subscribers are connected (batches sent before a
+        subscriber connects are not replayed to it); raises :class:`WecTimeoutError` after
+        ``timeout`` seconds."""
+        timeout_s = _check_timeout(timeout)
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while self.subscriber_count < n:
+            if deadline is not None and time.monotonic() >= deadline:
+                raise WecTimeoutError(
+                    f"{self.subscriber_count} of {n} subscriber(s) on {self.service} in deployment "
+                    f"{self.prefix!r} after {timeout_s:g} s: is a wec-estimator running with "
+                    f"--prefix {self.prefix} --wake farm?",
+                    service=self.service,
+                    prefix=self.prefix,
+                    timeout_s=timeout_s or 0.0,
+                )
+            time.sleep(0.01)
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._publisher is None
+
+    def close(self) -> None:
+        """Closes the publisher and notifier (idempotent)."""
+        for port in (self._publisher, self._notifier):
+            if port is not None:
+                port.delete()
+        self._publisher = self._notifier = None
+        self._pubsub = None
+
+    def __enter__(self) -> "FarmSensorPublisher":
+        return self
+
+    def __exit__(
+        self,
+        exc_type: Optional[Type[BaseException]],
+        exc: Optional[BaseException],
+        tb: Optional[TracebackType],
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return (
+            f"FarmSensorPublisher({self.service!r}, wecs={len(self)}, prefix={self.prefix!r}, "
+            f"published={self.published})"
+        )

@@ -60,6 +60,12 @@ __all__ = [
     "ICEORYX2_VERSION",
     "STREAM_QOS",
     "HEARTBEAT_QOS",
+    "BATCH_QOS",
+    "TICK_QOS",
+    "SENSORS_TICK_SERVICE",
+    "ESTIMATES_TICK_SERVICE",
+    "FARM_SENSORS_SERVICE",
+    "farm_estimate_service",
     "sensor_flags",
     "filter_kind",
     "check_prefix",
@@ -69,6 +75,7 @@ __all__ = [
     "estimate_service",
     "status_service",
     "pto_command_service",
+    "forecast_service",
     "type_name_of",
     "fields_of",
     "layout",
@@ -320,6 +327,33 @@ STREAM_QOS: Dict[str, Union[int, bool]] = dict(
 )
 #: QoS of the heartbeat topics (``TopicSpec::HEARTBEAT``): a 64-sample queue.
 HEARTBEAT_QOS: Dict[str, Union[int, bool]] = dict(STREAM_QOS, subscriber_max_buffer_size=64)
+#: QoS of the farm batch services (wec-transport ``BATCH_QOS``; messages/README.md, "Farm
+#: batches"): a sample is a whole period of a farm (a slice, one element per WEC), so a queue of
+#: 256 holds 256 periods; safe overflow loses the oldest batch, whole. Create or open with at
+#: least these values.
+BATCH_QOS: Dict[str, Union[int, bool]] = dict(
+    max_publishers=16,
+    max_subscribers=4,
+    max_nodes=32,
+    subscriber_max_buffer_size=256,
+    subscriber_max_borrowed_samples=2,
+    history_size=0,
+    enable_safe_overflow=True,
+)
+#: Settings of the tick event services (wec-transport ``TICK_MAX_NOTIFIERS`` /
+#: ``TICK_MAX_LISTENERS`` / ``TICK_MAX_NODES``; messages/README.md, "Ticks").
+TICK_QOS: Dict[str, int] = dict(max_notifiers=256, max_listeners=64, max_nodes=512)
+
+#: The sensors' tick (an event service, no payload): a publisher of many WECs' sensors, and
+#: every publisher of a farm batch, notifies it once per period after its last send.
+SENSORS_TICK_SERVICE = "wec/tick/sensors"
+#: The estimates' tick: the estimator daemon notifies it once per pass (per thread), after the
+#: last estimate of the pass (and its estimate batches) is sent.
+ESTIMATES_TICK_SERVICE = "wec/tick/estimates"
+#: The farm's sensor batches: payload a slice of :class:`SensorSample` (one per WEC, each naming
+#: its ``wec_id``), one sample per period and publisher, then :data:`SENSORS_TICK_SERVICE` is
+#: notified. No event service of its own. Read by ``wec-estimator --wake farm``.
+FARM_SENSORS_SERVICE = "wec/farm/sensors"
 
 
 def sensor_flags(z_m: float, f_em_n: float) -> int:
@@ -394,6 +428,15 @@ def forecast_service(wec_id: int, kind: str) -> str:
 def pto_command_service(wec_id: int) -> str:
     """``wec/{id}/pto/command``: the power take-off commands of WEC ``wec_id``."""
     return f"wec/{check_wec_id(wec_id)}/pto/command"
+
+
+def farm_estimate_service(kind: str) -> str:
+    """``wec/farm/estimate/{kind}``: the estimate batches of filter ``kind`` of a farm daemon
+    (``daemon.wake = "farm"``): payload a slice of :class:`Estimate`, one sample per sensor batch
+    and daemon thread, then :data:`ESTIMATES_TICK_SERVICE` is notified. No event service of its
+    own."""
+    filter_kind(kind)
+    return f"wec/farm/estimate/{kind}"
 
 
 def type_name_of(payload: Type[ctypes.Structure]) -> str:
