@@ -103,10 +103,27 @@ class Processes:
     def start(self, label: str, name: str, *args: str) -> subprocess.Popen:
         """Starts binary ``name`` with ``args`` and ``--prefix <prefix>``; stderr and stdout
         go to ``<label>.log`` / ``<label>.out``."""
-        cmd = [str(binary(name)), *args, "--prefix", self.prefix]
+        return self._spawn(label, [str(binary(name)), *args, "--prefix", self.prefix])
+
+    def start_script(self, label: str, script: str, *args: str) -> subprocess.Popen:
+        """Starts ``examples/python/<script>`` with this interpreter, ``args`` and ``--prefix
+        <prefix>``; logs as :meth:`start`."""
+        return self._spawn(label, [sys.executable, str(PACKAGE_DIR / script), *args, "--prefix", self.prefix])
+
+    def out(self, label: str) -> str:
+        """What ``label`` wrote to stdout so far."""
+        path = self.logs / f"{label}.out"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    def _spawn(self, label: str, cmd: List[str]) -> subprocess.Popen:
         err = open(self.logs / f"{label}.log", "wb")
         out = open(self.logs / f"{label}.out", "wb")
-        env = dict(os.environ, RUST_LOG=os.environ.get("RUST_LOG", "info"))
+        env = dict(
+            os.environ,
+            RUST_LOG=os.environ.get("RUST_LOG", "info"),
+            PYTHONUNBUFFERED="1",
+            PYTHONDONTWRITEBYTECODE="1",
+        )
         proc = subprocess.Popen(
             cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env, preexec_fn=_die_with_parent
         )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from pathlib import Path
 from typing import Dict, List
@@ -195,6 +196,33 @@ def test_python_reads_the_soaks_farm_batches_and_their_estimates(
         assert all(int(s) == send_times[int(q)] for q, s in zip(b["seq"], b["sensor_send_time_ns"]))
 
 
+def test_the_farm_dashboard_summarises_every_wec(processes: Processes, tmp_path: Path) -> None:
+    wecs, rate, duration = 4, 500, 2
+    start_farm_daemon(processes, wecs)
+    processes.start_script("dashboard", "farm_dashboard.py", "--filter", "kf", "--period", "0.5")
+    processes.wait_for_log("dashboard", "ready: subscribed to wec/farm/estimate/kf")
+    summary_path = tmp_path / "publish.json"
+    processes.start(
+        "soak", "wec-soak", "publish", "--farm", "--rate", str(rate), "--wec-count", str(wecs),
+        "--duration", str(duration), "--json-summary", str(summary_path),
+    )  # fmt: skip
+    assert processes.wait("soak", 120.0) == 0, processes.log("soak")
+    last = rate * duration - 1
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline:
+        lines = [line for line in processes.out("dashboard").splitlines() if line.startswith("  wec")]
+        if sum(f"seq {last:9d}" in line for line in lines[-wecs:]) == wecs:
+            break
+        time.sleep(0.1)
+    assert processes.stop("dashboard") == 0, processes.log("dashboard")
+    out, err = processes.out("dashboard"), processes.log("dashboard")
+    for w in range(wecs):
+        assert re.search(rf"^  wec {w:5d}: .* seq {last:9d} .* lost 0$", out, re.M), f"WEC {w}:\n{out}"
+    assert re.search(r"^t=.*s farm: 4 WECs \(0 silent this period\)", out, re.M), out
+    n = rate * duration
+    assert f"summary: received {n} batches, {n * wecs} estimates of {wecs} WECs ({n}..{n} per WEC), lost 0" in err, err
+
+
 def test_a_python_farm_batch_arrives_whole(deployment: Deployment) -> None:
     # Python to Python, no daemon: what the daemon would see.
     wecs = [7, 3, 250, 0]  # any order, any ids
@@ -218,6 +246,15 @@ def test_a_python_farm_batch_arrives_whole(deployment: Deployment) -> None:
         assert before <= got[0]["send_time_ns"][0] <= got[1]["send_time_ns"][0] <= monotonic_ns()
         assert len(set(got[0]["send_time_ns"])) == 1
         assert sensors.receive() is None and sensors.poll(0) == []
+        assert before <= sensors.last_receive_ns <= monotonic_ns()
+        # wait() then receive(): one batch at a time, each with its receipt time
+        assert not sensors.wait(0.05)
+        pub.publish(9, 9, np.zeros(4), np.zeros(4))
+        assert sensors.wait(10.0)
+        b9 = sensors.receive()
+        assert b9 is not None and list(b9["seq"]) == [9] * 4
+        assert b9["send_time_ns"][0] <= sensors.last_receive_ns <= monotonic_ns()
+        assert sensors.receive() is None
         # a one-WEC publisher on the same service (several publishers, each its own WECs)
         with deployment.farm_sensor_publisher([9]) as one:
             one.publish(5, 5, [0.1], [0.2])

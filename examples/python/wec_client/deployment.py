@@ -22,7 +22,7 @@ import time
 import warnings
 import weakref
 from types import TracebackType
-from typing import Any, Deque, Dict, Generic, Iterator, List, Optional, Sequence, Type, TypeVar, Union
+from typing import Any, Deque, Dict, Generic, Iterator, List, Optional, Sequence, Tuple, Type, TypeVar, Union
 
 import iceoryx2 as iox2
 import numpy as np
@@ -825,7 +825,8 @@ class FarmStream:
 
     ``for batch in stream`` waits for each next batch for at most ``stream.timeout`` seconds
     (``None``: forever), then raises :class:`WecTimeoutError`; it ends (``StopIteration``) only
-    after :meth:`close`. For a loop of one's own: :meth:`receive` (non-blocking), :meth:`poll`.
+    after :meth:`close`. For a loop of one's own: :meth:`receive` (non-blocking), :meth:`wait`,
+    :meth:`poll` (everything queued), :meth:`get`.
     """
 
     def __init__(
@@ -853,12 +854,15 @@ class FarmStream:
         #: Batches taken from the queue so far, and their rows.
         self.received: int = 0
         self.received_rows: int = 0
-        #: ``monotonic_ns()`` right after the last batch was taken from the queue (0: none yet).
+        #: ``monotonic_ns()`` right after the batch last returned was taken from iceoryx2's
+        #: queue (0: none yet): its receipt time, for a latency ``last_receive_ns -
+        #: batch["sensor_send_time_ns"]`` (after :meth:`poll`: the last batch's).
         self.last_receive_ns: int = 0
         self._what = what
         self._hint = hint
         self._size = ctypes.sizeof(payload)
-        self._queue: Deque[np.ndarray] = collections.deque()
+        # Batches taken from iceoryx2 but not yet returned, with their receipt times.
+        self._queue: Deque[Tuple[np.ndarray, int]] = collections.deque()
         self._pubsub: Any = deployment._open_batch(payload, service)
         event = deployment._open_tick(tick)
         try:
@@ -872,8 +876,9 @@ class FarmStream:
 
     # -- receiving ---------------------------------------------------------------------------
 
-    def _take(self) -> Optional[np.ndarray]:
-        """The oldest batch queued in iceoryx2, copied out (the sample released), or None."""
+    def _take(self) -> Optional[Tuple[np.ndarray, int]]:
+        """The oldest batch queued in iceoryx2, copied out (the sample released), and its
+        receipt time; None if none is queued."""
         if self._subscriber is None:
             raise ValueError(f"the stream of {self.service} is closed")
         sample = self._subscriber.receive()
@@ -892,8 +897,7 @@ class FarmStream:
             sample.delete()
         self.received += 1
         self.received_rows += n
-        self.last_receive_ns = monotonic_ns()
-        return out
+        return out, monotonic_ns()
 
     def _drain(self) -> int:
         """Consumes the tick's pending notifications, then moves every queued batch into this
@@ -906,10 +910,10 @@ class FarmStream:
                     raise
         taken = 0
         while True:
-            batch = self._take()
-            if batch is None:
+            item = self._take()
+            if item is None:
                 return taken
-            self._queue.append(batch)
+            self._queue.append(item)
             taken += 1
 
     def receive(self) -> Optional[np.ndarray]:
@@ -917,7 +921,17 @@ class FarmStream:
         empty), or ``None`` if none is queued. Never blocks."""
         if not self._queue:
             self._drain()
-        return self._queue.popleft() if self._queue else None
+        return self._pop() if self._queue else None
+
+    def _pop(self) -> np.ndarray:
+        batch, self.last_receive_ns = self._queue.popleft()
+        return batch
+
+    def wait(self, timeout: Optional[float]) -> bool:
+        """Sleeps until a batch is queued or ``timeout`` seconds pass (``None``: forever);
+        returns whether one is (:meth:`receive` then returns it)."""
+        timeout = _check_timeout(timeout)
+        return bool(self._queue) or self._wait_and_drain(timeout)
 
     def poll(self, timeout: Optional[float] = WAIT_SLICE_S) -> List[np.ndarray]:
         """Every queued batch (oldest first); if none is queued, waits up to ``timeout`` seconds
@@ -925,7 +939,9 @@ class FarmStream:
         timeout = _check_timeout(timeout)
         if not self._queue:
             self._wait_and_drain(timeout)
-        items = list(self._queue)
+        items = [batch for batch, _ in self._queue]
+        if self._queue:
+            self.last_receive_ns = self._queue[-1][1]
         self._queue.clear()
         return items
 
@@ -935,7 +951,7 @@ class FarmStream:
         timeout = _check_timeout(timeout)
         if not self._queue and not self._wait_and_drain(timeout):
             raise self._timeout_error(timeout)  # type: ignore[arg-type]
-        return self._queue.popleft()
+        return self._pop()
 
     def _wait_and_drain(self, timeout: Optional[float]) -> bool:
         """Drains; while nothing came, sleeps on the tick (slices of WAIT_SLICE_S) until
