@@ -31,7 +31,10 @@ use wec_tests::{
     Csv, Deployment, ESTIMATE_COLUMNS, FLOAT_COLUMNS, by_seq, compare_with_record, gaps, same_f64,
     start_estimator_and_recorder,
 };
-use wec_transport::{TopicPublisher, TopicSpec, monotonic_ns, open_node, sleep_until_monotonic_ns};
+use wec_transport::{
+    BATCH_QOS, TICK_MAX_LISTENERS, TICK_MAX_NODES, TICK_MAX_NOTIFIERS, TopicPublisher, TopicSpec,
+    monotonic_ns, open_node, sleep_until_monotonic_ns,
+};
 
 fn workspace_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -271,6 +274,18 @@ fn python_structs_match_rust_layout() {
         ("WAIT_MODE_PREDICTIVE", WAIT_MODE_PREDICTIVE.to_string()),
         ("STREAM_QOS", qos(&stream)),
         ("HEARTBEAT_QOS", qos(&heartbeat)),
+        ("BATCH_QOS", qos(&BATCH_QOS)),
+        (
+            "TICK_QOS",
+            format!("{TICK_MAX_NOTIFIERS} {TICK_MAX_LISTENERS} {TICK_MAX_NODES}"),
+        ),
+        ("SENSORS_TICK_SERVICE", SENSORS_TICK_SERVICE.to_string()),
+        ("ESTIMATES_TICK_SERVICE", ESTIMATES_TICK_SERVICE.to_string()),
+        ("FARM_SENSORS_SERVICE", FARM_SENSORS_SERVICE.to_string()),
+        (
+            "farm_estimate_service('kf')",
+            farm_estimate_service(FilterKind::Kf),
+        ),
         (
             "estimate_service(3, 'kf')",
             estimate_service(3, FilterKind::Kf),
@@ -300,11 +315,14 @@ fn python_structs_match_rust_layout() {
          print('dtype', t.__name__ + '.' + f, off, ft.itemsize, k)\n\
          def qos(d):\n    return ' '.join(str(d[k]) for k in ('max_publishers', \
          'max_subscribers', 'max_nodes', 'subscriber_max_buffer_size', \
-         'subscriber_max_borrowed_samples', 'history_size', 'enable_safe_overflow'))\n",
+         'subscriber_max_borrowed_samples', 'history_size', 'enable_safe_overflow'))\n\
+         def tick(d):\n    return ' '.join(str(d[k]) for k in ('max_notifiers', 'max_listeners', \
+         'max_nodes'))\n",
     );
     for (name, _) in &constants {
         let expr = match *name {
-            "STREAM_QOS" | "HEARTBEAT_QOS" => format!("qos(w.{name})"),
+            "STREAM_QOS" | "HEARTBEAT_QOS" | "BATCH_QOS" => format!("qos(w.{name})"),
+            "TICK_QOS" => format!("tick(w.{name})"),
             n => format!("w.{n}"),
         };
         script.push_str(&format!(
