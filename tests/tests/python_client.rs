@@ -13,8 +13,8 @@
 //!   for 5 s at 1 kHz; the two recordings agree bit for bit over their common sequence numbers,
 //!   which cover the run without a gap.
 //! * `python_package_tests_pass_against_the_daemon`: the package's own pytest suite
-//!   (`examples/python/tests`), which starts `wec-estimator` and `wec-sim` from this build and
-//!   publishes sensor samples from Python, passes.
+//!   (`examples/python/tests`), which starts `wec-estimator`, `wec-sim` and `wec-soak` from this
+//!   build and publishes sensor samples and farm batches from Python, passes.
 //!
 //! The Python interpreter is `$WEC_PYTHON` (scripts/test and .ci/run set it to a virtual
 //! environment made from `examples/python/requirements.txt`: `iceoryx2==0.10.0`, numpy,
@@ -661,6 +661,7 @@ fn python_package_tests_pass_against_the_daemon() {
         .expect("a binary has a directory")
         .to_path_buf();
     wec_tests::bin("wec-sim");
+    wec_tests::bin("wec-soak"); // test_farm.py's farm publisher
     let tests = examples_dir().join("tests");
     let (out_path, err_path) = (d.path("pytest.out"), d.path("pytest.err"));
     let mut child = Command::new(python())

@@ -1,5 +1,6 @@
 """Fixtures of the wec_client tests: the package from this source tree, unique deployment
-prefixes, the real ``wec-estimator`` / ``wec-sim`` binaries, and cleanup of what they leave.
+prefixes, the real ``wec-estimator`` / ``wec-sim`` / ``wec-soak`` binaries and the package's scripts,
+and cleanup of what they leave.
 
 Environment:
 
