@@ -41,6 +41,9 @@ PERIOD_NS = 1_000_000  # the built-in config/wec.toml: 1 kHz
 WECS = list(range(8))
 N = 1000  # batches: 1 s at 1 kHz
 RANDOM_WALK = REPO / "config" / "estimator-random-walk.toml"
+#: Batches a Python reader may miss at the end of an external publisher's run: iceoryx2 drops the
+#: samples of a publisher that is gone, and the publisher may exit before this process took them.
+TAIL = 50
 
 
 def heave(wec: np.ndarray, seq: int) -> tuple:
@@ -173,8 +176,10 @@ def test_python_reads_the_soaks_farm_batches_and_their_estimates(
     assert processes.wait("soak", 30.0) == 0, processes.log("soak")
     sent = json.loads(summary_path.read_text())["sent_per_wec"]
     assert sent == rate * duration
-    while len(sensor_batches) < sent:
-        sensor_batches.append(sensors.get())
+    # iceoryx2 drops the samples of a publisher that is gone: batches the soak sent right before
+    # it exited may be gone before this process took them (the daemon, alive, loses none).
+    sensor_batches += sensors.poll(0.3)
+    assert sent - TAIL <= len(sensor_batches) <= sent, f"{len(sensor_batches)} sensor batches of {sent}"
     while sum(len(b) for b in estimate_batches) < sent * wecs:
         estimate_batches.append(estimates.get())
     assert sensors.poll(0.3) == [] and estimates.poll(0.3) == []
@@ -193,7 +198,37 @@ def test_python_reads_the_soaks_farm_batches_and_their_estimates(
     # every estimate carries the send time of the sensor batch it answers
     send_times = {int(b["seq"][0]): int(b["send_time_ns"][0]) for b in sensor_batches}
     for b in estimate_batches:
-        assert all(int(s) == send_times[int(q)] for q, s in zip(b["seq"], b["sensor_send_time_ns"]))
+        assert all(
+            int(s) == send_times.get(int(q), int(s)) for q, s in zip(b["seq"], b["sensor_send_time_ns"])
+        )
+
+
+def test_python_reads_the_simulated_plants_farm_batches(processes: Processes, deployment: Deployment) -> None:
+    # wec-sim run --farm: the plant's buoys as one batch per period; the truth stays per WEC.
+    wecs, n = 3, 1000
+    sensors = deployment.farm_sensors(timeout=60.0)
+    truth = deployment.truth(wec=7, timeout=60.0)  # the third buoy (first id 5)
+    processes.start(
+        "sim", "wec-sim", "run", "--scenario", "s1", "--wec-count", str(wecs), "--first-id", "5",
+        "--farm", "--duration", "1",
+    )  # fmt: skip
+    batches: List[np.ndarray] = []
+    truths: List[int] = []
+    deadline = time.monotonic() + 120.0
+    while processes.procs["sim"].poll() is None and time.monotonic() < deadline:
+        batches += sensors.poll(0.05)
+        truths += [t.seq for t in truth.poll(0)]
+    assert processes.wait("sim", 30.0) == 0, processes.log("sim")
+    batches += sensors.poll(0.3)
+    truths += [t.seq for t in truth.poll(0)]
+    # (as with the soak: the last samples of a publisher that has exited may be gone)
+    assert n - TAIL <= len(batches) <= n, f"{len(batches)} batches of 1 s at 1 kHz"
+    for k, b in enumerate(batches):
+        assert (b["wec_id"] == np.arange(5, 5 + wecs)).all() and (b["seq"] == k).all(), f"batch {k}"
+        assert (b["sample_time_ns"] == k * PERIOD_NS).all()
+        assert np.isfinite(b["z_m"]).all() and np.isfinite(b["f_em_n"]).all()
+    # the truth stays on each WEC's own topic
+    assert n - TAIL <= len(truths) <= n and truths == list(range(len(truths)))
 
 
 def test_the_farm_dashboard_summarises_every_wec(processes: Processes, tmp_path: Path) -> None:
