@@ -30,6 +30,7 @@ from wec_client import (
     SENSORS_TICK_SERVICE,
     Deployment,
     FarmStream,
+    ServiceOpenError,
     WecTimeoutError,
     farm_estimate_service,
     monotonic_ns,
@@ -328,6 +329,8 @@ def test_bad_farm_inputs_raise(deployment: Deployment) -> None:
         deployment.farm_sensor_publisher(3)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="invalid WEC list"):
         deployment.farm_sensor_publisher("012")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="invalid WEC list"):
+        deployment.farm_sensor_publisher(np.array(3))
 
     with deployment.farm_sensors(timeout=1.0) as sensors:
         pub = deployment.farm_sensor_publisher(np.array([0, 1, 2]))
@@ -366,6 +369,14 @@ def test_bad_farm_inputs_raise(deployment: Deployment) -> None:
             pub.publish(0, 0, zero, zero)
     with pytest.raises(ValueError, match="closed"):
         sensors.receive()
+
+
+def test_a_fifth_batch_subscriber_is_refused_clearly(deployment: Deployment) -> None:
+    streams = [deployment.farm_sensors() for _ in range(BATCH_QOS["max_subscribers"])]
+    with pytest.raises(ServiceOpenError, match=r"wec/farm/sensors.*as many ports or nodes as its QoS allows"):
+        deployment.farm_sensors()
+    streams[0].close()
+    deployment.farm_sensors().close()  # a slot is free again
 
 
 def test_farm_constants_are_the_contract() -> None:

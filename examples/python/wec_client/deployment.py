@@ -138,7 +138,7 @@ def _open_hint(text: str) -> str:
         )
     if "DoesNotSupport" in text or "Incompatible" in text:
         return "the existing service was created with a smaller or different QoS (messages/README.md)"
-    if "ExceedsMaxNumberOf" in text:
+    if "ExceedsMaxNumberOf" in text or "ExceedsMaxSupported" in text:
         return "the service has as many ports or nodes as its QoS allows"
     if "InsufficientPermissions" in text:
         return "another user created the service's files (/dev/shm, /tmp/iceoryx2)"
@@ -1079,9 +1079,13 @@ class FarmSensorPublisher:
     """
 
     def __init__(self, deployment: Deployment, wecs: Sequence[int]) -> None:
-        if isinstance(wecs, (str, bytes)) or not hasattr(wecs, "__iter__"):
-            raise ValueError(f"invalid WEC list {wecs!r}: must be a sequence of WEC ids")
-        ids = [check_wec_id(int(w)) if isinstance(w, np.integer) else check_wec_id(w) for w in wecs]
+        try:
+            if isinstance(wecs, (str, bytes)):
+                raise TypeError
+            items = list(wecs)
+        except TypeError:
+            raise ValueError(f"invalid WEC list {wecs!r}: must be a sequence of WEC ids") from None
+        ids = [check_wec_id(int(w)) if isinstance(w, np.integer) else check_wec_id(w) for w in items]
         if not ids:
             raise ValueError("empty WEC list: a farm sensor publisher needs at least one WEC id")
         dups = sorted(w for w, k in collections.Counter(ids).items() if k > 1)
