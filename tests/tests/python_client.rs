@@ -13,8 +13,8 @@
 //!   for 5 s at 1 kHz; the two recordings agree bit for bit over their common sequence numbers,
 //!   which cover the run without a gap.
 //! * `python_package_tests_pass_against_the_daemon`: the package's own pytest suite
-//!   (`examples/python/tests`), which starts `wec-estimator` and `wec-sim` from this build and
-//!   publishes sensor samples from Python, passes.
+//!   (`examples/python/tests`), which starts `wec-estimator`, `wec-sim` and `wec-soak` from this
+//!   build and publishes sensor samples and farm batches from Python, passes.
 //!
 //! The Python interpreter is `$WEC_PYTHON` (scripts/test and .ci/run set it to a virtual
 //! environment made from `examples/python/requirements.txt`: `iceoryx2==0.10.0`, numpy,
@@ -31,7 +31,10 @@ use wec_tests::{
     Csv, Deployment, ESTIMATE_COLUMNS, FLOAT_COLUMNS, by_seq, compare_with_record, gaps, same_f64,
     start_estimator_and_recorder,
 };
-use wec_transport::{TopicPublisher, TopicSpec, monotonic_ns, open_node, sleep_until_monotonic_ns};
+use wec_transport::{
+    BATCH_QOS, TICK_MAX_LISTENERS, TICK_MAX_NODES, TICK_MAX_NOTIFIERS, TopicPublisher, TopicSpec,
+    monotonic_ns, open_node, sleep_until_monotonic_ns,
+};
 
 fn workspace_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -271,6 +274,18 @@ fn python_structs_match_rust_layout() {
         ("WAIT_MODE_PREDICTIVE", WAIT_MODE_PREDICTIVE.to_string()),
         ("STREAM_QOS", qos(&stream)),
         ("HEARTBEAT_QOS", qos(&heartbeat)),
+        ("BATCH_QOS", qos(&BATCH_QOS)),
+        (
+            "TICK_QOS",
+            format!("{TICK_MAX_NOTIFIERS} {TICK_MAX_LISTENERS} {TICK_MAX_NODES}"),
+        ),
+        ("SENSORS_TICK_SERVICE", SENSORS_TICK_SERVICE.to_string()),
+        ("ESTIMATES_TICK_SERVICE", ESTIMATES_TICK_SERVICE.to_string()),
+        ("FARM_SENSORS_SERVICE", FARM_SENSORS_SERVICE.to_string()),
+        (
+            "farm_estimate_service('kf')",
+            farm_estimate_service(FilterKind::Kf),
+        ),
         (
             "estimate_service(3, 'kf')",
             estimate_service(3, FilterKind::Kf),
@@ -300,11 +315,14 @@ fn python_structs_match_rust_layout() {
          print('dtype', t.__name__ + '.' + f, off, ft.itemsize, k)\n\
          def qos(d):\n    return ' '.join(str(d[k]) for k in ('max_publishers', \
          'max_subscribers', 'max_nodes', 'subscriber_max_buffer_size', \
-         'subscriber_max_borrowed_samples', 'history_size', 'enable_safe_overflow'))\n",
+         'subscriber_max_borrowed_samples', 'history_size', 'enable_safe_overflow'))\n\
+         def tick(d):\n    return ' '.join(str(d[k]) for k in ('max_notifiers', 'max_listeners', \
+         'max_nodes'))\n",
     );
     for (name, _) in &constants {
         let expr = match *name {
-            "STREAM_QOS" | "HEARTBEAT_QOS" => format!("qos(w.{name})"),
+            "STREAM_QOS" | "HEARTBEAT_QOS" | "BATCH_QOS" => format!("qos(w.{name})"),
+            "TICK_QOS" => format!("tick(w.{name})"),
             n => format!("w.{n}"),
         };
         script.push_str(&format!(
@@ -643,6 +661,7 @@ fn python_package_tests_pass_against_the_daemon() {
         .expect("a binary has a directory")
         .to_path_buf();
     wec_tests::bin("wec-sim");
+    wec_tests::bin("wec-soak"); // test_farm.py's farm publisher
     let tests = examples_dir().join("tests");
     let (out_path, err_path) = (d.path("pytest.out"), d.path("pytest.err"));
     let mut child = Command::new(python())
