@@ -11,16 +11,12 @@ use wec_config::{EstimatorConfig, WecConfig};
 use wec_filters::{ArForecaster, ArParameters, Ekf, Filter, FilterKind, Kf, StateEstimator};
 use wec_model::HydroTable;
 
-/// A heave record of a few wave periods, 1 kHz: (z, f_em).
+#[path = "common/heave_record.rs"]
+mod heave_record;
+
+/// The heave record of [`heave_record`]: (z, f_em) at 1 kHz, every update applied.
 fn samples() -> Vec<(f64, f64)> {
-    (0..8192)
-        .map(|k| {
-            let t = k as f64 * 1e-3;
-            let z = 0.8 * (0.6 * t).sin() + 0.3 * (1.3 * t + 1.0).sin();
-            let v = 0.48 * (0.6 * t).cos() + 0.39 * (1.3 * t + 1.0).cos();
-            (z, -13_000.0 * v)
-        })
-        .collect()
+    heave_record::heave_record()
 }
 
 fn bench_step<F: StateEstimator>(c: &mut Criterion, name: &str, mut filter: F) {

@@ -10,6 +10,9 @@
 //!     target/release/examples/step_cost "ekf default" 20000     # Ir / 200 = per forecast
 //! ```
 use wec_config::{EstimatorConfig, FilterKind, WecConfig};
+
+#[path = "../benches/common/heave_record.rs"]
+mod heave_record;
 use wec_filters::{Filter, StateEstimator};
 use wec_model::HydroTable;
 
@@ -21,15 +24,18 @@ fn cpu_s() -> f64 {
         .map_or(f64::NAN, |ns| ns * 1e-9)
 }
 
+/// `n` steps; returns how many updates were applied (not gated).
 #[inline(never)]
-fn steps(f: &mut Filter, data: &[(f64, f64)], n: usize, u: &mut f64) {
+fn steps(f: &mut Filter, data: &[(f64, f64)], n: usize, u: &mut f64) -> usize {
+    let mut applied = 0;
     for k in 0..n {
         let (z, uu) = data[k % data.len()];
         f.predict(std::hint::black_box(*u));
-        std::hint::black_box(f.update(z, 25.0));
+        applied += usize::from(std::hint::black_box(f.update(z, 25.0)).applied);
         std::hint::black_box(f.estimate());
         *u = uu;
     }
+    applied
 }
 
 /// One `ExcitationForecast`'s predictions (33 horizons, 0 to 8 s), `n` times.
@@ -49,14 +55,7 @@ fn run(name: &str, mut f: Filter) {
         return;
     }
     let n: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(400_000);
-    let data: Vec<(f64, f64)> = (0..8192)
-        .map(|k| {
-            let t = k as f64 * 1e-3;
-            let z = 0.8 * (0.6 * t).sin() + 0.3 * (1.3 * t + 1.0).sin();
-            let v = 0.48 * (0.6 * t).cos() + 0.39 * (1.3 * t + 1.0).cos();
-            (z, -13_000.0 * v)
-        })
-        .collect();
+    let data = heave_record::heave_record();
     let mut u = 0.0;
     for &(z, uu) in &data {
         f.predict(u);
@@ -64,10 +63,11 @@ fn run(name: &str, mut f: Filter) {
         u = uu;
     }
     let t0 = cpu_s();
-    steps(&mut f, &data, n, &mut u);
+    let applied = steps(&mut f, &data, n, &mut u);
     println!(
-        "{name:20} {:8.1} ns of CPU per step",
-        (cpu_s() - t0) / n as f64 * 1e9
+        "{name:20} {:8.1} ns of CPU per step ({:.0} % of the updates applied)",
+        (cpu_s() - t0) / n as f64 * 1e9,
+        100.0 * applied as f64 / n as f64
     );
     let (mut mean, mut var) = ([0.0; 33], [0.0; 33]);
     let m = (n / 100).max(1);

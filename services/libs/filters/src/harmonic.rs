@@ -172,16 +172,27 @@ impl<const N: usize> Oscillators<N> {
     /// fixed frame, the sum of the c-block of P).
     #[inline(always)]
     fn excitation_variance(&self, p: &SMatrix<f64, N, N>) -> f64 {
-        // h^T D h over the pairs' block D (h is zero on the heave states): the sum over the
-        // pairs' columns j of h_j (D[:, j] . h), each dot over contiguous memory.
+        // h^T D h over the pairs' block D (h is zero on the heave states): for each of the
+        // pairs' columns j, h_j (D[:, j] * h) added into four running sums, element by element,
+        // and the four summed once at the end (no sum across lanes per column).
         let (h, pd) = (self.excitation_row(), p.as_slice());
         let h = &h.as_slice()[OSC..];
-        let mut sum = 0.0;
+        let (h4, h_rest) = h.as_chunks::<4>();
+        let mut acc = [0.0; 4];
+        let mut tail = 0.0;
         for (j, &hj) in h.iter().enumerate() {
-            let col = OSC + j;
-            sum += hj * dot_slices(&pd[col * N + OSC..col * N + N], h);
+            let col = &pd[(OSC + j) * N + OSC..(OSC + j) * N + N];
+            let (c4, c_rest) = col.as_chunks::<4>();
+            for (c, hc) in c4.iter().zip(h4) {
+                for l in 0..4 {
+                    acc[l] += hj * (c[l] * hc[l]);
+                }
+            }
+            for (c, hc) in c_rest.iter().zip(h_rest) {
+                tail += hj * (c * hc);
+            }
         }
-        sum
+        (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
     }
 
     /// The row that maps the state in the current frame to f_ex.
