@@ -276,4 +276,45 @@ mod tests {
         }
         remove_prefix_files(&prefix).unwrap();
     }
+
+    #[test]
+    fn a_batch_of_any_publisher_is_seen_waiting() {
+        // The estimator's threads each publish their share's estimate batch from a node of
+        // their own; a reader follows all of them.
+        let prefix = format!("batch_unit2_{}_", std::process::id());
+        {
+            let node = open_node(&prefix, "batch-reader").unwrap();
+            let sub =
+                BatchSubscriber::<SensorSample>::open(&node, "wec/farm/estimate/ekf", "tick/e")
+                    .unwrap();
+            let nodes: Vec<_> = (0..2)
+                .map(|k| open_node(&prefix, &format!("batch-thread-{k}")).unwrap())
+                .collect();
+            let pubs: Vec<_> = nodes
+                .iter()
+                .map(|n| {
+                    BatchPublisher::<SensorSample>::open(n, "wec/farm/estimate/ekf", 3).unwrap()
+                })
+                .collect();
+            for round in 0..4u64 {
+                for (k, p) in pubs.iter().enumerate().rev() {
+                    p.send_with(2, |i| SensorSample {
+                        wec_id: (2 * k + i) as u32,
+                        seq: round,
+                        ..SensorSample::default()
+                    })
+                    .unwrap();
+                    assert!(sub.has_samples().unwrap(), "round {round}, publisher {k}");
+                    let mut got = Vec::new();
+                    assert_eq!(
+                        sub.recv_each(|s| got.push((s.wec_id, s.seq))).unwrap(),
+                        Some(2)
+                    );
+                    assert_eq!(got, [((2 * k) as u32, round), ((2 * k + 1) as u32, round)]);
+                    assert!(!sub.has_samples().unwrap());
+                }
+            }
+        }
+        remove_prefix_files(&prefix).unwrap();
+    }
 }
