@@ -317,4 +317,79 @@ mod tests {
         }
         remove_prefix_files(&prefix).unwrap();
     }
+
+    #[test]
+    fn a_reader_is_woken_by_the_tick_of_each_publisher() {
+        // Two publishers on nodes of their own, each notifying the tick after its batch, as the
+        // estimator's threads do: the reader blocks, and each notification wakes it. A lost
+        // notification would end the wait at its (long) timeout instead.
+        use crate::{Shutdown, WaitConfig, WaitOutcome, Waiter};
+        let prefix = format!("batch_unit3_{}_", std::process::id());
+        {
+            let node = open_node(&prefix, "batch-reader").unwrap();
+            let sub =
+                [
+                    BatchSubscriber::<SensorSample>::open(&node, "wec/farm/estimate/ekf", "tick/e")
+                        .unwrap(),
+                ];
+            let (go, turns) = std::sync::mpsc::channel::<(usize, u64)>();
+            let writer_prefix = prefix.clone();
+            let writer = std::thread::spawn(move || {
+                let nodes: Vec<_> = (0..2)
+                    .map(|k| open_node(&writer_prefix, &format!("batch-thread-{k}")).unwrap())
+                    .collect();
+                let pubs: Vec<_> = nodes
+                    .iter()
+                    .map(|n| {
+                        let p = BatchPublisher::<SensorSample>::open(n, "wec/farm/estimate/ekf", 3)
+                            .unwrap();
+                        (p, TickNotifier::open(n, "tick/e").unwrap())
+                    })
+                    .collect();
+                for (k, round) in turns {
+                    // after the reader has gone to sleep (most of the time)
+                    std::thread::sleep(std::time::Duration::from_millis(2));
+                    let (p, tick) = &pubs[k];
+                    p.send(&[SensorSample {
+                        seq: round,
+                        wec_id: k as u32,
+                        ..SensorSample::default()
+                    }])
+                    .unwrap();
+                    tick.notify().unwrap();
+                }
+            });
+            let mut config = WaitConfig::event();
+            config.timeout = std::time::Duration::from_secs(30);
+            let mut waiter = Waiter::new(config).unwrap();
+            let mut waiter = waiter.attach(&sub).unwrap();
+            let shutdown = Shutdown::new();
+            // the writer's publishers are connected once the first batch arrives
+            go.send((0, 0)).unwrap();
+            assert_eq!(waiter.wait(&shutdown).unwrap(), WaitOutcome::Ready);
+            while sub[0].recv_each(|_| {}).unwrap().is_some() {}
+            for round in 1..40u64 {
+                for k in 0..2 {
+                    go.send((k, round)).unwrap();
+                    assert_eq!(
+                        waiter.wait(&shutdown).unwrap(),
+                        WaitOutcome::Ready,
+                        "round {round}, publisher {k}: {:?}",
+                        waiter.stats()
+                    );
+                    let mut got = Vec::new();
+                    while sub[0]
+                        .recv_each(|s| got.push((s.wec_id, s.seq)))
+                        .unwrap()
+                        .is_some()
+                    {}
+                    assert_eq!(got, [(k as u32, round)]);
+                }
+            }
+            assert_eq!(waiter.stats().timeouts, 0);
+            drop(go);
+            writer.join().unwrap();
+        }
+        remove_prefix_files(&prefix).unwrap();
+    }
 }
