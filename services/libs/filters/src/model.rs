@@ -277,7 +277,8 @@ impl TransitionModel<STATE_DIM> for NonlinearModel {
         p
     }
 
-    #[inline]
+    // Always inlined: into the filter step's AVX2 copy too (a call would run the baseline one).
+    #[inline(always)]
     fn transition(&self, x: &StateVector, u_n: f64, f: &mut StateMatrix) -> StateVector {
         // The numbers of I + Ts J and x + Ts g (continuous_jacobian, continuous_derivative),
         // the friction law evaluated once; of J only d(dv/dt)/dv depends on the state.
