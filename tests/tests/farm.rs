@@ -319,6 +319,28 @@ fn farm_batches_reach_a_batch_reader_and_a_one_wec_client_and_an_unknown_wec_is_
     .unwrap();
     let one =
         TopicSubscriber::<Estimate>::open(&node, &estimate_service(7, FilterKind::Ekf)).unwrap();
+    // A WEC of each thread: their heartbeats' processing percentiles come from the thread's
+    // batches.
+    let heartbeats: Vec<_> = [3, 12]
+        .map(|id| {
+            TopicSubscriber::<EstimatorStatus>::open(&node, &status_service(id, FilterKind::Ekf))
+                .unwrap()
+        })
+        .into();
+    let mut timed = [0u32; 2];
+    let check_heartbeats = |timed: &mut [u32; 2]| {
+        for (w, sub) in heartbeats.iter().enumerate() {
+            while let Some(s) = sub.try_recv().unwrap() {
+                if s.proc_p50_ns > 0 {
+                    assert!(
+                        s.proc_p50_ns <= s.proc_p99_ns && s.proc_p99_ns <= s.proc_max_ns,
+                        "{s:?}"
+                    );
+                    timed[w] += 1;
+                }
+            }
+        }
+    };
     // The publisher of the farm: one batch per period, the unknown WEC's sample among them.
     let prefix = d.prefix.clone();
     let publisher = std::thread::spawn(move || {
@@ -360,9 +382,15 @@ fn farm_batches_reach_a_batch_reader_and_a_one_wec_client_and_an_unknown_wec_is_
             assert_eq!(e.wec_id, 7);
             single.0[0][e.seq as usize] += 1;
         }
+        check_heartbeats(&mut timed);
     }
     publisher.join().unwrap();
     d.stop("estimator", STOP);
+    check_heartbeats(&mut timed);
+    assert!(
+        timed.iter().all(|&n| n >= 1),
+        "a heartbeat with processing percentiles from each thread: {timed:?}"
+    );
     assert_eq!(
         farm.first_bad(N as usize),
         None,

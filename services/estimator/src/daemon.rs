@@ -6,6 +6,8 @@
 //! and sends the estimate, and records the processing time in a fixed-bucket histogram: no
 //! allocation, no lock, no log on that path.
 
+use std::cell::RefCell;
+use std::rc::Rc;
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
@@ -95,7 +97,7 @@ struct Output {
     forecast: Option<ForecastOutput>,
     status: TopicPublisher<EstimatorStatus>,
     /// Receipt to estimate sent, ns, over the current status period.
-    processing_ns: Histogram<u32>,
+    processing_ns: Processing,
     /// Received count at the last status message (for the input rate).
     received_at_last_status: u64,
     /// Whether the last check found the input stale (a heartbeat goes out on the transition).
@@ -107,6 +109,35 @@ struct Output {
 
 /// The outputs of one WEC (one per filter).
 type WecOutputs = Vec<Output>;
+
+/// Where a channel's heartbeat takes its processing percentiles from.
+enum Processing {
+    /// Its own estimates' times (tick and per-topic wake-ups).
+    Own(Histogram<u32>),
+    /// Its thread's farm batches, shared by every channel of the filter on the thread: all the
+    /// estimates of a batch have the batch's receipt and send times, so one record per batch
+    /// (weighted by its estimates) gives every WEC in it the same percentiles as records of its
+    /// own would, without touching a histogram per WEC and batch (at 1,000 WECs, a cache miss
+    /// per sample).
+    Shared(Rc<RefCell<Histogram<u32>>>),
+}
+
+impl Processing {
+    /// (p50, p99, max) in ns; zeros when nothing was recorded.
+    fn percentiles(&self) -> (u64, u64, u64) {
+        let read = |h: &Histogram<u32>| {
+            if h.is_empty() {
+                (0, 0, 0)
+            } else {
+                (h.value_at_quantile(0.5), h.value_at_quantile(0.99), h.max())
+            }
+        };
+        match self {
+            Processing::Own(h) => read(h),
+            Processing::Shared(h) => read(&h.borrow()),
+        }
+    }
+}
 
 /// Runs the daemon until `shutdown` is requested: the WECs are split into `daemon.threads`
 /// contiguous shares, each served by its own thread ([`serve_share`]: real-time setup, its own
@@ -306,6 +337,7 @@ fn serve_share(
                 SENSORS_TICK_SERVICE,
             )?];
             let mut farm = Farm::open(&node, settings, k, ids)?;
+            farm.share_processing(&mut wecs);
             let mut waiter = waiter.attach(&batch)?;
             serving();
             let last = loop_.serve(&mut wecs, &mut waiter, |wecs| farm.drain(&batch[0], wecs))?;
@@ -391,7 +423,7 @@ fn open_channels(
                     _ => None,
                 },
                 status: open_output(node, &status_service(id, kind), topic_events)?,
-                processing_ns: wec_process::latency::heartbeat_histogram(),
+                processing_ns: Processing::Own(wec_process::latency::heartbeat_histogram()),
                 received_at_last_status: 0,
                 reported_stale: false,
                 estimates_read: true,
@@ -477,6 +509,7 @@ impl Loop<'_> {
                 for out in wecs.iter_mut().flatten() {
                     publish_status(out, now, start_ns, elapsed_s, d.wait, self.status_flags)?;
                 }
+                reset_shared(wecs);
                 // Heartbeats wake the tick's readers too (the only wake-up a status reader
                 // gets with `daemon.topic_events` off).
                 self.ticks.notify()?;
@@ -536,9 +569,11 @@ struct Farm {
 
 struct FarmEstimates {
     publisher: BatchPublisher<EstimateMsg>,
-    /// The estimates of the batch in hand and the share index of each one's WEC.
+    /// Receipt of a batch to its estimates' send, once per batch weighted by its estimates:
+    /// the heartbeats' processing percentiles of every channel of this filter on the thread.
+    processing_ns: Rc<RefCell<Histogram<u32>>>,
+    /// The estimates of the batch in hand.
     estimates: Vec<EstimateMsg>,
-    origin: Vec<usize>,
     /// Estimates beyond a batch's room (an input batch holding more than 64 samples beyond one
     /// per WEC): sent on their WEC's own topic only, and counted here.
     overflowed: u64,
@@ -567,8 +602,10 @@ impl Farm {
             .map(|&kind| {
                 Ok(FarmEstimates {
                     publisher: BatchPublisher::open(node, &farm_estimate_service(kind), room)?,
+                    processing_ns: Rc::new(RefCell::new(
+                        wec_process::latency::heartbeat_histogram(),
+                    )),
                     estimates: Vec::with_capacity(room),
-                    origin: Vec::with_capacity(room),
                     overflowed: 0,
                 })
             })
@@ -582,6 +619,15 @@ impl Farm {
             log_period_ns: (d.log_period_s * 1e9) as u64,
             next_log_ns: monotonic_ns() + (d.log_period_s * 1e9) as u64,
         })
+    }
+
+    /// Points every channel's heartbeat at its filter's batch processing histogram.
+    fn share_processing(&self, wecs: &mut [WecOutputs]) {
+        for outputs in wecs.iter_mut() {
+            for (out, farm) in outputs.iter_mut().zip(&self.outputs) {
+                out.processing_ns = Processing::Shared(Rc::clone(&farm.processing_ns));
+            }
+        }
     }
 
     /// Every queued batch: each of this thread's samples through its WEC's channels (the
@@ -603,13 +649,9 @@ impl Farm {
                 }
                 match self.route.get(sample.wec_id) {
                     Some((k, i)) if k == self.thread => {
-                        if let Err(e) = process_into_batch(
-                            sample,
-                            receive_ns,
-                            &mut wecs[i],
-                            i,
-                            &mut self.outputs,
-                        ) {
+                        if let Err(e) =
+                            process_into_batch(sample, receive_ns, &mut wecs[i], &mut self.outputs)
+                        {
                             failed = Some(e);
                         }
                     }
@@ -629,7 +671,7 @@ impl Farm {
                 return Ok(published);
             }
             self.batches += 1;
-            for (f, out) in self.outputs.iter_mut().enumerate() {
+            for out in self.outputs.iter_mut() {
                 if out.estimates.is_empty() {
                     continue;
                 }
@@ -642,13 +684,12 @@ impl Farm {
                     e.send_time_ns = send_ns;
                     e
                 })?;
-                for (e, &i) in out.estimates.iter().zip(&out.origin) {
-                    wecs[i][f]
-                        .processing_ns
-                        .saturating_record(send_ns.saturating_sub(e.receive_time_ns).max(1));
-                }
+                // Every estimate of the batch has its receipt time (`process_into_batch`).
+                out.processing_ns.borrow_mut().saturating_record_n(
+                    send_ns.saturating_sub(receive_ns).max(1),
+                    u32::try_from(out.estimates.len()).unwrap_or(u32::MAX),
+                );
                 out.estimates.clear();
-                out.origin.clear();
                 published = true;
             }
         }
@@ -673,7 +714,6 @@ fn process_into_batch(
     sample: &SensorSample,
     receive_ns: u64,
     outputs: &mut [Output],
-    i: usize,
     batches: &mut [FarmEstimates],
 ) -> anyhow::Result<()> {
     for (out, batch) in outputs.iter_mut().zip(batches.iter_mut()) {
@@ -686,7 +726,6 @@ fn process_into_batch(
             }
             if batch.estimates.len() < batch.estimates.capacity() {
                 batch.estimates.push(estimate);
-                batch.origin.push(i);
             } else {
                 batch.overflowed += 1;
             }
@@ -758,8 +797,9 @@ fn process(sample: &SensorSample, outputs: &mut [Output]) -> anyhow::Result<bool
                 // it either); the estimate counts as published and its time as if sent.
                 send_ns = monotonic_ns();
             }
-            out.processing_ns
-                .saturating_record(send_ns.saturating_sub(receive_ns).max(1));
+            if let Processing::Own(h) = &mut out.processing_ns {
+                h.saturating_record(send_ns.saturating_sub(receive_ns).max(1));
+            }
             // After the estimate (its latency is not the forecast's).
             if let Some(f) = &mut out.forecast {
                 f.after(&out.channel, &estimate)?;
@@ -787,12 +827,7 @@ fn publish_status(
     if ch.is_converging() {
         flags |= STATUS_CONVERGING;
     }
-    let h = &out.processing_ns;
-    let (p50, p99, max) = if h.is_empty() {
-        (0, 0, 0)
-    } else {
-        (h.value_at_quantile(0.5), h.value_at_quantile(0.99), h.max())
-    };
+    let (p50, p99, max) = out.processing_ns.percentiles();
     let status = EstimatorStatus {
         send_time_ns: 0,
         uptime_ns: now.saturating_sub(start_ns),
@@ -823,8 +858,21 @@ fn publish_status(
         slot.send_time_ns = monotonic_ns();
     })?;
     out.received_at_last_status = c.received;
-    out.processing_ns.reset();
+    // A shared histogram is cleared once all its channels have reported (`reset_shared`).
+    if let Processing::Own(h) = &mut out.processing_ns {
+        h.reset();
+    }
     Ok(())
+}
+
+/// Clears the farm batches' shared processing histograms once every channel has reported
+/// (every channel of a filter on a thread shares one: the first WEC's outputs reach them all).
+fn reset_shared(wecs: &[WecOutputs]) {
+    for out in wecs.first().into_iter().flatten() {
+        if let Processing::Shared(h) = &out.processing_ns {
+            h.borrow_mut().reset();
+        }
+    }
 }
 
 fn log_summary(wecs: &[WecOutputs], now: u64) {
