@@ -687,7 +687,76 @@ class Stream(Generic[T]):
         )
 
 
-class SensorPublisher:
+class _PublisherPorts:
+    """What both publishers share: their publisher and notifier ports, the subscriber count,
+    the wait for subscribers and closing. A subclass sets ``service``, ``prefix``,
+    ``_publisher``, ``_notifier`` and ``_pubsub`` and names what to check in
+    :meth:`_no_subscriber_hint`."""
+
+    service: str
+    prefix: str
+    _publisher: Any
+    _notifier: Any
+    _pubsub: Any
+
+    def _no_subscriber_hint(self) -> str:
+        raise NotImplementedError
+
+    @property
+    def subscriber_count(self) -> int:
+        """Subscribers connected to the service now (the estimator has one per WEC it serves,
+        a farm daemon one per thread)."""
+        if self._pubsub is None:
+            return 0
+        return int(self._pubsub.dynamic_config.number_of_subscribers)
+
+    def wait_for_subscribers(self, n: int = 1, timeout: float = 10.0) -> None:
+        """Waits until at least ``n`` subscribers are connected (samples sent before a
+        subscriber connects are not replayed to it); raises :class:`WecTimeoutError` after
+        ``timeout`` seconds."""
+        timeout_s = _check_timeout(timeout)
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while self.subscriber_count < n:
+            if deadline is not None and time.monotonic() >= deadline:
+                raise WecTimeoutError(
+                    f"{self.subscriber_count} of {n} subscriber(s) on {self.service} in deployment "
+                    f"{self.prefix!r} after {timeout_s:g} s: is a wec-estimator running with "
+                    f"--prefix {self.prefix} {self._no_subscriber_hint()}?",
+                    service=self.service,
+                    prefix=self.prefix,
+                    timeout_s=timeout_s or 0.0,
+                )
+            time.sleep(0.01)
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._publisher is None
+
+    def close(self) -> None:
+        """Closes the publisher and notifier (idempotent)."""
+        for port in (self._publisher, self._notifier):
+            if port is not None:
+                port.delete()
+        self._publisher = self._notifier = None
+        self._pubsub = None
+
+    def __enter__(self: "_P") -> "_P":
+        return self
+
+    def __exit__(
+        self,
+        exc_type: Optional[Type[BaseException]],
+        exc: Optional[BaseException],
+        tb: Optional[TracebackType],
+    ) -> None:
+        self.close()
+
+
+_P = TypeVar("_P", bound=_PublisherPorts)
+
+
+class SensorPublisher(_PublisherPorts):
     """Publishes one WEC's sensor samples on ``wec/{id}/sensors``, as the Rust plant publisher
     (``TopicPublisher::<SensorSample>::send_with``) does: loan a sample, fill it, stamp
     ``send_time_ns`` with ``CLOCK_MONOTONIC``, send, then notify the event service (event id 0)
@@ -744,54 +813,13 @@ class SensorPublisher:
         self.published += 1
         return sample
 
-    @property
-    def subscriber_count(self) -> int:
-        """Subscribers connected to the topic now (the estimator has one per WEC it serves)."""
-        if self._pubsub is None:
-            return 0
-        return int(self._pubsub.dynamic_config.number_of_subscribers)
-
-    def wait_for_subscribers(self, n: int = 1, timeout: float = 10.0) -> None:
-        """Waits until at least ``n`` subscribers are connected (samples sent before a
-        subscriber connects are not replayed to it); raises :class:`WecTimeoutError` after
-        ``timeout`` seconds."""
-        timeout_s = _check_timeout(timeout)
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while self.subscriber_count < n:
-            if deadline is not None and time.monotonic() >= deadline:
-                raise WecTimeoutError(
-                    f"{self.subscriber_count} of {n} subscriber(s) on {self.service} in deployment "
-                    f"{self.prefix!r} after {timeout_s:g} s: is a wec-estimator running with "
-                    f"--prefix {self.prefix} serving WEC {self.wec_id} (--wecs)?",
-                    service=self.service,
-                    prefix=self.prefix,
-                    timeout_s=timeout_s or 0.0,
-                )
-            time.sleep(0.01)
-
-    @property
-    def closed(self) -> bool:
-        """Whether :meth:`close` was called."""
-        return self._publisher is None
+    def _no_subscriber_hint(self) -> str:
+        return f"serving WEC {self.wec_id} (--wec-ids)"
 
     def close(self) -> None:
         """Closes the publisher and notifier (idempotent)."""
-        for port in (self._publisher, self._notifier):
-            if port is not None:
-                port.delete()
-        self._publisher = self._notifier = None
-        self._pubsub = self._event = None
-
-    def __enter__(self) -> "SensorPublisher":
-        return self
-
-    def __exit__(
-        self,
-        exc_type: Optional[Type[BaseException]],
-        exc: Optional[BaseException],
-        tb: Optional[TracebackType],
-    ) -> None:
-        self.close()
+        super().close()
+        self._event = None
 
     def __repr__(self) -> str:
         return f"SensorPublisher({self.service!r}, prefix={self.prefix!r}, published={self.published})"
@@ -1067,7 +1095,7 @@ def _f64_per_wec(value: Any, n: int, name: str) -> np.ndarray:
     return arr
 
 
-class FarmSensorPublisher:
+class FarmSensorPublisher(_PublisherPorts):
     """Publishes the sensor samples of many WECs as one batch per period on ``wec/farm/sensors``
     (a slice of ``SensorSample``, one element per WEC of ``wecs``, in that order), then notifies
     the sensors tick ``wec/tick/sensors``, as the Rust farm publishers (``BatchPublisher`` in
@@ -1153,54 +1181,8 @@ class FarmSensorPublisher:
         self.published += 1
         return batch
 
-    @property
-    def subscriber_count(self) -> int:
-        """Subscribers of the batch service now (a farm daemon has one per thread)."""
-        if self._pubsub is None:
-            return 0
-        return int(self._pubsub.dynamic_config.number_of_subscribers)
-
-    def wait_for_subscribers(self, n: int = 1, timeout: float = 10.0) -> None:
-        """Waits until at least ``n`` subscribers are connected (batches sent before a
-        subscriber connects are not replayed to it); raises :class:`WecTimeoutError` after
-        ``timeout`` seconds."""
-        timeout_s = _check_timeout(timeout)
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while self.subscriber_count < n:
-            if deadline is not None and time.monotonic() >= deadline:
-                raise WecTimeoutError(
-                    f"{self.subscriber_count} of {n} subscriber(s) on {self.service} in deployment "
-                    f"{self.prefix!r} after {timeout_s:g} s: is a wec-estimator running with "
-                    f"--prefix {self.prefix} --wake farm?",
-                    service=self.service,
-                    prefix=self.prefix,
-                    timeout_s=timeout_s or 0.0,
-                )
-            time.sleep(0.01)
-
-    @property
-    def closed(self) -> bool:
-        """Whether :meth:`close` was called."""
-        return self._publisher is None
-
-    def close(self) -> None:
-        """Closes the publisher and notifier (idempotent)."""
-        for port in (self._publisher, self._notifier):
-            if port is not None:
-                port.delete()
-        self._publisher = self._notifier = None
-        self._pubsub = None
-
-    def __enter__(self) -> "FarmSensorPublisher":
-        return self
-
-    def __exit__(
-        self,
-        exc_type: Optional[Type[BaseException]],
-        exc: Optional[BaseException],
-        tb: Optional[TracebackType],
-    ) -> None:
-        self.close()
+    def _no_subscriber_hint(self) -> str:
+        return "--wake farm"
 
     def __repr__(self) -> str:
         return (
