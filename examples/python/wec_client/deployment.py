@@ -22,7 +22,7 @@ import time
 import warnings
 import weakref
 from types import TracebackType
-from typing import Any, Deque, Dict, Generic, Iterator, List, Optional, Sequence, Tuple, Type, TypeVar, Union
+from typing import Any, Callable, Deque, Dict, Generic, Iterator, List, Optional, Sequence, Tuple, Type, TypeVar, Union
 
 import iceoryx2 as iox2
 import numpy as np
@@ -121,6 +121,30 @@ def _check_timeout(timeout: Optional[float], what: str = "timeout") -> Optional[
     if math.isinf(timeout):
         return None
     return float(timeout)
+
+
+def _sliced_wait(
+    ready: Callable[[], bool],
+    is_open: Callable[[], bool],
+    sleep: Callable[[float], None],
+    timeout: Optional[float],
+) -> bool:
+    """Until ``ready()``: sleeps with ``sleep`` in slices of at most :data:`WAIT_SLICE_S`
+    (so Ctrl-C and a stop request are seen), ``timeout`` seconds at the most (``None``:
+    forever). Whether it became ready; False at the deadline or once ``is_open()`` is false."""
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while True:
+        if ready():
+            return True
+        if not is_open():
+            return False
+        slice_s = WAIT_SLICE_S
+        if deadline is not None:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            slice_s = min(slice_s, remaining)
+        sleep(slice_s)
 
 
 def _check_u64(value: int, name: str) -> int:
@@ -538,20 +562,12 @@ class Stream(Generic[T]):
     def wait(self, timeout: Optional[float]) -> bool:
         """Sleeps until an item is queued or ``timeout`` seconds pass (``None``: forever);
         returns whether an item is queued. Consumes the topic's pending notifications."""
-        timeout = _check_timeout(timeout)
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            if self.has_samples():
-                return True
-            if self._subscriber is None:
-                return False
-            slice_s = WAIT_SLICE_S
-            if deadline is not None:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    return False
-                slice_s = min(slice_s, remaining)
-            self._sleep(slice_s)
+        return _sliced_wait(
+            self.has_samples,
+            lambda: self._subscriber is not None,
+            self._sleep,
+            _check_timeout(timeout),
+        )
 
     def poll(self, timeout: Optional[float] = WAIT_SLICE_S) -> List[T]:
         """Every queued item (copies, oldest first); if none is queued, waits up to ``timeout``
@@ -984,19 +1000,12 @@ class FarmStream:
     def _wait_and_drain(self, timeout: Optional[float]) -> bool:
         """Drains; while nothing came, sleeps on the tick (slices of WAIT_SLICE_S) until
         ``timeout`` passes. Whether a batch is in this stream's queue."""
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            if self._drain():
-                return True
-            if self._subscriber is None:
-                return False
-            slice_s = WAIT_SLICE_S
-            if deadline is not None:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    return False
-                slice_s = min(slice_s, remaining)
-            _listener_sleep(self._listener, slice_s)
+        return _sliced_wait(
+            lambda: self._drain() > 0,
+            lambda: self._subscriber is not None,
+            lambda slice_s: _listener_sleep(self._listener, slice_s),
+            timeout,
+        )
 
     def __iter__(self) -> Iterator[np.ndarray]:
         return self
