@@ -92,8 +92,11 @@ fn heartbeat_processing_percentiles_are_those_of_the_estimates() {
         }
         window.sort_unstable();
         let hb = &pair[1];
-        // HdrHistogram keeps 3 significant digits: allow 0.2 % and 2 ns, and the ranks around.
-        let tol = |x: u64| x / 500 + 2;
+        // The heartbeat's histogram keeps 2 significant digits
+        // (`wec_process::latency::heartbeat_histogram`: a bucket is at most 1/128 of its
+        // values, and a percentile is reported at its bucket's top): allow 1/64 and 2 ns, and
+        // the ranks around.
+        let tol = |x: u64| x / 64 + 2;
         for (name, value, q) in [("p50", hb.proc_p50_ns, 0.5), ("p99", hb.proc_p99_ns, 0.99)] {
             let lo = at(&window, q - 0.02);
             let hi = at(&window, (q + 0.02).min(1.0));
