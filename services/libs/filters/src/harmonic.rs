@@ -30,7 +30,7 @@ use wec_model::HydroTable;
 use wec_model::physics::{HeaveModel, HeaveState};
 
 use crate::kalman::{BuildError, TransitionModel};
-use crate::kernels::{dot_slices, propagate_heave_rows};
+use crate::kernels::{HeaveBlock, dot_slices, propagate_heave_rows};
 use crate::model::{ekf_heave_model, heave_p0, heave_q, linear_heave_zoh};
 use crate::{F_EX, QR, V, Z};
 
@@ -288,8 +288,14 @@ impl<const N: usize> Oscillators<N> {
     /// turning frame B = I and that is all; in the fixed frame B = R, which
     /// [`turn_covariance`](Self::turn_covariance) applies.
     #[inline(always)]
-    fn propagate(&self, p: &mut SMatrix<f64, N, N>, f: &SMatrix<f64, N, N>, ho_rows: &[usize]) {
-        propagate_heave_rows(p, f, ho_rows);
+    fn propagate<const FUSED: bool>(
+        &self,
+        p: &mut SMatrix<f64, N, N>,
+        f: &SMatrix<f64, N, N>,
+        ho_rows: &[usize],
+        heave: HeaveBlock,
+    ) {
+        propagate_heave_rows::<FUSED, N>(p, f, ho_rows, heave);
         if !self.turning {
             self.turn_covariance(p, &self.rot_cos, &self.rot_sin);
         }
@@ -493,8 +499,13 @@ impl<const N: usize> Oscillators<N> {
 macro_rules! oscillator_methods {
     () => {
         #[inline(always)]
-        fn propagate_covariance(&self, p: &mut SMatrix<f64, N, N>, f: &SMatrix<f64, N, N>) -> bool {
-            self.osc.propagate(p, f, &self.ho_rows[..self.ho_len]);
+        fn propagate_covariance<const FUSED: bool>(
+            &self,
+            p: &mut SMatrix<f64, N, N>,
+            f: &SMatrix<f64, N, N>,
+        ) -> bool {
+            self.osc
+                .propagate::<FUSED>(p, f, &self.ho_rows[..self.ho_len], self.heave_block);
             true
         }
 
@@ -566,6 +577,8 @@ pub struct HarmonicEkfModel<const N: usize> {
     /// The heave rows where F_ho is not zero: v alone.
     ho_rows: [usize; OSC],
     ho_len: usize,
+    /// F_hh = I + Ts J.
+    heave_block: HeaveBlock,
 }
 
 impl<const N: usize> HarmonicEkfModel<N> {
@@ -610,6 +623,7 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             ts_s,
             ho_rows: [V, 0, 0, 0, 0, 0],
             ho_len: 1,
+            heave_block: HeaveBlock::FirstOrder,
         })
     }
 
@@ -689,6 +703,8 @@ pub struct HarmonicKfModel<const N: usize> {
     /// The heave rows where A_l's heave-oscillator block is not zero.
     ho_rows: [usize; OSC],
     ho_len: usize,
+    /// A_l's heave block, e^(A Ts), is dense.
+    heave_block: HeaveBlock,
 }
 
 impl<const N: usize> HarmonicKfModel<N> {
@@ -770,6 +786,7 @@ where
             osc,
             ho_rows,
             ho_len,
+            heave_block: HeaveBlock::Dense,
         })
     }
 
@@ -873,16 +890,26 @@ mod tests {
             let mut f = SMatrix::<f64, N, N>::zeros();
             ekf.transition(&x(), 2e3, &mut f);
             let want = f * p * f.transpose();
-            let mut got = p;
-            assert!(ekf.propagate_covariance(&mut got, &f));
+            let (mut got, mut fused) = (p, p);
+            assert!(ekf.propagate_covariance::<false>(&mut got, &f));
+            assert!(ekf.propagate_covariance::<true>(&mut fused, &f));
             let tol = 1e-12 * want.abs().max();
             assert!((got - want).abs().max() < tol, "EKF, turning {turning}");
+            assert!(
+                (fused - want).abs().max() < tol,
+                "EKF fused, turning {turning}"
+            );
             let mut f = SMatrix::<f64, N, N>::zeros();
             kf.transition(&x(), 2e3, &mut f);
             let want = f * p * f.transpose();
-            let mut got = p;
-            assert!(kf.propagate_covariance(&mut got, &f));
+            let (mut got, mut fused) = (p, p);
+            assert!(kf.propagate_covariance::<false>(&mut got, &f));
+            assert!(kf.propagate_covariance::<true>(&mut fused, &f));
             assert!((got - want).abs().max() < tol, "KF, turning {turning}");
+            assert!(
+                (fused - want).abs().max() < tol,
+                "KF fused, turning {turning}"
+            );
             assert_eq!(
                 kf.ho_len, 6,
                 "the exact discretisation couples f_ex into every heave row"

@@ -49,9 +49,14 @@ pub trait TransitionModel<const N: usize>: Sized {
 
     /// P <- F P F^T for a symmetric P, in place, when the model knows a faster way than the
     /// generic sparse product over [`jacobian_pattern`](Self::jacobian_pattern); returns
-    /// whether it did (`false`: the generic product is used).
+    /// whether it did (`false`: the generic product is used). `FUSED`: whether the products
+    /// are summed with fused multiply-adds (the step's copies on FMA hardware).
     #[inline]
-    fn propagate_covariance(&self, _p: &mut SMatrix<f64, N, N>, _f: &SMatrix<f64, N, N>) -> bool {
+    fn propagate_covariance<const FUSED: bool>(
+        &self,
+        _p: &mut SMatrix<f64, N, N>,
+        _f: &SMatrix<f64, N, N>,
+    ) -> bool {
         false
     }
 
@@ -510,13 +515,16 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
 /// order, so the same numbers to the last bit: [`crate::kernels::wide_vectors`]).
 impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
     #[inline(always)]
-    fn predict_step(&mut self, f_em_prev_n: f64) {
+    fn predict_step<const FUSED: bool>(&mut self, f_em_prev_n: f64) {
         if !self.initialised {
             return;
         }
         // x_k^- = f(x_{k-1}^+, u_{k-1}) (eq. 18, 23); P_k^- = F P F^T + Q (eq. 16, 22).
         self.x = self.model.transition(&self.x, f_em_prev_n, &mut self.f);
-        if !self.model.propagate_covariance(&mut self.p, &self.f) {
+        if !self
+            .model
+            .propagate_covariance::<FUSED>(&mut self.p, &self.f)
+        {
             self.p = self.sparsity.propagate(&self.p, &self.f);
         }
         for i in 0..N {
@@ -554,7 +562,7 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             self.k = SVector::from(k);
             // x^+ = x^- + K (y - H x^-) (eq. 19, 25).
             let x: &mut [f64; N] = self.x.as_mut_slice().try_into().expect("N states");
-            crate::kernels::axpy(x, innovation, &k);
+            crate::kernels::axpy::<false, N>(x, innovation, &k);
             // Joseph form P^+ = (I - K H) P^- (I - K H)^T + K R K^T (eq. 20, 26 in a stable
             // form). With H = e_z, I - K H is a rank-one correction of I, and the product is
             //   P^+_ij = P_ij - K_i P_zj - P_iz K_j + (P_zz + R) K_i K_j
@@ -588,7 +596,7 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn predict_wide(&mut self, f_em_prev_n: f64) {
-        self.predict_step(f_em_prev_n)
+        self.predict_step::<true>(f_em_prev_n)
     }
 
     /// [`update_step`](Self::update_step) compiled for AVX2.
@@ -616,7 +624,7 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
             unsafe { self.predict_wide(f_em_prev_n) };
             return;
         }
-        self.predict_step(f_em_prev_n)
+        self.predict_step::<{ crate::kernels::BASELINE_FUSED }>(f_em_prev_n)
     }
 
     #[inline]
@@ -831,8 +839,9 @@ mod tests {
         assert!(f.state_vector()[V] != 0.0);
     }
 
-    /// The AVX2 copy of the step computes the baseline's numbers to the last bit (no fused
-    /// multiply-add, no reordering), for the random-walk EKF and the shipped harmonic filters.
+    /// The AVX2 copy of the step computes the baseline's fused variant's numbers to the last bit
+    /// (the same fused multiply-adds, correctly rounded in either, and no reordering), and the
+    /// unfused variant's to rounding, for the random-walk EKF and the shipped harmonic filters.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_wide_step_equals_the_baseline_step_bit_for_bit() {
@@ -842,21 +851,31 @@ mod tests {
             return;
         }
         fn compare<M: TransitionModel<N> + Clone, const N: usize>(mut a: Kalman<M, N>) {
-            let mut b = a.clone();
+            let (mut b, mut unfused) = (a.clone(), a.clone());
             let mut u_prev = 0.0;
             for k in 0..3000 {
                 let t = k as f64 * 1e-3;
                 let z = 0.8 * (0.6 * t).sin() + 0.3 * (1.3 * t + 1.0).sin();
-                a.predict_step(u_prev);
+                a.predict_step::<true>(u_prev);
+                unfused.predict_step::<false>(u_prev);
                 // SAFETY: wide_vectors() said the CPU has AVX2 and FMA.
                 unsafe { b.predict_wide(u_prev) };
                 let ua = a.update_step(z, 25.0);
+                unfused.update_step(z, 25.0);
                 // SAFETY: as above.
                 let ub = unsafe { b.update_wide(z, 25.0) };
                 assert_eq!(ua, ub, "step {k}");
                 assert_eq!(a.x, b.x, "step {k}");
                 assert_eq!(a.p, b.p, "step {k}");
                 u_prev = -13_000.0 * 0.5 * (0.6 * t).cos();
+            }
+            // Roundings apart: relative to each state's own scale (its standard deviation).
+            for i in 0..N {
+                let scale = a.p[(i, i)].sqrt();
+                let dx = (a.x[i] - unfused.x[i]).abs();
+                assert!(dx <= 1e-6 * scale, "x[{i}]: {} vs {}", a.x[i], unfused.x[i]);
+                let dp = (a.p[(i, i)] - unfused.p[(i, i)]).abs();
+                assert!(dp <= 1e-9 * a.p[(i, i)], "P[{i}][{i}]");
             }
         }
         let (wec, hydro) = (WecConfig::default(), HydroTable::default());

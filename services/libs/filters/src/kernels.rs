@@ -4,23 +4,40 @@
 
 use nalgebra::SMatrix;
 
+use crate::{QR, V, Z};
+
 /// The heave states [z, v, q_r (4)] that begin every model's state.
 const HEAVE: usize = 6;
 
 /// Whether this CPU runs the filter step's AVX2 copy (x86-64 with AVX2 and FMA; checked once,
-/// then a cached load). Rust never fuses a multiply and an add on its own, so the wide copy
-/// computes exactly what the baseline one does, four lanes at a time instead of two.
+/// then a cached load). The wide copy fuses the covariance propagation's multiply-adds
+/// ([`axpy`]); otherwise it is the baseline's code, four lanes at a time instead of two, and
+/// Rust never reorders or fuses floating-point operations on its own. So it computes what the
+/// baseline's fused variant computes, to the last bit, and the unfused x86-64 baseline differs
+/// from it by roundings only.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub(crate) fn wide_vectors() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
-/// y += a x, element by element.
+/// Whether the filter step's baseline copy fuses its multiply-adds: where the baseline target
+/// has a fused multiply-add instruction (aarch64; x86-64 built with FMA enabled). Elsewhere a
+/// fused multiply-add would be a library call per element, so the baseline multiplies and adds.
+pub(crate) const BASELINE_FUSED: bool =
+    cfg!(target_arch = "aarch64") || cfg!(target_feature = "fma");
+
+/// y += a x, element by element. With `FUSED`, each element is one fused multiply-add (one
+/// rounding instead of two, and one instruction instead of two): the step's copies that run on
+/// FMA hardware ([`wide_vectors`], [`BASELINE_FUSED`]).
 #[inline(always)]
-pub(crate) fn axpy<const N: usize>(y: &mut [f64; N], a: f64, x: &[f64; N]) {
+pub(crate) fn axpy<const FUSED: bool, const N: usize>(y: &mut [f64; N], a: f64, x: &[f64; N]) {
     for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
+        *yi = if FUSED {
+            a.mul_add(*xi, *yi)
+        } else {
+            *yi + a * xi
+        };
     }
 }
 
@@ -71,6 +88,16 @@ pub(crate) fn column<const N: usize>(m: &[f64], k: usize) -> &[f64; N] {
         .expect("a column of N entries")
 }
 
+/// What the covariance propagation knows of the zeros of F's heave block F_hh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum HeaveBlock {
+    /// Any 6 x 6 block (the KF's exact discretisation, e^(A Ts), is dense).
+    Dense,
+    /// F_hh = I + Ts J of the heave equations (the EKFs): dz/dt = v, so row z is [1, Ts, 0..],
+    /// and no radiation state depends on z, so column z is zero below row v.
+    FirstOrder,
+}
+
 /// P <- F P F^T in place, for a symmetric P and F = [[F_hh, F_ho], [0, I]]: the heave states
 /// first (6 of them), whose rows `f` gives, and then states that F leaves as they are (a random
 /// walk's f_ex, or the harmonic models' pairs in their turning frame). With P = [[A, G],
@@ -80,17 +107,20 @@ pub(crate) fn column<const N: usize>(m: &[f64], k: usize) -> &[f64; N] {
 /// F P F^T = [[T F_h^T, T_o], [T_o^T, D]],   T = [T_h, T_o] = F_h P,
 /// ```
 ///
-/// `ho_rows` the heave rows where F_ho is not zero; D is not touched. Every product is an
+/// `ho_rows` the heave rows where F_ho is not zero; D is not touched; `heave` what is known of
+/// F_hh's zeros. Every product is an
 /// axpy over contiguous memory (row r of T from the columns of P, which are its rows; row i of
 /// T F_h^T from the columns of F_h), so nothing is summed across vector lanes but the F_ho
 /// terms, one dot product per heave row and coupled row.
 #[inline(always)]
-pub(crate) fn propagate_heave_rows<const N: usize>(
+pub(crate) fn propagate_heave_rows<const FUSED: bool, const N: usize>(
     p: &mut SMatrix<f64, N, N>,
     f: &SMatrix<f64, N, N>,
     ho_rows: &[usize],
+    heave: HeaveBlock,
 ) {
     const H: usize = HEAVE;
+    let first_order = heave == HeaveBlock::FirstOrder;
     let fd = f.as_slice(); // column-major: F_rk = fd[k N + r]
     // T = F_h P (6 x N): row r of T is the sum over k of F_rk times row k of P, which is
     // column k (P is symmetric and stored by columns).
@@ -99,17 +129,21 @@ pub(crate) fn propagate_heave_rows<const N: usize>(
         let pd = p.as_slice();
         for (r, tr) in t.iter_mut().enumerate() {
             for k in 0..H {
-                // F_hh's structural zeros are skipped where an axpy costs more than the test
-                // (N is a constant: the test is compiled out of the short rows).
+                // The structural zeros of a first-order F_hh (row z beyond v; column z in the
+                // radiation rows) are skipped, and other zeros where an axpy costs more than
+                // the test (N is a constant: the test is compiled out of the short rows).
+                if first_order && ((r == Z && k > V) || (r >= QR && k == Z)) {
+                    continue;
+                }
                 let a = fd[k * N + r];
                 if N <= 8 || a != 0.0 {
-                    axpy(tr, a, column(pd, k));
+                    axpy::<FUSED, N>(tr, a, column(pd, k));
                 }
             }
         }
         for &r in ho_rows {
             for k in H..N {
-                axpy(&mut t[r], fd[k * N + r], column(pd, k));
+                axpy::<FUSED, N>(&mut t[r], fd[k * N + r], column(pd, k));
             }
         }
     }
@@ -119,7 +153,7 @@ pub(crate) fn propagate_heave_rows<const N: usize>(
     for (tli, ti) in tl.iter_mut().zip(&t) {
         for (k, &a) in ti[..H].iter().enumerate() {
             let fk: &[f64; H] = fd[k * N..k * N + H].try_into().expect("H heave entries");
-            axpy(tli, a, fk);
+            axpy::<FUSED, H>(tli, a, fk);
         }
     }
     let mut fho = [0.0; N];
@@ -159,9 +193,12 @@ mod tests {
         let want: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
         assert!((dot_slices(&a, &b) - want).abs() < 1e-12, "N = {N}");
         let mut y = b;
-        axpy(&mut y, 2.5, &a);
+        axpy::<false, N>(&mut y, 2.5, &a);
+        let mut fused = b;
+        axpy::<true, N>(&mut fused, 2.5, &a);
         for i in 0..N {
             assert_eq!(y[i], b[i] + 2.5 * a[i]);
+            assert_eq!(fused[i], 2.5f64.mul_add(a[i], b[i]));
         }
     }
 

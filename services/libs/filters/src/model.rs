@@ -9,7 +9,7 @@ use wec_model::HydroTable;
 use wec_model::physics::{DragLaw, FrictionLaw, HeaveModel, HeaveState};
 
 use crate::kalman::{BuildError, TransitionModel};
-use crate::kernels::propagate_heave_rows;
+use crate::kernels::{HeaveBlock, propagate_heave_rows};
 use crate::{F_EX, QR, STATE_DIM, StateMatrix, StateVector, V, Z};
 
 /// Names of the random-walk models' states, by index.
@@ -176,8 +176,17 @@ impl TransitionModel<STATE_DIM> for LinearModel {
 
     /// A_l = [[A_d, B_d], [0, 1]]: f_ex enters every heave row.
     #[inline(always)]
-    fn propagate_covariance(&self, p: &mut StateMatrix, f: &StateMatrix) -> bool {
-        propagate_heave_rows(p, f, &[Z, V, QR, QR + 1, QR + 2, QR + 3]);
+    fn propagate_covariance<const FUSED: bool>(
+        &self,
+        p: &mut StateMatrix,
+        f: &StateMatrix,
+    ) -> bool {
+        propagate_heave_rows::<FUSED, STATE_DIM>(
+            p,
+            f,
+            &[Z, V, QR, QR + 1, QR + 2, QR + 3],
+            HeaveBlock::Dense,
+        );
         true
     }
 
@@ -301,8 +310,12 @@ impl TransitionModel<STATE_DIM> for NonlinearModel {
 
     /// F = [[F_hh, F_ho], [0, 1]] with F_ho in row v alone.
     #[inline(always)]
-    fn propagate_covariance(&self, p: &mut StateMatrix, f: &StateMatrix) -> bool {
-        propagate_heave_rows(p, f, &[V]);
+    fn propagate_covariance<const FUSED: bool>(
+        &self,
+        p: &mut StateMatrix,
+        f: &StateMatrix,
+    ) -> bool {
+        propagate_heave_rows::<FUSED, STATE_DIM>(p, f, &[V], HeaveBlock::FirstOrder);
         true
     }
 

@@ -110,10 +110,27 @@ impl FrictionLaw {
         }
     }
 
+    /// s(v) = tanh(k v), as (1 - e^(-2|kv|)) / (1 + e^(-2|kv|)) with the sign of v: one `exp`
+    /// (the same one the Stribeck term calls) instead of libm's `tanh`, which calls `expm1`
+    /// and costs more than twice as much in the EKF's step. Near v = 0 the subtraction leaves
+    /// an absolute error of an ulp of 1 (1e-16, against 1e-16 relative), which is nothing
+    /// beside the friction forces it scales. Beyond |kv| = 20, e^(-2|kv|) < 2^-54 and the
+    /// quotient is 1 to the last bit, so no `exp` is called (a sharp sign is mostly there).
+    /// Never NaN but for a NaN v.
+    #[inline]
+    fn smooth_sign(&self, v_mps: f64) -> f64 {
+        let a = (self.sharpness_s_per_m * v_mps).abs();
+        if a > 20.0 {
+            return 1.0f64.copysign(v_mps);
+        }
+        let t = (-2.0 * a).exp();
+        ((1.0 - t) / (1.0 + t)).copysign(v_mps)
+    }
+
     /// The friction force at velocity v.
     #[inline]
     pub fn force_n(&self, v_mps: f64) -> f64 {
-        let s = (self.sharpness_s_per_m * v_mps).tanh();
+        let s = self.smooth_sign(v_mps);
         let r = v_mps / self.stribeck_velocity_mps;
         -(self.coulomb_n + self.stribeck_n * (-r * r).exp()) * s - self.viscous_n_s_per_m * v_mps
     }
@@ -124,12 +141,12 @@ impl FrictionLaw {
         self.force_and_derivative(v_mps).1
     }
 
-    /// The friction force at velocity v and d f_f / d v, with one tanh and one exp (the same
+    /// The friction force at velocity v and d f_f / d v, with one s(v) and one exp (the same
     /// numbers as [`force_n`](Self::force_n) and [`derivative`](Self::derivative)).
     #[inline]
     pub fn force_and_derivative(&self, v_mps: f64) -> (f64, f64) {
         let k = self.sharpness_s_per_m;
-        let s = (k * v_mps).tanh();
+        let s = self.smooth_sign(v_mps);
         let ds = k * (1.0 - s * s);
         let r = v_mps / self.stribeck_velocity_mps;
         let e = (-r * r).exp();
@@ -315,6 +332,24 @@ mod tests {
                 (fd - an).abs() <= 1e-5 * an.abs().max(1.0),
                 "v={v}: {fd} vs {an}"
             );
+        }
+    }
+
+    #[test]
+    fn the_smooth_sign_is_tanh_to_an_ulp_of_one() {
+        let cfg = WecConfig::default();
+        for k in [1.0, 10.0, 100.0, 5000.0] {
+            let law = FrictionLaw::new(&cfg.friction, k);
+            for i in -4000..=4000 {
+                let v = f64::from(i) * 1e-3 * (f64::from(i) * 0.37).cos().abs().max(1e-9);
+                let (got, want) = (law.smooth_sign(v), (k * v).tanh());
+                assert!((got - want).abs() <= 3e-16, "k {k} v {v}: {got} vs {want}");
+                assert!(got.abs() <= 1.0 && (got == 0.0 || got.signum() == v.signum()));
+            }
+            assert_eq!(law.smooth_sign(f64::INFINITY), 1.0);
+            assert_eq!(law.smooth_sign(f64::NEG_INFINITY), -1.0);
+            assert_eq!(law.smooth_sign(1e300), 1.0);
+            assert!(law.smooth_sign(f64::NAN).is_nan());
         }
     }
 
