@@ -283,6 +283,13 @@ impl Heartbeats {
         }
         Ok(any)
     }
+
+    /// Whether every WEC read has sent a heartbeat: with `--threads N` each thread starts
+    /// serving (and sending heartbeats) as soon as it has opened its own topics, one thread
+    /// after the other, so the first heartbeat says only that the first thread serves.
+    fn all_seen(&self) -> bool {
+        self.ids.iter().all(|&id| self.last[id as usize].is_some())
+    }
 }
 
 /// Sleeps until `deadline_ns` in slices, returning early on shutdown.
@@ -810,7 +817,9 @@ fn ready_timeout_ns(wecs: u32) -> u64 {
     30_000_000_000 + u64::from(wecs) * 150_000_000
 }
 
-/// Waits for the estimator's first heartbeat and the probe's `ready`, failing if either exits.
+/// Waits for a heartbeat from every WEC read (so every estimator thread serves: the publisher
+/// must not start while one is still opening its topics, or that thread's WECs lose their first
+/// samples) and the probe's `ready`, failing if either exits.
 fn wait_until_ready(
     heartbeats: &mut Heartbeats,
     estimator: &mut Child,
@@ -822,7 +831,8 @@ fn wait_until_ready(
     let deadline = monotonic_ns() + timeout_ns;
     let (mut estimator_up, mut probe_up) = (false, false);
     while !(estimator_up && probe_up) {
-        estimator_up |= heartbeats.drain()?;
+        heartbeats.drain()?;
+        estimator_up = heartbeats.all_seen();
         probe_up |= probe.out_text().contains("ready");
         for p in [&mut *estimator, &mut *probe] {
             if let Some(status) = p.poll() {
@@ -838,7 +848,7 @@ fn wait_until_ready(
         }
         if monotonic_ns() > deadline {
             bail!(
-                "not up within {} s (estimator heartbeat: {estimator_up}, probe ready: \
+                "not up within {} s (a heartbeat from every WEC read: {estimator_up}, probe ready: \
                  {probe_up}): {}\n{}",
                 timeout_ns / 1_000_000_000,
                 estimator.log_tail(5),
