@@ -1,4 +1,4 @@
-//! The filters by name, and [`Filter`] for choosing one at run time without a `Box`.
+//! The filters by name, and [`Filter`] for choosing one at run time.
 
 use wec_config::estimator::Excitation;
 use wec_config::{FilterKind, FilterTuning, WecConfig};
@@ -19,19 +19,31 @@ pub type HarmonicEkf<const N: usize> = Kalman<HarmonicEkfModel<N>, N>;
 pub type HarmonicKf<const N: usize> = Kalman<HarmonicKfModel<N>, N>;
 
 macro_rules! filters {
-    ($( $variant:ident ( $ty:ty ) ),* $(,)?) => {
+    (
+        inline { $( $variant:ident ( $ty:ty ) ),* $(,)? }
+        boxed { $( $bvariant:ident ( $bty:ty ) ),* $(,)? }
+    ) => {
         /// Any filter, chosen at run time (`daemon.filters` and each filter's `excitation` in
         /// `config/estimator.toml`). The harmonic variants are named by their oscillator count.
+        ///
+        /// The random-walk filters (about 2 kB) are held inline; the harmonic ones (up to 26 kB
+        /// for 30 states) in a `Box` made once, when the filter is built, so that a `Filter` is
+        /// as small as the random-walk ones: a daemon holds one per WEC and filter, and with
+        /// 1,000 random-walk EKFs inline the largest variant's size put each WEC's filter on
+        /// its own pages (a cache and TLB miss per sample, measured with `perf`). The step
+        /// itself never allocates.
         #[derive(Debug, Clone, PartialEq)]
-        #[allow(clippy::large_enum_variant)] // one per WEC, built once: no boxing on the hot path
+        #[allow(clippy::large_enum_variant)] // the random-walk filters inline, read in place
         pub enum Filter {
             $( $variant($ty), )*
+            $( $bvariant(Box<$bty>), )*
         }
 
         macro_rules! delegate {
             ($self:ident, $f:ident => $e:expr) => {
                 match $self {
                     $( Filter::$variant($f) => $e, )*
+                    $( Filter::$bvariant($f) => $e, )*
                 }
             };
         }
@@ -39,18 +51,22 @@ macro_rules! filters {
 }
 
 filters! {
-    Ekf(Ekf),
-    Kf(Kf),
-    EkfHarmonic4(HarmonicEkf<14>),
-    EkfHarmonic6(HarmonicEkf<18>),
-    EkfHarmonic8(HarmonicEkf<22>),
-    EkfHarmonic10(HarmonicEkf<26>),
-    EkfHarmonic12(HarmonicEkf<30>),
-    KfHarmonic4(HarmonicKf<14>),
-    KfHarmonic6(HarmonicKf<18>),
-    KfHarmonic8(HarmonicKf<22>),
-    KfHarmonic10(HarmonicKf<26>),
-    KfHarmonic12(HarmonicKf<30>),
+    inline {
+        Ekf(Ekf),
+        Kf(Kf),
+    }
+    boxed {
+        EkfHarmonic4(HarmonicEkf<14>),
+        EkfHarmonic6(HarmonicEkf<18>),
+        EkfHarmonic8(HarmonicEkf<22>),
+        EkfHarmonic10(HarmonicEkf<26>),
+        EkfHarmonic12(HarmonicEkf<30>),
+        KfHarmonic4(HarmonicKf<14>),
+        KfHarmonic6(HarmonicKf<18>),
+        KfHarmonic8(HarmonicKf<22>),
+        KfHarmonic10(HarmonicKf<26>),
+        KfHarmonic12(HarmonicKf<30>),
+    }
 }
 
 impl Filter {
@@ -72,20 +88,23 @@ impl Filter {
             ($variant:ident) => {
                 Filter::$variant(Kalman::new(args.0, args.1, args.2, args.3)?)
             };
+            (boxed $variant:ident) => {
+                Filter::$variant(Box::new(Kalman::new(args.0, args.1, args.2, args.3)?))
+            };
         }
         Ok(match (choice, components) {
             (FilterKind::Ekf, 0) => build!(Ekf),
             (FilterKind::Kf, 0) => build!(Kf),
-            (FilterKind::Ekf, 4) => build!(EkfHarmonic4),
-            (FilterKind::Ekf, 6) => build!(EkfHarmonic6),
-            (FilterKind::Ekf, 8) => build!(EkfHarmonic8),
-            (FilterKind::Ekf, 10) => build!(EkfHarmonic10),
-            (FilterKind::Ekf, 12) => build!(EkfHarmonic12),
-            (FilterKind::Kf, 4) => build!(KfHarmonic4),
-            (FilterKind::Kf, 6) => build!(KfHarmonic6),
-            (FilterKind::Kf, 8) => build!(KfHarmonic8),
-            (FilterKind::Kf, 10) => build!(KfHarmonic10),
-            (FilterKind::Kf, 12) => build!(KfHarmonic12),
+            (FilterKind::Ekf, 4) => build!(boxed EkfHarmonic4),
+            (FilterKind::Ekf, 6) => build!(boxed EkfHarmonic6),
+            (FilterKind::Ekf, 8) => build!(boxed EkfHarmonic8),
+            (FilterKind::Ekf, 10) => build!(boxed EkfHarmonic10),
+            (FilterKind::Ekf, 12) => build!(boxed EkfHarmonic12),
+            (FilterKind::Kf, 4) => build!(boxed KfHarmonic4),
+            (FilterKind::Kf, 6) => build!(boxed KfHarmonic6),
+            (FilterKind::Kf, 8) => build!(boxed KfHarmonic8),
+            (FilterKind::Kf, 10) => build!(boxed KfHarmonic10),
+            (FilterKind::Kf, 12) => build!(boxed KfHarmonic12),
             (_, n) => {
                 return Err(BuildError::Model(format!(
                     "excitation.components = {n}: must be one of {:?}",

@@ -18,7 +18,7 @@
 //!   drag on the relative velocity v - v_f rebuilt from the oscillators.
 //!
 //! Every filter implements [`StateEstimator`], the interface the offline evaluation and the
-//! real-time daemon share; [`Filter`] selects one at run time without a `Box`. One step
+//! real-time daemon share; [`Filter`] selects one at run time. One step
 //! ([`StateEstimator::predict`] then [`StateEstimator::update`]) is O(1) on static nalgebra
 //! matrices and allocates nothing. [`metrics`] scores a record (NMSE and IED, docs/model.md section 6);
 //! [`paper`] holds the paper's scores to compare with. [`channel::Channel`] is the daemon's
