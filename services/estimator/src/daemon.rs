@@ -48,7 +48,8 @@ pub struct RunSummary {
 
 /// One channel's forecast publisher, its forecaster and its decimation.
 struct ForecastOutput {
-    publisher: TopicPublisher<ExcitationForecast>,
+    /// Boxed, as [`Output`]'s publishers.
+    publisher: Box<TopicPublisher<ExcitationForecast>>,
     /// `[forecast] method`, fed with every estimate of the channel.
     forecaster: ExcitationForecaster,
     every: u64,
@@ -90,12 +91,18 @@ impl ForecastOutput {
     }
 }
 
+/// One filter of one WEC: its channel and what it publishes.
+///
+/// The publishers (3 kB each, iceoryx2's ports) are boxed, once, when the daemon starts: what
+/// the per-sample path reads of a WEC (its filter, flags and counters) then sits in about 2 kB,
+/// not 12, and a farm of 1,000 WECs walks 2 MB of them per period instead of 12 (each WEC was
+/// on pages of its own, a cache and TLB miss per sample).
 struct Output {
     channel: Channel,
-    estimates: TopicPublisher<EstimateMsg>,
+    estimates: Box<TopicPublisher<EstimateMsg>>,
     /// The f_ex forecasts (`[forecast] enabled`).
     forecast: Option<ForecastOutput>,
-    status: TopicPublisher<EstimatorStatus>,
+    status: Box<TopicPublisher<EstimatorStatus>>,
     /// Receipt to estimate sent, ns, over the current status period.
     processing_ns: Processing,
     /// Received count at the last status message (for the input rate).
@@ -406,10 +413,17 @@ fn open_channels(
             let filter = Filter::new(kind, &settings.wec, &hydro, est.tuning(kind), period_s)?;
             outputs.push(Output {
                 channel: Channel::new(id, filter, est.input.clone()),
-                estimates: open_output(node, &estimate_service(id, kind), topic_events)?,
+                estimates: Box::new(open_output(
+                    node,
+                    &estimate_service(id, kind),
+                    topic_events,
+                )?),
                 forecast: match &est.forecast {
                     f if f.enabled => Some(ForecastOutput {
-                        publisher: TopicPublisher::open(node, &forecast_service(id, kind))?,
+                        publisher: Box::new(TopicPublisher::open(
+                            node,
+                            &forecast_service(id, kind),
+                        )?),
                         // The AR refits of a thread's channels spread over the refit
                         // period, not all on one sample (one WEC: phase 0, as ever).
                         forecaster: ExcitationForecaster::new(f, period_s)?
@@ -422,7 +436,7 @@ fn open_channels(
                     }),
                     _ => None,
                 },
-                status: open_output(node, &status_service(id, kind), topic_events)?,
+                status: Box::new(open_output(node, &status_service(id, kind), topic_events)?),
                 processing_ns: Processing::Own(wec_process::latency::heartbeat_histogram()),
                 received_at_last_status: 0,
                 reported_stale: false,
