@@ -11,12 +11,12 @@ use std::time::Duration;
 use wec_messages::SensorSample;
 use wec_messages::SeqTracker;
 use wec_transport::{
-    BatchPublisher, Shutdown, TickNotifier, TopicPublisher, duration_ns, monotonic_ns,
-    sleep_until_monotonic_ns,
+    Shutdown, TickNotifier, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
 };
 
 use crate::datagram::{Datagram, DatagramError, decode_datagram};
-use crate::wecs::WecSet;
+pub use crate::wecs::WecsOutput;
+use crate::wecs::{ManyWecs, WecSet};
 use crate::{BridgeError, publish_measurement, validity_flags};
 
 /// Receive timeout of the socket: the longest the bridge takes to notice shutdown.
@@ -191,17 +191,6 @@ pub fn run_udp(
     serve(socket, &mut sink, config.period, shutdown)
 }
 
-/// Where a bridge of many WECs ([`run_udp_wecs`]) publishes.
-#[derive(Debug, Clone, Copy)]
-pub enum WecsOutput<'a> {
-    /// One farm batch per wake-up on `wec/farm/sensors` (`messages/README.md`, "Farm
-    /// batches"); the publisher's [`max_len`](BatchPublisher::max_len) is the longest batch.
-    Farm(&'a BatchPublisher<SensorSample>),
-    /// Each sample on its WEC's own `wec/{id}/sensors`: `publishers[i]` is the topic of
-    /// `wecs.ids()[i]`.
-    Topics(&'a [TopicPublisher<SensorSample>]),
-}
-
 /// Receives datagrams of every WEC of `wecs` on `socket` until shutdown, and after each
 /// wake-up drains the datagrams already queued (non-blocking) before it publishes.
 ///
@@ -223,7 +212,7 @@ pub fn run_udp_wecs(
 ) -> Result<UdpCounters, BridgeError> {
     let mut sink = ManyWecs::new(wecs, output, tick)?;
     let mut counters = serve(socket, &mut sink, period, shutdown)?;
-    counters.batches = sink.batches;
+    counters.batches = sink.batches();
     Ok(counters)
 }
 
@@ -285,119 +274,24 @@ impl Sink for OneWec<'_> {
     }
 }
 
-/// `--wec-ids SET`: a farm batch per wake-up, or each WEC's topic and one tick per wake-up.
-struct ManyWecs<'a> {
-    wecs: &'a WecSet,
-    output: WecsOutput<'a>,
-    tick: &'a TickNotifier,
-    /// The farm batch being filled (capacity: the publisher's `max_len`, never grown).
-    batch: Vec<SensorSample>,
-    /// Samples sent on topics since the last tick.
-    unticked: bool,
-    /// Farm batches sent.
-    batches: u64,
-}
-
-impl<'a> ManyWecs<'a> {
-    fn new(
-        wecs: &'a WecSet,
-        output: WecsOutput<'a>,
-        tick: &'a TickNotifier,
-    ) -> Result<Self, BridgeError> {
-        let capacity = match output {
-            WecsOutput::Farm(p) => p.max_len(),
-            WecsOutput::Topics(p) if p.len() != wecs.len() => {
-                return Err(BridgeError::Setup(format!(
-                    "{} topic publishers for {} WECs",
-                    p.len(),
-                    wecs.len()
-                )));
-            }
-            WecsOutput::Topics(_) => 0,
-        };
-        Ok(Self {
-            wecs,
-            output,
-            tick,
-            batch: Vec::with_capacity(capacity),
-            unticked: false,
-            batches: 0,
-        })
-    }
-
-    fn send_batch(&mut self, publisher: &BatchPublisher<SensorSample>) -> Result<(), BridgeError> {
-        let batch = &self.batch;
-        let send_time_ns = monotonic_ns();
-        publisher.send_with(batch.len(), |i| SensorSample {
-            send_time_ns,
-            ..batch[i]
-        })?;
-        self.batch.clear();
-        self.batches += 1;
-        self.tick.notify()?;
-        Ok(())
-    }
-}
-
 impl Sink for ManyWecs<'_> {
     const DRAINS: bool = true;
     fn wecs(&self) -> usize {
-        self.wecs.len()
+        self.wecs().len()
     }
     #[inline]
     fn index_of(&self, wec_id: u32) -> Option<usize> {
-        self.wecs.index_of(wec_id)
+        self.wecs().index_of(wec_id)
     }
     fn describe(&self) -> String {
-        self.wecs.to_string()
+        self.wecs().to_string()
     }
     #[inline]
     fn push(&mut self, index: usize, d: &Datagram, flags: u32) -> Result<bool, BridgeError> {
-        match self.output {
-            WecsOutput::Farm(publisher) => {
-                self.batch.push(SensorSample {
-                    seq: d.seq,
-                    sample_time_ns: d.sample_time_ns,
-                    send_time_ns: 0,
-                    z_m: d.z_m,
-                    f_em_n: d.f_em_n,
-                    wec_id: d.wec_id,
-                    flags,
-                });
-                if self.batch.len() >= publisher.max_len() {
-                    self.send_batch(publisher)?;
-                    return Ok(true);
-                }
-                Ok(false)
-            }
-            WecsOutput::Topics(publishers) => {
-                // `index` comes from `index_of`, so it is within the set; never panic on it.
-                if let Some(publisher) = publishers.get(index) {
-                    publish_measurement(
-                        publisher,
-                        d.wec_id,
-                        d.seq,
-                        d.sample_time_ns,
-                        d.z_m,
-                        d.f_em_n,
-                    )?;
-                    self.unticked = true;
-                }
-                Ok(false)
-            }
-        }
+        self.publish(index, d, flags)
     }
     fn flush(&mut self) -> Result<(), BridgeError> {
-        match self.output {
-            WecsOutput::Farm(publisher) if !self.batch.is_empty() => self.send_batch(publisher),
-            WecsOutput::Farm(_) => Ok(()),
-            WecsOutput::Topics(_) => {
-                if std::mem::take(&mut self.unticked) {
-                    self.tick.notify()?;
-                }
-                Ok(())
-            }
-        }
+        self.end_round()
     }
 }
 
@@ -651,7 +545,9 @@ mod tests {
         FARM_SENSORS_SERVICE, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE,
         sensors_service,
     };
-    use wec_transport::{BatchSubscriber, TickGroup, TopicSubscriber, Waitable, open_node};
+    use wec_transport::{
+        BatchPublisher, BatchSubscriber, TickGroup, TopicSubscriber, Waitable, open_node,
+    };
 
     /// In-process: datagrams over loopback, good and bad, then shutdown from another thread.
     #[test]

@@ -1,4 +1,5 @@
-//! The set of WECs a bridge of many WECs serves (`wec-bridge udp --wec-ids`).
+//! The set of WECs a bridge of many WECs serves (`wec-bridge udp --wec-ids`, `wec-bridge csv
+//! --wec-file`), and its output ([`ManyWecs`]).
 //!
 //! Written as a list (`0,3,7`), a range (`0..100`: ids 0 to 99) or a count (`..100`, the same
 //! as `0..100`, as the estimator's `--wec-ids` takes it). The set is checked once, at start:
@@ -6,6 +7,12 @@
 //! made, so `0..4000000000` is an error, not 16 GB of memory.
 
 use std::fmt;
+
+use wec_messages::SensorSample;
+use wec_transport::{BatchPublisher, TickNotifier, TopicPublisher, monotonic_ns};
+
+use crate::datagram::Datagram;
+use crate::{BridgeError, publish_measurement};
 
 pub use wec_process::cli::{MAX_WEC_IDS as MAX_FARM_WECS, WecIdsError as WecSetError};
 
@@ -95,6 +102,147 @@ impl fmt::Display for WecSet {
                 }
                 if self.ids.len() > 16 {
                     write!(f, ",... ({} WECs)", self.ids.len())?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Where a bridge of many WECs publishes ([`crate::run_udp_wecs`], [`crate::replay_wecs`]).
+#[derive(Debug, Clone, Copy)]
+pub enum WecsOutput<'a> {
+    /// One farm batch per wake-up on `wec/farm/sensors` (`messages/README.md`, "Farm
+    /// batches"); the publisher's [`max_len`](BatchPublisher::max_len) is the longest batch.
+    Farm(&'a BatchPublisher<SensorSample>),
+    /// Each sample on its WEC's own `wec/{id}/sensors`: `publishers[i]` is the topic of
+    /// `wecs.ids()[i]`.
+    Topics(&'a [TopicPublisher<SensorSample>]),
+}
+
+/// The output of a bridge of many WECs: each round's samples (a wake-up's datagrams, a row of
+/// each replayed file) as one farm batch, or each on its WEC's topic, and one tick per round.
+pub struct ManyWecs<'a> {
+    wecs: &'a WecSet,
+    output: WecsOutput<'a>,
+    tick: &'a TickNotifier,
+    /// The farm batch being filled (capacity: the publisher's `max_len`, never grown).
+    batch: Vec<SensorSample>,
+    /// Samples sent on topics since the last tick.
+    unticked: bool,
+    /// Farm batches sent.
+    batches: u64,
+}
+
+impl<'a> ManyWecs<'a> {
+    /// The output of `wecs` (with [`WecsOutput::Topics`], one publisher per WEC, in the set's
+    /// order), notifying `tick` once per round.
+    pub fn new(
+        wecs: &'a WecSet,
+        output: WecsOutput<'a>,
+        tick: &'a TickNotifier,
+    ) -> Result<Self, BridgeError> {
+        let capacity = match output {
+            WecsOutput::Farm(p) => p.max_len(),
+            WecsOutput::Topics(p) if p.len() != wecs.len() => {
+                return Err(BridgeError::Setup(format!(
+                    "{} topic publishers for {} WECs",
+                    p.len(),
+                    wecs.len()
+                )));
+            }
+            WecsOutput::Topics(_) => 0,
+        };
+        Ok(Self {
+            wecs,
+            output,
+            tick,
+            batch: Vec::with_capacity(capacity),
+            unticked: false,
+            batches: 0,
+        })
+    }
+
+    /// The WECs served.
+    pub fn wecs(&self) -> &WecSet {
+        self.wecs
+    }
+
+    /// Farm batches sent so far.
+    pub fn batches(&self) -> u64 {
+        self.batches
+    }
+
+    /// The fewest subscribers of any of the outputs' topics (the farm batch's, or each WEC's).
+    pub fn subscriber_count(&self) -> usize {
+        match self.output {
+            WecsOutput::Farm(p) => p.subscriber_count(),
+            WecsOutput::Topics(p) => p.iter().map(|t| t.subscriber_count()).min().unwrap_or(0),
+        }
+    }
+
+    fn send_batch(&mut self, publisher: &BatchPublisher<SensorSample>) -> Result<(), BridgeError> {
+        let batch = &self.batch;
+        let send_time_ns = monotonic_ns();
+        publisher.send_with(batch.len(), |i| SensorSample {
+            send_time_ns,
+            ..batch[i]
+        })?;
+        self.batch.clear();
+        self.batches += 1;
+        self.tick.notify()?;
+        Ok(())
+    }
+
+    /// Publishes (or queues into the round's batch) the measurement `d` of the WEC at `index`
+    /// in [`wecs`](Self::wecs), with its validity `flags`; `Ok(true)`: the batch reached the
+    /// publisher's `max_len` and was sent (with the tick) at once. Allocates nothing.
+    #[inline]
+    pub fn publish(&mut self, index: usize, d: &Datagram, flags: u32) -> Result<bool, BridgeError> {
+        match self.output {
+            WecsOutput::Farm(publisher) => {
+                self.batch.push(SensorSample {
+                    seq: d.seq,
+                    sample_time_ns: d.sample_time_ns,
+                    send_time_ns: 0,
+                    z_m: d.z_m,
+                    f_em_n: d.f_em_n,
+                    wec_id: d.wec_id,
+                    flags,
+                });
+                if self.batch.len() >= publisher.max_len() {
+                    self.send_batch(publisher)?;
+                    return Ok(true);
+                }
+                Ok(false)
+            }
+            WecsOutput::Topics(publishers) => {
+                // `index` comes from the set's `index_of`, so it is within it; never panic on it.
+                if let Some(publisher) = publishers.get(index) {
+                    publish_measurement(
+                        publisher,
+                        d.wec_id,
+                        d.seq,
+                        d.sample_time_ns,
+                        d.z_m,
+                        d.f_em_n,
+                    )?;
+                    self.unticked = true;
+                }
+                Ok(false)
+            }
+        }
+    }
+
+    /// The end of a round: sends the batch (if any sample is queued) or, on topics, notifies
+    /// the tick (if any sample went out since the last).
+    pub fn end_round(&mut self) -> Result<(), BridgeError> {
+        match self.output {
+            WecsOutput::Farm(publisher) if !self.batch.is_empty() => self.send_batch(publisher),
+            WecsOutput::Farm(_) => Ok(()),
+            WecsOutput::Topics(_) => {
+                if std::mem::take(&mut self.unticked) {
+                    self.tick.notify()?;
                 }
                 Ok(())
             }
