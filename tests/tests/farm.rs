@@ -6,7 +6,8 @@
 //! follows the estimates' tick instead. With `--wake farm` the samples come as one batch per
 //! period on `wec/farm/sensors` and the estimates go out as batches too. `wec-bridge udp
 //! --wec-ids` takes several WECs' datagrams over UDP to such a daemon, as farm batches
-//! (`--farm`) or on each WEC's topic with one tick per wake-up.
+//! (`--farm`) or on each WEC's topic with one tick per wake-up, and `wec-bridge csv --farm
+//! --wec-file ID=FILE ...` replays several WECs' files row by row as farm batches.
 //!
 //! Nothing is timed: the tests count estimates per WEC and sequence number.
 
@@ -674,4 +675,99 @@ fn the_bridge_of_many_wecs_without_farm_feeds_a_tick_daemon_on_each_wecs_topic()
     );
     assert_eq!(tally.total(), BRIDGE_IDS.len() * n);
     stop_and_check_bridge(&mut d, false);
+}
+
+/// `wec-bridge csv --farm --wec-file ID=FILE ...`: the files of two WECs (one with a malformed
+/// row) replayed row by row as farm batches to `wec-estimator --wake farm`, which answers every
+/// valid row of each; the bridge counts what it published and skipped.
+#[test]
+fn the_bridge_replays_the_files_of_many_wecs_as_farm_batches_and_the_daemon_answers_every_row() {
+    let n = BRIDGE_N as usize;
+    let mut d = Deployment::new("farmcsv");
+    let mut files = Vec::new();
+    for (w, id) in [2u32, 5].into_iter().enumerate() {
+        let mut text = String::from("t_s,z_m,f_em_n\n");
+        for k in 0..n {
+            let z_m = 0.01 * (k as f64 * 0.01 + f64::from(id)).sin();
+            if w == 1 && k == 700 {
+                text.push_str("0.700,not-a-number,1\n"); // row 700 of WEC 5: skipped
+            } else {
+                text.push_str(&format!("{:.3},{z_m},-100\n", k as f64 * 1e-3));
+            }
+        }
+        let path = d.path(&format!("wec{id}.csv"));
+        std::fs::write(&path, text).unwrap();
+        files.push(format!("{id}={}", path.display()));
+    }
+    start_estimator(&mut d, &["--wec-ids", "2,5", "--wake", "farm"]);
+    let node = open_node(&d.prefix, "test-farm-csv-reader").unwrap();
+    let batches = BatchSubscriber::<Estimate>::open(
+        &node,
+        &farm_estimate_service(FilterKind::Ekf),
+        ESTIMATES_TICK_SERVICE,
+    )
+    .unwrap();
+    d.start(
+        "bridge",
+        "wec-bridge",
+        &[
+            "csv",
+            "--farm",
+            "--wec-file",
+            &files[0],
+            "--wec-file",
+            &files[1],
+            "--pace",
+            "max",
+            "--max-rate",
+            "2000",
+            "--wait-subscribers",
+            "1",
+            "--wait-timeout",
+            "60",
+        ],
+    );
+    let ids = [2u32, 5];
+    let mut farm = Tally::new(ids.len(), n + 10);
+    let waitables = [&batches];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&waitables).unwrap();
+    let shutdown = Shutdown::new();
+    let deadline = Instant::now() + LONG;
+    let want = 2 * n - 1;
+    while Instant::now() < deadline && farm.total() < want {
+        waiter.wait(&shutdown).unwrap();
+        while batches
+            .recv_each(|e| {
+                let w = ids
+                    .iter()
+                    .position(|&id| id == e.wec_id)
+                    .expect("a WEC served");
+                farm.0[w][e.seq as usize] += 1;
+            })
+            .unwrap()
+            .is_some()
+        {}
+    }
+    d.expect_success("bridge", LONG);
+    d.stop("estimator", STOP);
+    // WEC 5's malformed row 700 was never published: its estimate is the only one missing.
+    farm.0[1][700] += 1;
+    assert_eq!(
+        farm.first_bad(n),
+        None,
+        "(WEC, lost, duplicated)\n{}",
+        d.log("bridge")
+    );
+    let stdout = d.stdout("bridge");
+    for counted in [
+        format!(
+            "{} of {} rows of 2 WECs published in {n} rounds ({n} farm batches)",
+            want,
+            2 * n
+        ),
+        "1 malformed skipped (lines 702)".to_string(),
+    ] {
+        assert!(stdout.contains(&counted), "`{counted}` in\n{stdout}");
+    }
 }

@@ -13,7 +13,9 @@
 //!   followed by one sensors tick;
 //! * [`replay`](mod@replay): `wec-bridge csv` replays a sensors CSV (the recorder's or `wec-sim record`'s
 //!   format, read with [`wec_formats::SensorsCsvReader`]) at the file's pace or as fast as
-//!   the subscribers can take it.
+//!   the subscribers can take it; with `--wec-file ID=FILE` per WEC ([`replay_wecs`]) it
+//!   replays the files of many WECs row by row, each round as one farm batch (`--farm`) or on
+//!   each WEC's topic, followed by one sensors tick.
 //!
 //! ## Validity flags
 //!
@@ -57,11 +59,11 @@ pub use datagram::{
     DATAGRAM_LEN, Datagram, DatagramError, MAGIC, decode_datagram, encode_datagram,
 };
 pub use replay::{
-    Pace, ReplayConfig, ReplaySummary, SubscriberWait, replay, sleep_until_or_shutdown,
-    wait_for_subscribers,
+    Pace, ReplayConfig, ReplaySummary, SubscriberWait, replay, replay_wecs,
+    sleep_until_or_shutdown, wait_for_subscribers,
 };
 pub use udp::{UdpConfig, UdpCounters, WecsOutput, run_udp, run_udp_wecs};
-pub use wecs::{MAX_FARM_WECS, WecSet, WecSetError};
+pub use wecs::{MAX_FARM_WECS, ManyWecs, WecSet, WecSetError};
 
 /// The `SensorSample::flags` of a measurement: `SENSOR_Z_VALID` if `z_m` is finite,
 /// `SENSOR_F_EM_VALID` if `f_em_n` is finite.
@@ -136,6 +138,20 @@ mod test_support {
     impl Drop for RemovePrefixFiles {
         fn drop(&mut self) {
             let _ = wec_transport::remove_prefix_files(&self.0);
+        }
+    }
+
+    /// Every farm batch `sub` holds now, in order.
+    pub(crate) fn recv_batches(
+        sub: &wec_transport::BatchSubscriber<wec_messages::SensorSample>,
+    ) -> Vec<Vec<wec_messages::SensorSample>> {
+        let mut batches = Vec::new();
+        loop {
+            let mut batch = Vec::new();
+            if sub.recv_each(|s| batch.push(*s)).unwrap().is_none() {
+                return batches;
+            }
+            batches.push(batch);
         }
     }
 }

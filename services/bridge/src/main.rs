@@ -8,8 +8,9 @@ use std::time::Duration;
 use anyhow::{Context, anyhow};
 use clap::{Parser, Subcommand};
 use wec_bridge::{
-    DATAGRAM_LEN, Pace, ReplayConfig, SubscriberWait, UdpConfig, WecSet, WecsOutput, replay,
-    run_udp, run_udp_wecs, sleep_until_or_shutdown, wait_for_subscribers,
+    DATAGRAM_LEN, ManyWecs, Pace, ReplayConfig, ReplaySummary, SubscriberWait, UdpConfig, WecSet,
+    WecsOutput, replay, replay_wecs, run_udp, run_udp_wecs, sleep_until_or_shutdown,
+    wait_for_subscribers,
 };
 use wec_formats::SensorsCsvReader;
 use wec_messages::{FARM_SENSORS_SERVICE, SENSORS_TICK_SERVICE, SensorSample, sensors_service};
@@ -39,6 +40,10 @@ enum Command {
     /// sample_time_ns = round(t_s * 1e9). Rows that do not parse are skipped with a warning
     /// naming their line, counted, and never published. Validity flags are set from the
     /// finiteness of z_m and f_em_n.
+    ///
+    /// Many WECs (--wec-file ID=FILE, once per WEC): the files side by side, row k of every file
+    /// in one round (with --farm one batch on wec/farm/sensors, else each on its WEC's topic),
+    /// then one wec/tick/sensors notification.
     Csv(CsvArgs),
     /// Receive one 40-byte datagram per sample and publish it, until SIGINT/SIGTERM.
     ///
@@ -59,17 +64,39 @@ struct CsvArgs {
     #[command(flatten)]
     common: CommonArgs,
 
-    /// The sensors CSV to replay.
-    #[arg(long, value_name = "FILE")]
-    file: PathBuf,
+    /// The sensors CSV to replay (one WEC, --wec).
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_unless_present = "wec_files",
+        conflicts_with = "wec_files"
+    )]
+    file: Option<PathBuf>,
+
+    /// Replay many WECs, one sensors CSV each, as ID=FILE; repeat it (`--wec-file 0=a.csv
+    /// --wec-file 1=b.csv`). Round k publishes row k of every file that has one (each sample
+    /// with its own seq and time stamp), then notifies wec/tick/sensors once; files of
+    /// different lengths end at their own last row.
+    #[arg(
+        long = "wec-file",
+        value_name = "ID=FILE",
+        value_parser = parse_wec_file,
+        conflicts_with = "wec"
+    )]
+    wec_files: Vec<(u32, PathBuf)>,
+
+    /// With --wec-file: each round as one farm batch on wec/farm/sensors (for an estimator
+    /// started with `--wake farm`), instead of each sample on its WEC's wec/{id}/sensors.
+    #[arg(long)]
+    farm: bool,
 
     /// `file`: publish at the file's time stamps (absolute deadlines, no drift); `max`: as
     /// fast as allowed by --max-rate.
     #[arg(long, value_enum, default_value_t = Pace::File)]
     pace: Pace,
 
-    /// Average rate of --pace max, samples/s (bursts of 64): keep it below what the slowest
-    /// subscriber can take, or its 4096-sample queue overflows and drops the oldest samples.
+    /// Average rate of --pace max, samples/s per WEC (bursts of 64): keep it below what the
+    /// slowest subscriber can take, or its queue overflows and drops the oldest samples.
     #[arg(long, value_name = "HZ", default_value = "20000", value_parser = cli::positive_number)]
     max_rate: f64,
 
@@ -78,7 +105,8 @@ struct CsvArgs {
     wec: u32,
 
     /// Before the first sample, wait until the sensors service has at least N subscribers
-    /// (0: do not wait), so the replay does not start into the void.
+    /// (with --wec-file: the farm batch's service, or every WEC's), 0: do not wait, so the
+    /// replay does not start into the void.
     #[arg(long, default_value_t = 1, value_name = "N")]
     wait_subscribers: usize,
 
@@ -156,39 +184,199 @@ fn main() -> ExitCode {
     cli::exit_code(result)
 }
 
-fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
+/// `ID=FILE` of `--wec-file`.
+fn parse_wec_file(text: &str) -> Result<(u32, PathBuf), String> {
+    let (id, path) = text
+        .split_once('=')
+        .ok_or_else(|| format!("`{text}`: expected ID=FILE, e.g. 3=buoy3.csv"))?;
+    let id = id
+        .trim()
+        .parse::<u32>()
+        .map_err(|e| format!("`{text}`: WEC id `{id}`: {e}"))?;
+    if path.is_empty() {
+        return Err(format!("`{text}`: no file after `=`"));
+    }
+    Ok((id, PathBuf::from(path)))
+}
+
+/// Waits for `--wait-subscribers` on `count` (the subscribers there are now); `Ok(false)`:
+/// shutdown was requested.
+fn wait_subscribers(
+    args: &CsvArgs,
+    service: &str,
+    count: impl Fn() -> usize,
+    shutdown: &Shutdown,
+) -> Result<bool, Failure> {
+    if args.wait_subscribers == 0 {
+        return Ok(true);
+    }
+    tracing::info!(
+        service,
+        n = args.wait_subscribers,
+        "waiting for subscribers (at most {:?})",
+        args.wait_timeout
+    );
+    match wait_for_subscribers(count, args.wait_subscribers, args.wait_timeout, shutdown) {
+        SubscriberWait::Ready(n) => {
+            tracing::info!(service, subscribers = n, "subscribed");
+            Ok(true)
+        }
+        SubscriberWait::Shutdown => Ok(false),
+        SubscriberWait::TimedOut(n) => Err(Failure::Runtime(anyhow!(
+            "`{service}` has {n} subscriber(s) after {:?}, {} requested: nothing \
+             published (start the subscribers first, or lower --wait-subscribers)",
+            args.wait_timeout,
+            args.wait_subscribers
+        ))),
+    }
+}
+
+/// ` (lines 3, 7, ...)` for the malformed rows of a replay, or nothing.
+fn malformed_note(summary: &ReplaySummary) -> String {
+    if summary.malformed == 0 {
+        return String::new();
+    }
+    let lines: Vec<String> = summary
+        .malformed_lines
+        .iter()
+        .map(|l| l.to_string())
+        .collect();
+    let more = if summary.malformed > lines.len() as u64 {
+        ", ..."
+    } else {
+        ""
+    };
+    format!(" (lines {}{more})", lines.join(", "))
+}
+
+/// Where a bridge of many WECs publishes: the farm batch publisher, or one topic per WEC.
+type WecsPublishers = (
+    Option<BatchPublisher<SensorSample>>,
+    Vec<TopicPublisher<SensorSample>>,
+);
+
+/// The farm batch publisher (`--farm`) or one topic per WEC, for a bridge of many WECs.
+fn open_wecs_output(
+    node: &wec_transport::Node<wec_transport::ipc::Service>,
+    wecs: &WecSet,
+    farm: bool,
+) -> Result<WecsPublishers, Failure> {
+    if farm {
+        let batches = BatchPublisher::<SensorSample>::open(node, FARM_SENSORS_SERVICE, wecs.len())
+            .with_context(|| format!("a farm batch publisher for {} WECs", wecs.len()))?;
+        return Ok((Some(batches), Vec::new()));
+    }
+    // A topic and its notifier per WEC: several open files each.
+    if let Err(e) = wec_process::raise_open_file_limit() {
+        tracing::warn!("keeping the open-file limit: {e}");
+    }
+    let topics = wecs
+        .ids()
+        .iter()
+        .map(|&id| TopicPublisher::<SensorSample>::open(node, &sensors_service(id)))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((None, topics))
+}
+
+/// `csv --wec-file ID=FILE ...`: the files of many WECs, row by row.
+fn run_csv_many(args: &CsvArgs) -> Result<(), Failure> {
+    let ids: Vec<String> = args
+        .wec_files
+        .iter()
+        .map(|(id, _)| id.to_string())
+        .collect();
+    let wecs = WecSet::parse(&ids.join(","))
+        .map_err(|e| Failure::Usage(anyhow!("--wec-file ids: {e}")))?;
+    let mut files = args
+        .wec_files
+        .iter()
+        .map(|(_, path)| SensorsCsvReader::open(path))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| Failure::Usage(e.into()))?;
     let shutdown = Shutdown::install()?;
-    let mut rows = SensorsCsvReader::open(&args.file).map_err(|e| Failure::Usage(e.into()))?;
+    let mode = if args.farm { "farm" } else { "topics" };
+    let node = open_node(&args.common.prefix, &format!("wec-bridge-csv-{mode}"))?;
+    let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE)?;
+    let (farm, topics) = open_wecs_output(&node, &wecs, args.farm)?;
+    let (output, service) = match &farm {
+        Some(batches) => (WecsOutput::Farm(batches), FARM_SENSORS_SERVICE.to_string()),
+        None => (WecsOutput::Topics(&topics), "wec/{id}/sensors".to_string()),
+    };
+    let mut sink = ManyWecs::new(&wecs, output, &tick)?;
+    if !wait_subscribers(args, &service, || sink.subscriber_count(), &shutdown)? {
+        return Ok(());
+    }
+    if !sleep_until_or_shutdown(
+        monotonic_ns().saturating_add(duration_ns(args.start_delay)),
+        &shutdown,
+    ) {
+        return Ok(());
+    }
+    tracing::info!(wecs = %wecs, service, pace = ?args.pace, "replaying {} files", files.len());
+    let summary = replay_wecs(&mut files, &mut sink, args.pace, args.max_rate, &shutdown)
+        .context("replaying the --wec-file files")?;
+    let end = if summary.interrupted {
+        "stopped by signal"
+    } else {
+        "end of the files"
+    };
+    tracing::info!(
+        rounds = summary.rounds,
+        published = summary.published,
+        malformed = summary.malformed,
+        time_backwards = summary.time_backwards,
+        elapsed_s = summary.elapsed.as_secs_f64(),
+        "replay finished: {end}"
+    );
+    println!(
+        "wec-bridge csv: {} of {} rows of {} WECs published in {} rounds ({} farm batches) on \
+         `{service}` in {:.3} s, {} malformed skipped{}, {} time stamps backwards, {} with \
+         invalid z, {} with invalid f_em; {end}",
+        summary.published,
+        summary.rows,
+        wecs.len(),
+        summary.rounds,
+        sink.batches(),
+        summary.elapsed.as_secs_f64(),
+        summary.malformed,
+        malformed_note(&summary),
+        summary.time_backwards,
+        summary.z_invalid,
+        summary.f_em_invalid,
+    );
+    if summary.published > 0 && !summary.interrupted {
+        sleep_until_or_shutdown(
+            monotonic_ns().saturating_add(duration_ns(args.linger)),
+            &shutdown,
+        );
+    }
+    Ok(())
+}
+
+fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
+    if !args.wec_files.is_empty() {
+        return run_csv_many(args);
+    }
+    if args.farm {
+        return Err(Failure::Usage(anyhow!(
+            "--farm replays the files of many WECs: give each as --wec-file ID=FILE, not --file"
+        )));
+    }
+    let Some(file) = &args.file else {
+        return Err(Failure::Usage(anyhow!(
+            "give --file FILE or --wec-file ID=FILE"
+        )));
+    };
+    let shutdown = Shutdown::install()?;
+    let mut rows = SensorsCsvReader::open(file).map_err(|e| Failure::Usage(e.into()))?;
     let service = sensors_service(args.wec);
     let node = open_node(&args.common.prefix, &format!("wec-bridge-csv-{}", args.wec))?;
     // One WEC per bridge: the sensors' tick follows every sample.
     let publisher = TopicPublisher::<SensorSample>::open(&node, &service)?
         .with_tick(&node, SENSORS_TICK_SERVICE)?;
 
-    if args.wait_subscribers > 0 {
-        tracing::info!(
-            service,
-            n = args.wait_subscribers,
-            "waiting for subscribers (at most {:?})",
-            args.wait_timeout
-        );
-        match wait_for_subscribers(
-            &publisher,
-            args.wait_subscribers,
-            args.wait_timeout,
-            &shutdown,
-        ) {
-            SubscriberWait::Ready(n) => tracing::info!(service, subscribers = n, "subscribed"),
-            SubscriberWait::Shutdown => return Ok(()),
-            SubscriberWait::TimedOut(n) => {
-                return Err(Failure::Runtime(anyhow!(
-                    "`{service}` has {n} subscriber(s) after {:?}, {} requested: nothing \
-                     published (start the subscribers first, or lower --wait-subscribers)",
-                    args.wait_timeout,
-                    args.wait_subscribers
-                )));
-            }
-        }
+    if !wait_subscribers(args, &service, || publisher.subscriber_count(), &shutdown)? {
+        return Ok(());
     }
     if !sleep_until_or_shutdown(
         monotonic_ns().saturating_add(duration_ns(args.start_delay)),
@@ -203,29 +391,15 @@ fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
         max_rate_hz: args.max_rate,
     };
     tracing::info!(
-        file = %args.file.display(),
+        file = %file.display(),
         service,
         pace = ?args.pace,
         seq_column = rows.has_seq(),
         "replaying"
     );
     let summary = replay(&mut rows, &publisher, &config, &shutdown)
-        .with_context(|| format!("replaying {}", args.file.display()))?;
-    let malformed_lines = if summary.malformed == 0 {
-        String::new()
-    } else {
-        let lines: Vec<String> = summary
-            .malformed_lines
-            .iter()
-            .map(|l| l.to_string())
-            .collect();
-        let more = if summary.malformed > lines.len() as u64 {
-            ", ..."
-        } else {
-            ""
-        };
-        format!(" (lines {}{more})", lines.join(", "))
-    };
+        .with_context(|| format!("replaying {}", file.display()))?;
+    let malformed_lines = malformed_note(&summary);
     let rate = summary.published as f64 / summary.elapsed.as_secs_f64().max(1e-9);
     let end = if summary.interrupted {
         "stopped by signal"
@@ -254,7 +428,7 @@ fn run_csv(args: &CsvArgs) -> Result<(), Failure> {
         summary.f_em_invalid,
     );
     if summary.published == 0 && !summary.interrupted {
-        tracing::warn!("{}: no valid row to publish", args.file.display());
+        tracing::warn!("{}: no valid row to publish", file.display());
     }
     if summary.published > 0 && !summary.interrupted {
         sleep_until_or_shutdown(
@@ -331,22 +505,7 @@ fn run_udp_many(args: &UdpArgs) -> Result<(), Failure> {
     let mode = if args.farm { "farm" } else { "topics" };
     let node = open_node(&args.common.prefix, &format!("wec-bridge-udp-{mode}"))?;
     let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE)?;
-    let (farm, topics) = if args.farm {
-        let batches = BatchPublisher::<SensorSample>::open(&node, FARM_SENSORS_SERVICE, wecs.len())
-            .with_context(|| format!("a farm batch publisher for {} WECs", wecs.len()))?;
-        (Some(batches), Vec::new())
-    } else {
-        // A topic and its notifier per WEC: several open files each.
-        if let Err(e) = wec_process::raise_open_file_limit() {
-            tracing::warn!("keeping the open-file limit: {e}");
-        }
-        let topics = wecs
-            .ids()
-            .iter()
-            .map(|&id| TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)))
-            .collect::<Result<Vec<_>, _>>()?;
-        (None, topics)
-    };
+    let (farm, topics) = open_wecs_output(&node, &wecs, args.farm)?;
     let (output, service) = match &farm {
         Some(batches) => (WecsOutput::Farm(batches), FARM_SENSORS_SERVICE.to_string()),
         None => (WecsOutput::Topics(&topics), "wec/{id}/sensors".to_string()),

@@ -1,4 +1,5 @@
-//! `wec-bridge csv`: replaying a sensors CSV onto `wec/{id}/sensors`.
+//! `wec-bridge csv`: replaying a sensors CSV onto `wec/{id}/sensors` ([`replay`]), or the
+//! files of many WECs row by row as farm batches or on each WEC's topic ([`replay_wecs`]).
 
 use std::io::Read;
 use std::time::Duration;
@@ -9,7 +10,9 @@ use wec_transport::{
     Shutdown, TopicPublisher, duration_ns, monotonic_ns, sleep_until_monotonic_ns,
 };
 
-use crate::{BridgeError, publish_measurement};
+use crate::datagram::Datagram;
+use crate::wecs::ManyWecs;
+use crate::{BridgeError, publish_measurement, validity_flags};
 
 /// How fast a replay publishes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -65,6 +68,9 @@ pub struct ReplaySummary {
     pub elapsed: Duration,
     /// True if the replay was stopped by shutdown before the end of the file.
     pub interrupted: bool,
+    /// Rounds of a replay of many WECs ([`replay_wecs`]; 0 for one WEC): row k of every file
+    /// that has one, published together and followed by one tick.
+    pub rounds: u64,
 }
 
 /// Sleeps until `deadline_ns` (`CLOCK_MONOTONIC`) in slices of at most 100 ms; false if
@@ -94,17 +100,17 @@ pub enum SubscriberWait {
     Shutdown,
 }
 
-/// Waits until `publisher`'s topic has at least `min` subscribers, polling every 10 ms, for at
-/// most `timeout`.
+/// Waits until `count` (the subscribers of a topic now: `|| publisher.subscriber_count()`) is
+/// at least `min`, polling every 10 ms, for at most `timeout`.
 pub fn wait_for_subscribers(
-    publisher: &TopicPublisher<SensorSample>,
+    count: impl Fn() -> usize,
     min: usize,
     timeout: Duration,
     shutdown: &Shutdown,
 ) -> SubscriberWait {
     let deadline_ns = monotonic_ns().saturating_add(duration_ns(timeout));
     loop {
-        let n = publisher.subscriber_count();
+        let n = count();
         if n >= min {
             return SubscriberWait::Ready(n);
         }
@@ -116,6 +122,63 @@ pub fn wait_for_subscribers(
             return SubscriberWait::TimedOut(n);
         }
         sleep_until_monotonic_ns(deadline_ns.min(now + 10_000_000));
+    }
+}
+
+/// When a replay sends: the deadline of each sample (or round) per [`Pace`], the progress
+/// log's clock and the replay's elapsed time, for [`replay`] and [`replay_wecs`] alike.
+struct Pacer {
+    pace: Pace,
+    /// 1 s / `--max-rate`, ns.
+    max_period_ns: f64,
+    /// (monotonic time of the first send, sample time of the first row or round)
+    origin: Option<(u64, u64)>,
+    next_progress_ns: u64,
+}
+
+impl Pacer {
+    fn new(pace: Pace, max_rate_hz: f64) -> Self {
+        Self {
+            pace,
+            max_period_ns: 1e9 / max_rate_hz,
+            origin: None,
+            next_progress_ns: 0,
+        }
+    }
+
+    /// The deadline of the `sent`-th send (0-based), whose sample time is `sample_time_ns`:
+    /// at the file's pace, its time after the first's; at `max`, `sent / rate` at the start of
+    /// each burst of [`MAX_PACE_BURST`], else at once.
+    fn deadline_ns(&mut self, sample_time_ns: u64, sent: u64) -> u64 {
+        let (start_ns, first_time_ns) = *self.origin.get_or_insert_with(|| {
+            let now = monotonic_ns();
+            self.next_progress_ns = now + duration_ns(PROGRESS_INTERVAL);
+            (now, sample_time_ns)
+        });
+        match self.pace {
+            Pace::File => start_ns + sample_time_ns.saturating_sub(first_time_ns),
+            Pace::Max if sent.is_multiple_of(MAX_PACE_BURST) => {
+                start_ns + (sent as f64 * self.max_period_ns) as u64
+            }
+            Pace::Max => 0,
+        }
+    }
+
+    /// Whether the progress log is due (then it is due again [`PROGRESS_INTERVAL`] later).
+    fn progress_due(&mut self) -> bool {
+        let now = monotonic_ns();
+        let due = now >= self.next_progress_ns;
+        if due {
+            self.next_progress_ns = now + duration_ns(PROGRESS_INTERVAL);
+        }
+        due
+    }
+
+    /// From the first send to now (zero if nothing was sent).
+    fn elapsed(&self) -> Duration {
+        self.origin.map_or(Duration::ZERO, |(start_ns, _)| {
+            Duration::from_nanos(monotonic_ns().saturating_sub(start_ns))
+        })
     }
 }
 
@@ -138,11 +201,8 @@ pub fn replay<R: Read>(
         malformed_lines: Vec::with_capacity(MALFORMED_LOGGED),
         ..Default::default()
     };
-    let max_period_ns = 1e9 / config.max_rate_hz;
-    // (monotonic time of the first send, sample time of the first row)
-    let mut origin: Option<(u64, u64)> = None;
+    let mut pacer = Pacer::new(config.pace, config.max_rate_hz);
     let mut previous_time_ns = 0u64;
-    let mut next_progress_ns = 0u64;
 
     while let Some(item) = rows.next_row() {
         summary.rows += 1;
@@ -154,31 +214,19 @@ pub fn replay<R: Read>(
             }
             Err(e) => return Err(e.into()),
         };
-        let (start_ns, first_time_ns) =
-            *origin.get_or_insert_with(|| (monotonic_ns(), row.sample_time_ns));
-        if summary.published == 0 {
-            next_progress_ns = start_ns + duration_ns(PROGRESS_INTERVAL);
-        } else if row.sample_time_ns < previous_time_ns {
+        if summary.published > 0 && row.sample_time_ns < previous_time_ns {
             summary.time_backwards += 1;
         }
         previous_time_ns = row.sample_time_ns;
 
-        let deadline_ns = match config.pace {
-            Pace::File => start_ns + row.sample_time_ns.saturating_sub(first_time_ns),
-            Pace::Max if summary.published.is_multiple_of(MAX_PACE_BURST) => {
-                start_ns + (summary.published as f64 * max_period_ns) as u64
-            }
-            Pace::Max => 0,
-        };
+        let deadline_ns = pacer.deadline_ns(row.sample_time_ns, summary.published);
         if !sleep_until_or_shutdown(deadline_ns, shutdown) {
             summary.interrupted = true;
             break;
         }
         publish(publisher, config.wec_id, &row, &mut summary)?;
 
-        let now = monotonic_ns();
-        if now >= next_progress_ns {
-            next_progress_ns = now + duration_ns(PROGRESS_INTERVAL);
+        if pacer.progress_due() {
             tracing::info!(
                 published = summary.published,
                 malformed = summary.malformed,
@@ -187,9 +235,110 @@ pub fn replay<R: Read>(
             );
         }
     }
-    if let Some((start_ns, _)) = origin {
-        summary.elapsed = Duration::from_nanos(monotonic_ns().saturating_sub(start_ns));
+    summary.elapsed = pacer.elapsed();
+    Ok(summary)
+}
+
+/// Publishes the files of many WECs (`files[i]` is WEC `sink.wecs().ids()[i]`), row by row:
+/// round k takes row k of every file that still has rows and publishes them together
+/// ([`ManyWecs`]: one farm batch, or each on its WEC's topic, then one tick), until every file
+/// has ended or shutdown.
+///
+/// Each sample keeps its own row's `seq` and `sample_time_ns`. [`Pace::File`] sends round k
+/// at the earliest time stamp among its rows (after the first round's earliest), [`Pace::Max`]
+/// at an average of `max_rate_hz` rounds a second, in bursts of [`MAX_PACE_BURST`]. A
+/// malformed row is skipped and counted as in [`replay`]: its WEC has no sample in that round,
+/// and the other files stay aligned by row. Files of different lengths end at their own last
+/// row. The per-round path allocates nothing.
+pub fn replay_wecs<R: Read>(
+    files: &mut [SensorsCsvReader<R>],
+    sink: &mut ManyWecs<'_>,
+    pace: Pace,
+    max_rate_hz: f64,
+    shutdown: &Shutdown,
+) -> Result<ReplaySummary, BridgeError> {
+    if files.len() != sink.wecs().len() {
+        return Err(BridgeError::Setup(format!(
+            "{} files for {} WECs",
+            files.len(),
+            sink.wecs().len()
+        )));
     }
+    let mut summary = ReplaySummary {
+        malformed_lines: Vec::with_capacity(MALFORMED_LOGGED),
+        ..Default::default()
+    };
+    let mut pacer = Pacer::new(pace, max_rate_hz);
+    let n = files.len();
+    let mut ended = vec![false; n];
+    let mut round: Vec<Option<SensorRow>> = vec![None; n];
+    let mut previous_time_ns = vec![None::<u64>; n];
+    loop {
+        // Row k of every file that has one.
+        let mut any_row = false;
+        let mut earliest_ns = u64::MAX;
+        for (i, file) in files.iter_mut().enumerate() {
+            round[i] = None;
+            if ended[i] {
+                continue;
+            }
+            let Some(item) = file.next_row() else {
+                ended[i] = true;
+                continue;
+            };
+            any_row = true;
+            summary.rows += 1;
+            match item {
+                Ok(row) => {
+                    if previous_time_ns[i].is_some_and(|t| row.sample_time_ns < t) {
+                        summary.time_backwards += 1;
+                    }
+                    previous_time_ns[i] = Some(row.sample_time_ns);
+                    earliest_ns = earliest_ns.min(row.sample_time_ns);
+                    round[i] = Some(row);
+                }
+                Err(e) if e.is_row_error() => skip_malformed(&mut summary, &e),
+                Err(e) => return Err(e.into()),
+            }
+        }
+        if !any_row {
+            break;
+        }
+        if earliest_ns == u64::MAX {
+            continue; // every row of this round was malformed
+        }
+        let deadline_ns = pacer.deadline_ns(earliest_ns, summary.rounds);
+        if !sleep_until_or_shutdown(deadline_ns, shutdown) {
+            summary.interrupted = true;
+            break;
+        }
+        for (i, row) in round.iter().enumerate() {
+            let Some(row) = row else { continue };
+            summary.z_invalid += u64::from(!row.z_m.is_finite());
+            summary.f_em_invalid += u64::from(!row.f_em_n.is_finite());
+            let d = Datagram {
+                wec_id: sink.wecs().ids()[i],
+                seq: row.seq,
+                sample_time_ns: row.sample_time_ns,
+                z_m: row.z_m,
+                f_em_n: row.f_em_n,
+            };
+            sink.publish(i, &d, validity_flags(row.z_m, row.f_em_n))?;
+            summary.published += 1;
+        }
+        sink.end_round()?;
+        summary.rounds += 1;
+
+        if pacer.progress_due() {
+            tracing::info!(
+                rounds = summary.rounds,
+                published = summary.published,
+                malformed = summary.malformed,
+                "replaying"
+            );
+        }
+    }
+    summary.elapsed = pacer.elapsed();
     Ok(summary)
 }
 
@@ -233,10 +382,18 @@ fn skip_malformed(summary: &mut ReplaySummary, e: &CsvError) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wec_messages::{SENSOR_F_EM_VALID, SENSOR_Z_VALID, sensors_service};
-    use wec_transport::{TopicSubscriber, open_node};
+    use wec_messages::{
+        FARM_SENSORS_SERVICE, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE,
+        sensors_service,
+    };
+    use wec_transport::{
+        BatchPublisher, BatchSubscriber, TickNotifier, TopicSubscriber, Waitable, open_node,
+    };
 
-    use crate::test_support::RemovePrefixFiles;
+    use crate::WecsOutput;
+    use crate::wecs::WecSet;
+
+    use crate::test_support::{RemovePrefixFiles, recv_batches};
 
     #[test]
     fn sleep_returns_false_on_shutdown_and_true_past_deadline() {
@@ -260,12 +417,22 @@ mod tests {
         let shutdown = Shutdown::new();
         let publisher = TopicPublisher::<SensorSample>::open(&node, &service).unwrap();
         assert_eq!(
-            wait_for_subscribers(&publisher, 1, Duration::from_millis(30), &shutdown),
+            wait_for_subscribers(
+                || publisher.subscriber_count(),
+                1,
+                Duration::from_millis(30),
+                &shutdown
+            ),
             SubscriberWait::TimedOut(0)
         );
         let subscriber = TopicSubscriber::<SensorSample>::open(&node, &service).unwrap();
         assert_eq!(
-            wait_for_subscribers(&publisher, 1, Duration::from_secs(1), &shutdown),
+            wait_for_subscribers(
+                || publisher.subscriber_count(),
+                1,
+                Duration::from_secs(1),
+                &shutdown
+            ),
             SubscriberWait::Ready(1)
         );
         // the subscriber connects to the new publisher (maps its data segment)
@@ -306,5 +473,85 @@ mod tests {
         assert!(got.iter().all(|s| s.wec_id == 4 && s.send_time_ns > 0));
         let spacing = got[3].send_time_ns - got[0].send_time_ns;
         assert!(spacing >= 50_000_000, "{spacing} ns");
+    }
+
+    /// In-process: three files of different lengths, one with a malformed row, replayed row by
+    /// row as farm batches: round k holds row k of every file that has one, each sample with
+    /// its own seq and time, and the tick follows each batch.
+    #[test]
+    fn the_files_of_many_wecs_go_out_row_by_row_as_farm_batches() {
+        let prefix = format!("wecbrgfarm{}_", std::process::id());
+        let _cleanup = RemovePrefixFiles(prefix.clone());
+        let node = open_node(&prefix, "replay_farm_test").unwrap();
+        let sub = BatchSubscriber::<SensorSample>::open(
+            &node,
+            FARM_SENSORS_SERVICE,
+            SENSORS_TICK_SERVICE,
+        )
+        .unwrap();
+        let wecs = WecSet::parse("4,9,2").unwrap();
+        let publisher =
+            BatchPublisher::<SensorSample>::open(&node, FARM_SENSORS_SERVICE, wecs.len()).unwrap();
+        let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE).unwrap();
+        let mut sink = ManyWecs::new(&wecs, WecsOutput::Farm(&publisher), &tick).unwrap();
+        assert_eq!(sink.subscriber_count(), 1);
+        let texts = [
+            "t_s,z_m,f_em_n\n0.0,1,1\n0.001,1,1\n0.002,1,1\n",
+            "t_s,z_m,f_em_n,seq\n0.0,2,2,70\n0.001,oops,2,71\n0.002,NaN,2,72\n0.003,2,2,73\n",
+            "t_s,z_m,f_em_n\n0.0005,3,3\n",
+        ];
+        let mut files: Vec<_> = texts
+            .iter()
+            .map(|t| SensorsCsvReader::from_reader(t.as_bytes(), "t.csv").unwrap())
+            .collect();
+        let shutdown = Shutdown::new();
+        let summary = replay_wecs(&mut files, &mut sink, Pace::File, 1e4, &shutdown).unwrap();
+        assert_eq!(
+            (
+                summary.rows,
+                summary.published,
+                summary.malformed,
+                summary.rounds
+            ),
+            (8, 7, 1, 4)
+        );
+        assert_eq!(summary.malformed_lines, [3]);
+        assert_eq!((summary.z_invalid, sink.batches()), (1, 4));
+        assert!(
+            sub.drain_events().unwrap() >= 1,
+            "the sensors tick was notified"
+        );
+        let batches = recv_batches(&sub);
+        let ids: Vec<Vec<(u32, u64)>> = batches
+            .iter()
+            .map(|b| b.iter().map(|s| (s.wec_id, s.seq)).collect())
+            .collect();
+        assert_eq!(
+            ids,
+            [
+                vec![(4, 0), (9, 70), (2, 0)],
+                vec![(4, 1)], // WEC 9's row 2 is malformed; WEC 2's file has ended
+                vec![(4, 2), (9, 72)],
+                vec![(9, 73)],
+            ]
+        );
+        assert_eq!(batches[0][2].sample_time_ns, 500_000);
+        assert_eq!(batches[2][1].flags, SENSOR_F_EM_VALID);
+        assert!(batches.iter().flatten().all(|s| s.send_time_ns > 0));
+        // at the files' pace: 3 ms from the first round to the last
+        assert!(
+            summary.elapsed >= Duration::from_millis(3),
+            "{:?}",
+            summary.elapsed
+        );
+        // a file per WEC, or an error that says so
+        let mut two: Vec<_> = texts[..2]
+            .iter()
+            .map(|t| SensorsCsvReader::from_reader(t.as_bytes(), "t.csv").unwrap())
+            .collect();
+        assert!(matches!(
+            replay_wecs(&mut two, &mut sink, Pace::Max, 1e4, &shutdown),
+            Err(BridgeError::Setup(_))
+        ));
     }
 }

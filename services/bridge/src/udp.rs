@@ -540,7 +540,7 @@ fn drain(
 mod tests {
     use super::*;
     use crate::datagram::{Datagram, encode_datagram};
-    use crate::test_support::RemovePrefixFiles;
+    use crate::test_support::{RemovePrefixFiles, recv_batches};
     use wec_messages::{
         FARM_SENSORS_SERVICE, SENSOR_F_EM_VALID, SENSOR_Z_VALID, SENSORS_TICK_SERVICE,
         sensors_service,
@@ -705,14 +705,7 @@ mod tests {
             sub.drain_events().unwrap() >= 1,
             "the sensors tick was notified"
         );
-        let mut batches = Vec::new();
-        loop {
-            let mut batch = Vec::new();
-            if sub.recv_each(|s| batch.push(*s)).unwrap().is_none() {
-                break;
-            }
-            batches.push(batch);
-        }
+        let batches = recv_batches(&sub);
         let ids: Vec<Vec<(u32, u64)>> = batches
             .iter()
             .map(|b| b.iter().map(|s| (s.wec_id, s.seq)).collect())
