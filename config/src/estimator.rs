@@ -296,6 +296,26 @@ pub struct FilterTuning {
     /// rejected for the KF, whose model is linear.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nonlinear: Option<NonlinearOptions>,
+    /// Matching the sensors' noise to the innovations (`[ekf.noise_adaptation]`); absent: the
+    /// configured noise holds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_adaptation: Option<NoiseAdaptation>,
+}
+
+/// The sensor-noise scale lambda the filter matches to its innovations: R and the white force
+/// on v (`r_z_m2`, `q_v_m2_per_s3`, the two noises the sensors set: z's and f_em's) times
+/// lambda, with lambda = (mean innovation^2 - mean predicted P[z][z]) / r_z_m2, means taken
+/// with exponential forgetting over `time_constant_s` once the filter has converged, over the
+/// updates the NIS gate let through, and lambda kept within [`min_scale`, `max_scale`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseAdaptation {
+    /// The memory of the means, s.
+    pub time_constant_s: f64,
+    /// The smallest lambda (<= 1).
+    pub min_scale: f64,
+    /// The largest lambda (>= 1).
+    pub max_scale: f64,
 }
 
 /// The filter's model of the excitation force (docs/model.md section 5). In TOML a table with
@@ -460,6 +480,12 @@ pub enum FrictionModel {
     Smooth,
     /// No friction in the filter's model.
     None,
+    /// The smooth law scaled by a factor the filter estimates online, a state of its own
+    /// (harmonic excitation model only): the device's friction known to some tens of percent,
+    /// or a friction that wears. The scale starts at 1 (the data sheet), with variance
+    /// `friction_scale_p0`, and walks with intensity `friction_scale_q_per_s`; it is kept
+    /// at or above 0.
+    Estimated,
 }
 
 /// The velocity the EKF's drag acts on.
@@ -483,6 +509,21 @@ pub struct NonlinearOptions {
     pub friction_sharpness_s_per_m: f64,
     /// The velocity the drag acts on.
     pub drag_velocity: DragVelocity,
+    /// With `friction = "estimated"` (required then, rejected otherwise): the intensity of the
+    /// random walk of the friction scale, 1/s (the scale is dimensionless).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_scale_q_per_s: Option<f64>,
+    /// With `friction = "estimated"` (required then, rejected otherwise): the initial variance
+    /// of the friction scale, which starts at 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_scale_p0: Option<f64>,
+}
+
+impl NonlinearOptions {
+    /// Whether the filter estimates a friction scale (one state more).
+    pub fn estimates_friction(&self) -> bool {
+        self.friction == FrictionModel::Estimated
+    }
 }
 
 impl FilterTuning {
@@ -795,6 +836,28 @@ fn validate_tuning(v: &Validator<'_>, name: &str, t: &FilterTuning) -> Result<()
             "",
         )?;
     }
+    if let Some(a) = &t.noise_adaptation {
+        v.within(
+            &format!("{name}.noise_adaptation.time_constant_s"),
+            a.time_constant_s,
+            1.0,
+            3600.0,
+            "s",
+        )?;
+        v.check(
+            a.min_scale.is_finite() && 0.0 < a.min_scale && a.min_scale <= 1.0,
+            &format!("{name}.noise_adaptation.min_scale"),
+            a.min_scale,
+            "must be a finite number within 0 < min_scale <= 1",
+        )?;
+        v.within(
+            &format!("{name}.noise_adaptation.max_scale"),
+            a.max_scale,
+            1.0,
+            1.0e4,
+            "",
+        )?;
+    }
     match (name, &t.nonlinear) {
         ("kf", Some(_)) => v.check(
             false,
@@ -821,6 +884,35 @@ fn validate_tuning(v: &Validator<'_>, name: &str, t: &FilterTuning) -> Result<()
                 "\"relative\"",
                 "needs excitation.model = \"harmonic\" (a random walk has no wave to take v_f from)",
             )?;
+            let estimated = n.estimates_friction();
+            v.check(
+                !estimated || matches!(t.excitation, Excitation::Harmonic(_)),
+                &format!("{name}.nonlinear.friction"),
+                "\"estimated\"",
+                "needs excitation.model = \"harmonic\"",
+            )?;
+            for (key, value, unit) in [
+                ("friction_scale_q_per_s", n.friction_scale_q_per_s, "1/s"),
+                ("friction_scale_p0", n.friction_scale_p0, "(dimensionless)"),
+            ] {
+                let key = format!("{name}.nonlinear.{key}");
+                match (estimated, value) {
+                    (true, Some(x)) => v.positive(&key, x, unit)?,
+                    (true, None) => v.check(
+                        false,
+                        &key,
+                        "(missing)",
+                        "is required with friction = \"estimated\"",
+                    )?,
+                    (false, Some(x)) => v.check(
+                        false,
+                        &key,
+                        x,
+                        "applies to friction = \"estimated\" only: remove it",
+                    )?,
+                    (false, None) => {}
+                }
+            }
         }
         _ => {}
     }
@@ -989,7 +1081,7 @@ mod tests {
         let e = with(|t| t.replacen("q_n2_per_s = ", "q_n2_per_s = -", 1)).unwrap_err();
         assert!(
             e.to_string()
-                .contains("`ekf.excitation.q_n2_per_s` = -14800000"),
+                .contains("`ekf.excitation.q_n2_per_s` = -8320000"),
             "{e}"
         );
         let e = with(|t| t.replacen("[ekf]\n", "[ekf]\nq_diag = [1.0]\n", 1)).unwrap_err();
@@ -1000,6 +1092,108 @@ mod tests {
         let e = with(|t| t.replacen("r_z_m2 = ", "r_z_m2 = -", 1)).unwrap_err();
         assert!(e.to_string().contains("`ekf.r_z_m2` = -"), "{e}");
         assert!(e.to_string().contains("R must be positive definite"), "{e}");
+    }
+
+    #[test]
+    fn an_estimated_friction_needs_its_keys_and_the_harmonic_model() {
+        let shipped = EstimatorConfig::default();
+        let n = shipped.ekf.nonlinear.as_ref().unwrap();
+        assert!(n.estimates_friction());
+        assert_eq!(
+            (n.friction_scale_q_per_s, n.friction_scale_p0),
+            (Some(1e-6), Some(0.25))
+        );
+        let e = with(|t| t.replace("friction_scale_p0 = 0.25\n", "")).unwrap_err();
+        assert!(
+            e.to_string().contains(
+                "`ekf.nonlinear.friction_scale_p0` = (missing): is required with friction = \"estimated\""
+            ),
+            "{e}"
+        );
+        let e =
+            with(|t| t.replace("friction = \"estimated\"", "friction = \"smooth\"")).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`ekf.nonlinear.friction_scale_q_per_s` = 0.000001: applies to friction = \"estimated\" only"),
+            "{e}"
+        );
+        let e = with(|t| {
+            t.replace(
+                "friction_scale_q_per_s = 1.0e-6",
+                "friction_scale_q_per_s = 0.0",
+            )
+        })
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`ekf.nonlinear.friction_scale_q_per_s` = 0"),
+            "{e}"
+        );
+        let smooth = with(|t| {
+            t.replace("friction = \"estimated\"", "friction = \"smooth\"")
+                .replace("friction_scale_q_per_s = 1.0e-6\n", "")
+                .replace("friction_scale_p0 = 0.25\n", "")
+        })
+        .unwrap();
+        assert!(!smooth.ekf.nonlinear.unwrap().estimates_friction());
+        let rw = RANDOM_WALK_ESTIMATOR_TOML.replace(
+            "friction = \"smooth\"",
+            "friction = \"estimated\"\nfriction_scale_q_per_s = 1e-6\nfriction_scale_p0 = 0.25",
+        );
+        let e = EstimatorConfig::from_toml(&rw, &Origin::File("rw.toml".into())).unwrap_err();
+        assert!(
+            e.to_string().contains(
+                "`ekf.nonlinear.friction` = \"estimated\": needs excitation.model = \"harmonic\""
+            ),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn noise_adaptation_is_optional_and_bounded() {
+        let shipped = EstimatorConfig::default();
+        let a = shipped.ekf.noise_adaptation.as_ref().unwrap();
+        assert_eq!(
+            (a.time_constant_s, a.min_scale, a.max_scale),
+            (30.0, 0.25, 100.0)
+        );
+        assert!(shipped.kf.noise_adaptation.is_some());
+        assert!(
+            EstimatorConfig::random_walk()
+                .ekf
+                .noise_adaptation
+                .is_none()
+        );
+        let e = with(|t| t.replacen("min_scale = 0.25", "min_scale = 2.0", 1)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`ekf.noise_adaptation.min_scale` = 2: must be a finite number within 0 < min_scale <= 1"),
+            "{e}"
+        );
+        let e = with(|t| t.replacen("max_scale = 100.0", "max_scale = 0.5", 1)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`ekf.noise_adaptation.max_scale` = 0.5"),
+            "{e}"
+        );
+        let e =
+            with(|t| t.replacen("time_constant_s = 30.0", "time_constant_s = 0.1", 1)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`ekf.noise_adaptation.time_constant_s` = 0.1"),
+            "{e}"
+        );
+        let e = with(|t| t.replacen("max_scale = 100.0", "max_scale = 100.0\nfloor = 1.0", 1))
+            .unwrap_err();
+        assert!(e.to_string().contains("floor"), "unknown key: {e}");
+        let held = with(|t| {
+            t.replace(
+                "[ekf.noise_adaptation]\ntime_constant_s = 30.0\nmin_scale = 0.25\nmax_scale = 100.0\n",
+                "",
+            )
+        })
+        .unwrap();
+        assert!(held.ekf.noise_adaptation.is_none() && held.kf.noise_adaptation.is_some());
     }
 
     #[test]

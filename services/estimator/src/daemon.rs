@@ -905,6 +905,9 @@ fn log_summary(wecs: &[WecOutputs], now: u64) {
             resets = c.resets,
             published = c.published,
             stale = ch.is_stale(now),
+            // the online estimates of docs/model.md section 9.9 (1: as configured)
+            noise_scale = ch.filter().noise_scale(),
+            friction_scale = ?ch.filter().friction_scale().map(|(scale, _)| scale),
             "summary"
         );
     }

@@ -114,6 +114,10 @@ pub struct BatchOutcome {
     pub counters: Counters,
     /// Time of the first estimate no longer flagged converging, s.
     pub converged_at_s: Option<f64>,
+    /// The sensor-noise scale after the last row (1 without `noise_adaptation`).
+    pub noise_scale: f64,
+    /// From an EKF that estimates it: the friction scale and its variance after the last row.
+    pub friction_scale: Option<(f64, f64)>,
     /// With a truth file: the transient used and the scores.
     pub scores: Option<(f64, Scores)>,
 }
@@ -370,10 +374,22 @@ pub fn wec_at_period(wec: &WecConfig, period_s: f64) -> Result<WecConfig, wec_co
     Ok(w)
 }
 
+/// What [`run_filter`] leaves at the end of a record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterEnd {
+    /// What the input guard did.
+    pub counters: Counters,
+    /// The sensor-noise scale (1 without `noise_adaptation`).
+    pub noise_scale: f64,
+    /// From an EKF that estimates it: the friction scale and its variance.
+    pub friction_scale: Option<(f64, f64)>,
+}
+
 /// Runs `filter` over every row of `rec`, in file order, as the daemon would, handing each
 /// published estimate and its row's index to `sink` (a row the channel drops, a duplicate or a
 /// late sample, publishes none). `wec.sensors.period_s` must be the record's period. Returns
-/// the counters.
+/// the counters and, at the end, the sensor-noise scale and (from an EKF that estimates it) the
+/// friction scale and its variance.
 pub fn run_filter<E: From<BatchError>>(
     rec: &SensorRecord,
     filter: FilterKind,
@@ -381,7 +397,7 @@ pub fn run_filter<E: From<BatchError>>(
     hydro: &HydroTable,
     estimator: &EstimatorConfig,
     mut sink: impl FnMut(usize, &Estimate) -> Result<(), E>,
-) -> Result<Counters, E> {
+) -> Result<FilterEnd, E> {
     let mut channel = feed::channel(filter, wec, hydro, estimator).map_err(BatchError::from)?;
     for i in 0..rec.len() {
         let s =
@@ -390,7 +406,12 @@ pub fn run_filter<E: From<BatchError>>(
             sink(i, &e)?;
         }
     }
-    Ok(*channel.counters())
+    let f = channel.filter();
+    Ok(FilterEnd {
+        counters: *channel.counters(),
+        noise_scale: f.noise_scale(),
+        friction_scale: f.friction_scale(),
+    })
 }
 
 /// Matches the truth rows to the sensor rows: one truth row per sensor row, or one per row in
@@ -485,7 +506,11 @@ pub fn run(opts: &BatchOptions) -> Result<BatchOutcome, BatchError> {
     let mut out = CsvWriter::create(&opts.out, ESTIMATES_HEADER)?;
     let mut converged_at_s = None;
     let mut estimates = 0;
-    let counters = run_filter(
+    let FilterEnd {
+        counters,
+        noise_scale,
+        friction_scale,
+    } = run_filter(
         &rec,
         opts.filter,
         &wec,
@@ -524,6 +549,8 @@ pub fn run(opts: &BatchOptions) -> Result<BatchOutcome, BatchError> {
         duration_s,
         counters,
         converged_at_s,
+        noise_scale,
+        friction_scale,
         scores,
     })
 }

@@ -640,6 +640,18 @@ fn batch(args: &BatchArgs) -> anyhow::Result<()> {
         c.gap_filled,
         c.resets
     );
+    if opts_adapts_noise(&opts.estimator, filter) {
+        println!(
+            "{name}: sensor-noise scale at the end {:.3} (R and q_v times it; 1 is the configured noise)",
+            o.noise_scale
+        );
+    }
+    if let Some((scale, var)) = o.friction_scale {
+        println!(
+            "{name}: friction scale at the end {scale:.3} (std {:.3}; 1 is the device's law)",
+            var.max(0.0).sqrt()
+        );
+    }
     if let (Some((transient, s)), Some(truth)) = (o.scores, &args.truth) {
         println!(
             "{name} against {} after {transient} s ({} samples): NMSE f_ex {:.2} %, NMSE v {:.2} %, IED {:.2} %",
@@ -651,6 +663,11 @@ fn batch(args: &BatchArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Whether `filter`'s tuning in `cfg` matches its noise to the innovations.
+fn opts_adapts_noise(cfg: &wec_config::EstimatorConfig, filter: FilterKind) -> bool {
+    cfg.tuning(filter).noise_adaptation.is_some()
 }
 
 fn tune(args: &TuneArgs) -> anyhow::Result<()> {

@@ -17,7 +17,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use wec_config::estimator::{Excitation, HARMONIC_COMPONENTS, HarmonicTuning};
+use wec_config::estimator::{Excitation, FrictionModel, HARMONIC_COMPONENTS, HarmonicTuning};
 use wec_config::{EstimatorConfig, FilterKind, FilterTuning, WecConfig};
 use wec_filters::{BuildError, Filter, StateEstimator};
 use wec_model::HydroTable;
@@ -188,10 +188,12 @@ fn criterion(
 /// likelihood is flat and the parameter does not matter.
 pub const MIN_GAIN: f64 = 1e-6;
 
-/// The continuous parameters searched, as (name, getter, setter) on log10 of the value.
+/// The continuous parameters searched, as (name, getter, setter) on log10 of the value; the
+/// getter gives `None` where the parameter is not part of the tuning (the EKF's friction
+/// options in the KF, the friction scale's noise where it is not estimated).
 type Param = (
     &'static str,
-    fn(&FilterTuning) -> f64,
+    fn(&FilterTuning) -> Option<f64>,
     fn(&mut FilterTuning, f64),
 );
 
@@ -209,14 +211,41 @@ fn set_excitation_q(t: &mut FilterTuning, q: f64) {
     }
 }
 
-const PARAMS: [Param; 3] = [
-    ("excitation q (N^2/s)", excitation_q, set_excitation_q),
+const PARAMS: [Param; 5] = [
+    (
+        "excitation q (N^2/s)",
+        |t| Some(excitation_q(t)),
+        set_excitation_q,
+    ),
     (
         "q_v_m2_per_s3",
-        |t| t.q_v_m2_per_s3,
+        |t| Some(t.q_v_m2_per_s3),
         |t, v| t.q_v_m2_per_s3 = v,
     ),
-    ("r_z_m2", |t| t.r_z_m2, |t, v| t.r_z_m2 = v),
+    ("r_z_m2", |t| Some(t.r_z_m2), |t, v| t.r_z_m2 = v),
+    (
+        "friction_sharpness_s_per_m",
+        |t| {
+            t.nonlinear
+                .as_ref()
+                .filter(|n| n.friction != FrictionModel::None)
+                .map(|n| n.friction_sharpness_s_per_m)
+        },
+        |t, v| {
+            if let Some(n) = &mut t.nonlinear {
+                n.friction_sharpness_s_per_m = v;
+            }
+        },
+    ),
+    (
+        "friction_scale_q_per_s",
+        |t| t.nonlinear.as_ref().and_then(|n| n.friction_scale_q_per_s),
+        |t, v| {
+            if let Some(n) = &mut t.nonlinear {
+                n.friction_scale_q_per_s = Some(v);
+            }
+        },
+    ),
 ];
 
 struct Search<'a> {
@@ -228,9 +257,14 @@ struct Search<'a> {
 }
 
 impl Search<'_> {
+    /// The criterion of `t` with its configured noise held (no `noise_adaptation`: the noise
+    /// the search picks is the noise the filter starts from, and the adaptation, which the
+    /// written configuration keeps, would otherwise rescale it and flatten the likelihood).
     fn score(&mut self, t: &FilterTuning) -> f64 {
         self.evaluations += 1;
-        criterion(self.records, self.hydro, self.kind, t)
+        let mut held = t.clone();
+        held.noise_adaptation = None;
+        criterion(self.records, self.hydro, self.kind, &held)
     }
 
     fn report(&self, what: &str, best: f64) {
@@ -247,8 +281,8 @@ impl Search<'_> {
     fn continuous(&mut self, t: &mut FilterTuning, mut best: f64) -> f64 {
         for step in [1.0, 0.5, 0.25] {
             for (name, get, set) in PARAMS {
-                loop {
-                    let x = get(t).log10();
+                // (a parameter the tuning does not have is skipped)
+                while let Some(x) = get(t).map(f64::log10) {
                     let mut moved = false;
                     for dir in [1.0, -1.0] {
                         let mut c = t.clone();
@@ -257,7 +291,8 @@ impl Search<'_> {
                         // a gain below MIN_GAIN is flat ground: stop walking this way
                         if s > best + MIN_GAIN {
                             (best, *t, moved) = (s, c, true);
-                            self.report(&format!("{name} = {:.3e}", get(t)), best);
+                            let value = get(t).unwrap_or(f64::NAN);
+                            self.report(&format!("{name} = {value:.3e}"), best);
                             break;
                         }
                     }

@@ -1,10 +1,14 @@
 //! Accuracy regression guard on the real plant: S1 and S3 over 120 s, scored after 30 s.
 //!
 //! The thresholds were set for the paper-era random walk (S1 EKF 95.59 / 99.76 / 2.71 over
-//! 120 s). The harmonic default clears them by a wide margin (S3 over 120 s: EKF NMSE f_ex
-//! 99.81, NMSE v 99.99, IED 2.99, converged at 4-6 s on the tuning records). The thresholds
-//! sit a few points below, so that a retuning that keeps the targets passes and a broken filter,
-//! feed or metric does not.
+//! 120 s). The harmonic default clears the NMSE ones by a wide margin (S3 over 120 s: EKF NMSE
+//! f_ex 99.8, NMSE v 99.99, converged at 4-6 s on the tuning records). The S1 IED bound is wider
+//! than S3's since the EKF estimates the friction's scale (docs/model.md section 9.9): over the
+//! first two minutes of S1's long waves (about 14 reversals in the 90 s scored) that estimate
+//! is still a few percent off, and each percent of friction is about a percent of S1's incident
+//! energy. This record's S1 IED is -13.3 % with the scale estimated, -5.2 % with the law held
+//! (-5.5 % and -1.4 % over 630 s). The thresholds sit a few points below what the default gives,
+//! so that a retuning that keeps the targets passes and a broken filter, feed or metric does not.
 
 use wec_config::{FilterKind, Scenario};
 use wec_eval::run::{EvalSettings, run_scenarios};
@@ -20,7 +24,7 @@ fn s1_and_s3_over_120_s() {
     ];
     let runs = run_scenarios(&scenarios, &settings, 2).unwrap();
     // (scenario, min EKF NMSE f_ex, max |EKF IED|)
-    for (run, min_nmse_fex, max_abs_ied) in [(&runs[0], 93.0, 6.0), (&runs[1], 93.5, 13.0)] {
+    for (run, min_nmse_fex, max_abs_ied) in [(&runs[0], 93.0, 16.0), (&runs[1], 93.5, 13.0)] {
         let name = &run.scenario.name;
         let ekf = run.filter(FilterKind::Ekf).unwrap().scores;
         let kf = run.filter(FilterKind::Kf).unwrap().scores;

@@ -82,6 +82,24 @@ fn filter_step(c: &mut Criterion) {
             );
         }
     }
+    // The default EKF with the friction law held (friction = "smooth": no friction scale state)
+    // and with the configured noise held (no noise adaptation): what each costs.
+    let mut held = est.ekf.clone();
+    if let Some(n) = &mut held.nonlinear {
+        n.friction = wec_config::estimator::FrictionModel::Smooth;
+        (n.friction_scale_q_per_s, n.friction_scale_p0) = (None, None);
+    }
+    bench_step(
+        c,
+        "filter_enum ekf_step default, friction law held (predict+update)",
+        Filter::new(FilterKind::Ekf, &wec, &hydro, &held, ts).unwrap(),
+    );
+    held.noise_adaptation = None;
+    bench_step(
+        c,
+        "filter_enum ekf_step default, friction law and noise held (predict+update)",
+        Filter::new(FilterKind::Ekf, &wec, &hydro, &held, ts).unwrap(),
+    );
 }
 
 /// One `ExcitationForecast`'s worth of predictions from a filter in steady state.

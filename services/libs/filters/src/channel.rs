@@ -377,12 +377,21 @@ mod tests {
     const TS_NS: u64 = 1_000_000;
 
     fn channel(choice: FilterKind) -> Channel {
+        channel_adapting(choice, true)
+    }
+
+    /// The shipped filter, with its noise adaptation or with the configured noise held.
+    fn channel_adapting(choice: FilterKind, adapt: bool) -> Channel {
         let est = EstimatorConfig::default();
+        let mut tuning = est.tuning(choice).clone();
+        if !adapt {
+            tuning.noise_adaptation = None;
+        }
         let filter = Filter::new(
             choice,
             &WecConfig::default(),
             &wec_model::HydroTable::default(),
-            est.tuning(choice),
+            &tuning,
             1e-3,
         )
         .unwrap();
@@ -429,7 +438,8 @@ mod tests {
 
     /// Outliers stay gated, even 100 a second; a sensor four times noisier than the filter's R
     /// widens every innovation, and the gate steps aside (counted) instead of starving the
-    /// filter, then returns when the noise does.
+    /// filter, then returns when the noise does (a filter with its configured noise held: the
+    /// shipped one also rescales its noise, next test).
     #[test]
     fn the_gate_holds_outliers_and_steps_aside_for_understated_noise() {
         use rand::SeedableRng;
@@ -437,7 +447,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let noise =
             |sd: f64, rng: &mut rand_chacha::ChaCha8Rng| Normal::new(0.0, sd).unwrap().sample(rng);
-        let mut ch = channel(FilterKind::Ekf);
+        let mut ch = channel_adapting(FilterKind::Ekf, false);
         let mut seq = 0u64;
         // 20 s of the filter's own noise (1 mm), with 100 outliers of 0.1 m every second.
         for _ in 0..20_000 {
@@ -472,6 +482,39 @@ mod tests {
             seq += 1;
         }
         assert!(!ch.gate_suspended(), "{:?}", ch.counters());
+    }
+
+    /// The shipped filter matches its noise to a sensor four times noisier than configured: the
+    /// noise scale rises towards 16 (the variance's factor) and the gate, after stepping aside
+    /// while it does, is back before the noise ends; back at 1 mm the scale comes down again.
+    #[test]
+    fn the_noise_adaptation_takes_over_from_the_gate() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let noise =
+            |sd: f64, rng: &mut rand_chacha::ChaCha8Rng| Normal::new(0.0, sd).unwrap().sample(rng);
+        let mut ch = channel(FilterKind::Ekf);
+        let mut seq = 0u64;
+        let mut run = |ch: &mut Channel, seconds: u64, sd: f64| {
+            for _ in 0..seconds * 1000 {
+                let mut s = sample(seq);
+                s.z_m += noise(sd, &mut rng);
+                ch.on_sample(&s, seq * TS_NS);
+                seq += 1;
+            }
+        };
+        run(&mut ch, 20, 1e-3);
+        let nominal = ch.filter().noise_scale();
+        assert!((0.5..2.0).contains(&nominal), "{nominal}");
+        run(&mut ch, 90, 4e-3);
+        let noisy = ch.filter().noise_scale();
+        assert!((8.0..=24.0).contains(&noisy), "{noisy}");
+        assert!(!ch.gate_suspended(), "{:?}", ch.counters());
+        run(&mut ch, 90, 1e-3);
+        let back = ch.filter().noise_scale();
+        assert!(back < 3.0, "{back}");
+        assert!(ch.counters().add_up());
     }
 
     #[test]

@@ -66,6 +66,11 @@ filters! {
         KfHarmonic8(HarmonicKf<22>),
         KfHarmonic10(HarmonicKf<26>),
         KfHarmonic12(HarmonicKf<30>),
+        EkfHarmonic4Friction(HarmonicEkf<15>),
+        EkfHarmonic6Friction(HarmonicEkf<19>),
+        EkfHarmonic8Friction(HarmonicEkf<23>),
+        EkfHarmonic10Friction(HarmonicEkf<27>),
+        EkfHarmonic12Friction(HarmonicEkf<31>),
     }
 }
 
@@ -84,6 +89,10 @@ impl Filter {
             Excitation::RandomWalk(_) => 0,
             Excitation::Harmonic(h) => h.components,
         };
+        let friction = tuning
+            .nonlinear
+            .as_ref()
+            .is_some_and(|n| n.estimates_friction());
         macro_rules! build {
             ($variant:ident) => {
                 Filter::$variant(Kalman::new(args.0, args.1, args.2, args.3)?)
@@ -92,20 +101,26 @@ impl Filter {
                 Filter::$variant(Box::new(Kalman::new(args.0, args.1, args.2, args.3)?))
             };
         }
-        Ok(match (choice, components) {
-            (FilterKind::Ekf, 0) => build!(Ekf),
-            (FilterKind::Kf, 0) => build!(Kf),
-            (FilterKind::Ekf, 4) => build!(boxed EkfHarmonic4),
-            (FilterKind::Ekf, 6) => build!(boxed EkfHarmonic6),
-            (FilterKind::Ekf, 8) => build!(boxed EkfHarmonic8),
-            (FilterKind::Ekf, 10) => build!(boxed EkfHarmonic10),
-            (FilterKind::Ekf, 12) => build!(boxed EkfHarmonic12),
-            (FilterKind::Kf, 4) => build!(boxed KfHarmonic4),
-            (FilterKind::Kf, 6) => build!(boxed KfHarmonic6),
-            (FilterKind::Kf, 8) => build!(boxed KfHarmonic8),
-            (FilterKind::Kf, 10) => build!(boxed KfHarmonic10),
-            (FilterKind::Kf, 12) => build!(boxed KfHarmonic12),
-            (_, n) => {
+        Ok(match (choice, components, friction) {
+            // The random-walk EKF rejects an estimated friction itself (a clear error).
+            (FilterKind::Ekf, 0, _) => build!(Ekf),
+            (FilterKind::Kf, 0, _) => build!(Kf),
+            (FilterKind::Ekf, 4, false) => build!(boxed EkfHarmonic4),
+            (FilterKind::Ekf, 6, false) => build!(boxed EkfHarmonic6),
+            (FilterKind::Ekf, 8, false) => build!(boxed EkfHarmonic8),
+            (FilterKind::Ekf, 10, false) => build!(boxed EkfHarmonic10),
+            (FilterKind::Ekf, 12, false) => build!(boxed EkfHarmonic12),
+            (FilterKind::Ekf, 4, true) => build!(boxed EkfHarmonic4Friction),
+            (FilterKind::Ekf, 6, true) => build!(boxed EkfHarmonic6Friction),
+            (FilterKind::Ekf, 8, true) => build!(boxed EkfHarmonic8Friction),
+            (FilterKind::Ekf, 10, true) => build!(boxed EkfHarmonic10Friction),
+            (FilterKind::Ekf, 12, true) => build!(boxed EkfHarmonic12Friction),
+            (FilterKind::Kf, 4, _) => build!(boxed KfHarmonic4),
+            (FilterKind::Kf, 6, _) => build!(boxed KfHarmonic6),
+            (FilterKind::Kf, 8, _) => build!(boxed KfHarmonic8),
+            (FilterKind::Kf, 10, _) => build!(boxed KfHarmonic10),
+            (FilterKind::Kf, 12, _) => build!(boxed KfHarmonic12),
+            (_, n, _) => {
                 return Err(BuildError::Model(format!(
                     "excitation.components = {n}: must be one of {:?}",
                     wec_config::estimator::HARMONIC_COMPONENTS
@@ -117,6 +132,28 @@ impl Filter {
     /// The number of states.
     pub fn dimension(&self) -> usize {
         self.state().len()
+    }
+
+    /// The sensor-noise scale lambda (1 without `noise_adaptation`).
+    pub fn noise_scale(&self) -> f64 {
+        delegate!(self, f => f.noise_scale())
+    }
+
+    /// The friction scale the EKF estimates (`nonlinear.friction = "estimated"`) and its
+    /// variance; `None` for every other filter.
+    pub fn friction_scale(&self) -> Option<(f64, f64)> {
+        fn read<const N: usize>(f: &HarmonicEkf<N>) -> (f64, f64) {
+            let i = HarmonicEkfModel::<N>::FRICTION_SCALE;
+            (f.state_vector()[i], f.covariance_matrix()[(i, i)])
+        }
+        match self {
+            Filter::EkfHarmonic4Friction(f) => Some(read(f)),
+            Filter::EkfHarmonic6Friction(f) => Some(read(f)),
+            Filter::EkfHarmonic8Friction(f) => Some(read(f)),
+            Filter::EkfHarmonic10Friction(f) => Some(read(f)),
+            Filter::EkfHarmonic12Friction(f) => Some(read(f)),
+            _ => None,
+        }
     }
 
     /// Checks that P is exactly symmetric (the update keeps it so).

@@ -99,11 +99,21 @@ impl<const N: usize> Oscillators<N> {
                 "excitation.model is \"random-walk\": this filter type is harmonic".into(),
             ));
         };
-        if h.components != Self::COMPONENTS || N != OSC + 2 * h.components {
+        let scale = tuning.nonlinear.as_ref().filter(|n| n.estimates_friction());
+        if h.components != Self::COMPONENTS
+            || N != OSC + 2 * h.components + usize::from(scale.is_some())
+        {
             return Err(BuildError::Model(format!(
-                "excitation.components = {}: this filter type has {} oscillators",
+                "excitation.components = {} (friction {}): this filter type has {} oscillators \
+                 and {} states",
                 h.components,
-                Self::COMPONENTS
+                if scale.is_some() {
+                    "estimated"
+                } else {
+                    "not estimated"
+                },
+                Self::COMPONENTS,
+                N
             )));
         }
         let mut o = Self {
@@ -149,6 +159,11 @@ impl<const N: usize> Oscillators<N> {
             o.eta_gain[s] = fi / f2;
             o.vf_gain[c] = -w * fi / f2;
             o.vf_gain[s] = w * fr / f2;
+        }
+        if let Some(n) = scale {
+            // The friction scale, the last state: a random walk (validated as present).
+            o.q[N - 1] = n.friction_scale_q_per_s.unwrap_or(0.0) * ts_s;
+            o.p0[N - 1] = n.friction_scale_p0.unwrap_or(0.0);
         }
         o.reset_frame();
         Ok((o, h))
@@ -398,7 +413,7 @@ impl<const N: usize> Oscillators<N> {
         horizon_s: f64,
         ts_s: f64,
     ) -> (f64, f64) {
-        let q_intensity_n2_per_s = self.q[N - 1] / ts_s;
+        let q_intensity_n2_per_s = self.q[OSC] / ts_s;
         let mut mean = 0.0;
         // a_i: the row that maps the pair at k to c_i at k + h.
         let mut row = SVector::<f64, N>::zeros();
@@ -439,7 +454,7 @@ impl<const N: usize> Oscillators<N> {
         mean: &mut [f64],
         var: &mut [f64],
     ) {
-        let q_intensity_n2_per_s = self.q[N - 1] / ts_s;
+        let q_intensity_n2_per_s = self.q[OSC] / ts_s;
         let pd = p.as_slice();
         // The row at horizon 0 (the frame's cos and sin) and each pair's turn per horizon step.
         let mut row = [0.0; N];
@@ -539,7 +554,7 @@ macro_rules! oscillator_methods {
         }
 
         fn state_name(index: usize) -> &'static str {
-            state_name(index)
+            state_name::<N>(index)
         }
 
         fn forecast(
@@ -579,9 +594,18 @@ pub struct HarmonicEkfModel<const N: usize> {
     ho_len: usize,
     /// F_hh = I + Ts J.
     heave_block: HeaveBlock,
+    /// The largest friction scale: where Ts times the scaled friction's slope at v = 0 over M
+    /// reaches 1, beyond which the Euler step of v would overshoot ([`ekf_heave_model`]).
+    max_friction_scale: f64,
 }
 
 impl<const N: usize> HarmonicEkfModel<N> {
+    /// Whether this model estimates the friction scale: its last state, N = 6 + 2 C + 1.
+    pub const ESTIMATES_FRICTION: bool = (N - OSC) % 2 == 1;
+
+    /// The index of the friction scale, when it is estimated.
+    pub const FRICTION_SCALE: usize = N - 1;
+
     /// The oscillators.
     pub fn oscillators(&self) -> &Oscillators<N> {
         &self.osc
@@ -598,7 +622,13 @@ fn heave_part<const N: usize>(x: &SVector<f64, N>) -> HeaveState {
     x.fixed_rows::<6>(0).into_owned()
 }
 
-fn state_name(index: usize) -> &'static str {
+fn state_name<const N: usize>(index: usize) -> &'static str {
+    if (N - OSC) % 2 == 1 && index == N - 1 {
+        return "friction_scale";
+    }
+    if index >= N {
+        return "?";
+    }
     NAMES.get(index).copied().unwrap_or("?")
 }
 
@@ -616,8 +646,17 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             .nonlinear
             .as_ref()
             .is_some_and(|n| n.drag_velocity == DragVelocity::Relative);
+        let heave = ekf_heave_model(wec, tuning, ts_s)?;
+        let f = &heave.friction;
+        let stick_slope = (f.coulomb_n + f.stribeck_n) * f.sharpness_s_per_m;
+        let max_friction_scale = if stick_slope > 0.0 {
+            heave.total_mass_kg / (ts_s * stick_slope)
+        } else {
+            f64::INFINITY
+        };
         Ok(Self {
-            heave: ekf_heave_model(wec, tuning)?,
+            heave,
+            max_friction_scale,
             osc,
             relative_drag,
             ts_s,
@@ -644,7 +683,32 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             p[s][c] = true;
             p[s][s] = true;
         }
+        if Self::ESTIMATES_FRICTION {
+            p[N - 1][N - 1] = true;
+        }
         p
+    }
+
+    fn device_state(&self) -> Option<usize> {
+        Self::ESTIMATES_FRICTION.then_some(Self::FRICTION_SCALE)
+    }
+
+    fn initial_state(&self) -> SVector<f64, N> {
+        let mut x = SVector::zeros();
+        if Self::ESTIMATES_FRICTION {
+            x[Self::FRICTION_SCALE] = 1.0;
+        }
+        x
+    }
+
+    #[inline(always)]
+    fn constrain(&self, x: &mut SVector<f64, N>) {
+        if Self::ESTIMATES_FRICTION {
+            // NaN-safe: max and min return the bound
+            x[Self::FRICTION_SCALE] = x[Self::FRICTION_SCALE]
+                .max(0.0)
+                .min(self.max_friction_scale);
+        }
     }
 
     #[inline]
@@ -663,7 +727,14 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             v_f_osc += self.osc.vf_gain[OSC + 2 * i] * c + self.osc.vf_gain[OSC + 2 * i + 1] * s;
         }
         let v_f = if self.relative_drag { v_f_osc } else { 0.0 };
-        let (d, j) = self.heave.derivative_and_jacobian(&h, f_ex, u_n, v_f);
+        let scale = if Self::ESTIMATES_FRICTION {
+            x[Self::FRICTION_SCALE]
+        } else {
+            1.0
+        };
+        let (d, j, friction_n) = self
+            .heave
+            .derivative_and_jacobian_scaled(&h, f_ex, u_n, v_f, scale);
         let ts = self.ts_s;
         let mut next = SVector::<f64, N>::zeros();
         for r in 0..6 {
@@ -688,6 +759,13 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             )
         });
         self.osc.step_pairs(x, &mut next, f);
+        if Self::ESTIMATES_FRICTION {
+            // The scale walks: d(v_k)/d(scale) = Ts f_f(v) / M, the scale's row the identity.
+            let r = Self::FRICTION_SCALE;
+            next[r] = x[r];
+            f[(V, r)] = ts * inv_m * friction_n;
+            f[(r, r)] = 1.0;
+        }
         next
     }
 
@@ -830,256 +908,306 @@ where
     oscillator_methods!();
 }
 
+/// The models' tests, for 10 oscillators with the friction law as it is (N = 26) and with its
+/// scale estimated (N = 27, the scale the last state).
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::kalman::{Kalman, StateEstimator};
-    use wec_config::EstimatorConfig;
+macro_rules! harmonic_tests {
+    ($module:ident, $n:expr) => {
+        mod $module {
+            use super::*;
+            use crate::kalman::{Kalman, StateEstimator};
+            use wec_config::EstimatorConfig;
+            use wec_config::estimator::FrictionModel;
 
-    const N: usize = 26;
+            const N: usize = $n;
+            const SCALED: bool = (N - OSC) % 2 == 1;
 
-    /// The shipped tuning of `kind`, with the oscillator count set to this module's N (10
-    /// oscillators), whatever the shipped count is.
-    fn tuning(kind: FilterKind) -> FilterTuning {
-        let mut t = EstimatorConfig::default().tuning(kind).clone();
-        match &mut t.excitation {
-            Excitation::Harmonic(h) => h.components = (N - OSC) / 2,
-            other => panic!("the shipped {kind:?} excitation is not harmonic: {other:?}"),
-        }
-        t
-    }
-
-    fn spd() -> SMatrix<f64, N, N> {
-        let m = SMatrix::<f64, N, N>::from_fn(|i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
-        m * m.transpose() + SMatrix::identity()
-    }
-
-    fn x() -> SVector<f64, N> {
-        SVector::from_fn(|i, _| {
-            if i < OSC {
-                0.1 * i as f64 - 0.2
-            } else {
-                3e4 * (i as f64).cos()
-            }
-        })
-    }
-
-    /// The models with the frame turned `steps` periods (a phase that is not zero), or in the
-    /// fixed frame.
-    fn models(turning: bool, steps: usize) -> (HarmonicEkfModel<N>, HarmonicKfModel<N>) {
-        let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-        let mut ekf =
-            HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3).unwrap();
-        let mut kf =
-            HarmonicKfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Kf), 1e-3).unwrap();
-        ekf.osc.turning = turning;
-        kf.osc.turning = turning;
-        for _ in 0..steps {
-            ekf.advance_frame();
-            kf.advance_frame();
-        }
-        (ekf, kf)
-    }
-
-    #[test]
-    fn block_propagation_equals_the_dense_product() {
-        for (turning, steps) in [(true, 0), (true, 1777), (false, 0)] {
-            let p = spd();
-            let (ekf, kf) = models(turning, steps);
-            assert!(turning || ekf.osc.frame_phase.iter().all(|&p| p == 0.0));
-            let mut f = SMatrix::<f64, N, N>::zeros();
-            ekf.transition(&x(), 2e3, &mut f);
-            let want = f * p * f.transpose();
-            let (mut got, mut fused) = (p, p);
-            assert!(ekf.propagate_covariance::<false>(&mut got, &f));
-            assert!(ekf.propagate_covariance::<true>(&mut fused, &f));
-            let tol = 1e-12 * want.abs().max();
-            assert!((got - want).abs().max() < tol, "EKF, turning {turning}");
-            assert!(
-                (fused - want).abs().max() < tol,
-                "EKF fused, turning {turning}"
-            );
-            let mut f = SMatrix::<f64, N, N>::zeros();
-            kf.transition(&x(), 2e3, &mut f);
-            let want = f * p * f.transpose();
-            let (mut got, mut fused) = (p, p);
-            assert!(kf.propagate_covariance::<false>(&mut got, &f));
-            assert!(kf.propagate_covariance::<true>(&mut fused, &f));
-            assert!((got - want).abs().max() < tol, "KF, turning {turning}");
-            assert!(
-                (fused - want).abs().max() < tol,
-                "KF fused, turning {turning}"
-            );
-            assert_eq!(
-                kf.ho_len, 6,
-                "the exact discretisation couples f_ex into every heave row"
-            );
-        }
-    }
-
-    /// A filter in the turning frame gives the estimates of the same filter in the fixed frame
-    /// (to rounding), and its state turned back is the fixed frame's state: over 5 s at 1 kHz,
-    /// across the frame's exact re-computations.
-    #[test]
-    fn the_turning_frame_changes_nothing_but_the_cost() {
-        let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-        macro_rules! compare {
-            ($ty:ty, $kind:expr) => {{
-                let t = tuning($kind);
-                let mut turning = Kalman::<$ty, N>::new(&wec, &hydro, &t, 1e-3).unwrap();
-                let mut fixed = turning.clone();
-                assert!(turning.model().osc.turning);
-                fixed.model_mut().osc.turning = false;
-                let mut u_prev = 0.0;
-                for k in 0..5000 {
-                    let t_s = k as f64 * 1e-3;
-                    let z = 0.8 * (0.6 * t_s).sin() + 0.3 * (1.3 * t_s + 1.0).sin();
-                    let v = 0.48 * (0.6 * t_s).cos() + 0.39 * (1.3 * t_s + 1.0).cos();
-                    for f in [&mut turning, &mut fixed] {
-                        f.predict(u_prev);
-                        f.update(z, 25.0);
-                    }
-                    u_prev = -13_000.0 * v;
-                    let (a, b) = (turning.estimate(), fixed.estimate());
-                    let close = |x: f64, y: f64, scale: f64| (x - y).abs() <= 1e-8 * scale;
-                    assert!(
-                        close(a.excitation_force_n, b.excitation_force_n, 1e5),
-                        "{k}: f_ex {a:?} {b:?}"
-                    );
-                    assert!(
-                        close(
-                            a.excitation_force_var_n2,
-                            b.excitation_force_var_n2,
-                            b.excitation_force_var_n2
-                        ),
-                        "{k}: var {a:?} {b:?}"
-                    );
-                    assert!(
-                        close(a.heave_velocity_mps, b.heave_velocity_mps, 1.0),
-                        "{k}: v"
-                    );
-                    assert_eq!(a.converging, b.converging, "{k}");
+            /// The shipped tuning of `kind`, with the oscillator count set to this module's N (10
+            /// oscillators), whatever the shipped count is, and (EKF) the friction's scale estimated
+            /// where N has a state for it, the law as it is otherwise.
+            fn tuning(kind: FilterKind) -> FilterTuning {
+                let mut t = EstimatorConfig::default().tuning(kind).clone();
+                match &mut t.excitation {
+                    Excitation::Harmonic(h) => h.components = (N - OSC) / 2,
+                    other => panic!("the shipped {kind:?} excitation is not harmonic: {other:?}"),
                 }
-                let (x, p) = turning.physical_state();
-                let (xf, pf) = (fixed.state_vector(), fixed.covariance_matrix());
-                assert!((x - xf).abs().max() <= 1e-8 * xf.abs().max(), "state");
-                assert!((p - pf).abs().max() <= 1e-8 * pf.abs().max(), "covariance");
-                // and the frame is not the fixed one: the states differ before turning back
-                assert!((turning.state_vector() - xf).abs().max() > 1e-3 * xf.abs().max());
-                let (m, v) = turning.forecast(1.5);
-                let (mf, vf) = fixed.forecast(1.5);
-                assert!((m - mf).abs() <= 1e-8 * 1e5 && (v - vf).abs() <= 1e-8 * vf);
-            }};
-        }
-        compare!(HarmonicEkfModel<N>, FilterKind::Ekf);
-        compare!(HarmonicKfModel<N>, FilterKind::Kf);
-    }
+                if let Some(n) = &mut t.nonlinear {
+                    if SCALED {
+                        n.friction = FrictionModel::Estimated;
+                        n.friction_scale_q_per_s = Some(1e-6);
+                        n.friction_scale_p0 = Some(0.25);
+                    } else {
+                        n.friction = FrictionModel::Smooth;
+                        n.friction_scale_q_per_s = None;
+                        n.friction_scale_p0 = None;
+                    }
+                }
+                t
+            }
 
-    #[test]
-    fn ekf_jacobian_equals_central_differences() {
-        let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-        let m = HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3).unwrap();
-        let x0 = x();
-        let mut f = SMatrix::<f64, N, N>::zeros();
-        m.transition(&x0, 1e3, &mut f);
-        let mut scratch = SMatrix::<f64, N, N>::zeros();
-        for j in 0..N {
-            let h = if j < OSC { 1e-6 } else { 1.0 };
-            let (mut xp, mut xm) = (x0, x0);
-            xp[j] += h;
-            xm[j] -= h;
-            let d = (m.transition(&xp, 1e3, &mut scratch) - m.transition(&xm, 1e3, &mut scratch))
-                / (2.0 * h);
-            for i in 0..N {
+            fn spd() -> SMatrix<f64, N, N> {
+                let m = SMatrix::<f64, N, N>::from_fn(|i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
+                m * m.transpose() + SMatrix::identity()
+            }
+
+            fn x() -> SVector<f64, N> {
+                SVector::from_fn(|i, _| {
+                    if i < OSC {
+                        0.1 * i as f64 - 0.2
+                    } else if SCALED && i == N - 1 {
+                        1.2
+                    } else {
+                        3e4 * (i as f64).cos()
+                    }
+                })
+            }
+
+            /// The models with the frame turned `steps` periods (a phase that is not zero), or in the
+            /// fixed frame.
+            /// (The KF has no friction: no KF where N has the friction scale's state.)
+            fn models(
+                turning: bool,
+                steps: usize,
+            ) -> (HarmonicEkfModel<N>, Option<HarmonicKfModel<N>>) {
+                let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+                let mut ekf =
+                    HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3)
+                        .unwrap();
+                let mut kf = (!SCALED).then(|| {
+                    HarmonicKfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Kf), 1e-3)
+                        .unwrap()
+                });
+                ekf.osc.turning = turning;
+                for _ in 0..steps {
+                    ekf.advance_frame();
+                }
+                if let Some(kf) = &mut kf {
+                    kf.osc.turning = turning;
+                    for _ in 0..steps {
+                        kf.advance_frame();
+                    }
+                }
+                (ekf, kf)
+            }
+
+            #[test]
+            fn block_propagation_equals_the_dense_product() {
+                for (turning, steps) in [(true, 0), (true, 1777), (false, 0)] {
+                    let p = spd();
+                    let (ekf, kf) = models(turning, steps);
+                    assert!(turning || ekf.osc.frame_phase.iter().all(|&p| p == 0.0));
+                    let mut f = SMatrix::<f64, N, N>::zeros();
+                    ekf.transition(&x(), 2e3, &mut f);
+                    let want = f * p * f.transpose();
+                    let (mut got, mut fused) = (p, p);
+                    assert!(ekf.propagate_covariance::<false>(&mut got, &f));
+                    assert!(ekf.propagate_covariance::<true>(&mut fused, &f));
+                    let tol = 1e-12 * want.abs().max();
+                    assert!((got - want).abs().max() < tol, "EKF, turning {turning}");
+                    assert!(
+                        (fused - want).abs().max() < tol,
+                        "EKF fused, turning {turning}"
+                    );
+                    let Some(kf) = kf else { continue };
+                    let mut f = SMatrix::<f64, N, N>::zeros();
+                    kf.transition(&x(), 2e3, &mut f);
+                    let want = f * p * f.transpose();
+                    let (mut got, mut fused) = (p, p);
+                    assert!(kf.propagate_covariance::<false>(&mut got, &f));
+                    assert!(kf.propagate_covariance::<true>(&mut fused, &f));
+                    assert!((got - want).abs().max() < tol, "KF, turning {turning}");
+                    assert!(
+                        (fused - want).abs().max() < tol,
+                        "KF fused, turning {turning}"
+                    );
+                    assert_eq!(
+                        kf.ho_len, 6,
+                        "the exact discretisation couples f_ex into every heave row"
+                    );
+                }
+            }
+
+            /// A filter in the turning frame gives the estimates of the same filter in the fixed frame
+            /// (to rounding), and its state turned back is the fixed frame's state: over 5 s at 1 kHz,
+            /// across the frame's exact re-computations.
+            #[test]
+            fn the_turning_frame_changes_nothing_but_the_cost() {
+                let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+                macro_rules! compare {
+                    ($ty:ty, $kind:expr) => {{
+                        let t = tuning($kind);
+                        let mut turning = Kalman::<$ty, N>::new(&wec, &hydro, &t, 1e-3).unwrap();
+                        let mut fixed = turning.clone();
+                        assert!(turning.model().osc.turning);
+                        fixed.model_mut().osc.turning = false;
+                        let mut u_prev = 0.0;
+                        for k in 0..5000 {
+                            let t_s = k as f64 * 1e-3;
+                            let z = 0.8 * (0.6 * t_s).sin() + 0.3 * (1.3 * t_s + 1.0).sin();
+                            let v = 0.48 * (0.6 * t_s).cos() + 0.39 * (1.3 * t_s + 1.0).cos();
+                            for f in [&mut turning, &mut fixed] {
+                                f.predict(u_prev);
+                                f.update(z, 25.0);
+                            }
+                            u_prev = -13_000.0 * v;
+                            let (a, b) = (turning.estimate(), fixed.estimate());
+                            let close = |x: f64, y: f64, scale: f64| (x - y).abs() <= 1e-8 * scale;
+                            assert!(
+                                close(a.excitation_force_n, b.excitation_force_n, 1e5),
+                                "{k}: f_ex {a:?} {b:?}"
+                            );
+                            assert!(
+                                close(
+                                    a.excitation_force_var_n2,
+                                    b.excitation_force_var_n2,
+                                    b.excitation_force_var_n2
+                                ),
+                                "{k}: var {a:?} {b:?}"
+                            );
+                            assert!(
+                                close(a.heave_velocity_mps, b.heave_velocity_mps, 1.0),
+                                "{k}: v"
+                            );
+                            assert_eq!(a.converging, b.converging, "{k}");
+                        }
+                        let (x, p) = turning.physical_state();
+                        let (xf, pf) = (fixed.state_vector(), fixed.covariance_matrix());
+                        assert!((x - xf).abs().max() <= 1e-8 * xf.abs().max(), "state");
+                        assert!((p - pf).abs().max() <= 1e-8 * pf.abs().max(), "covariance");
+                        // and the frame is not the fixed one: the states differ before turning back
+                        assert!((turning.state_vector() - xf).abs().max() > 1e-3 * xf.abs().max());
+                        let (m, v) = turning.forecast(1.5);
+                        let (mf, vf) = fixed.forecast(1.5);
+                        assert!((m - mf).abs() <= 1e-8 * 1e5 && (v - vf).abs() <= 1e-8 * vf);
+                    }};
+                }
+                compare!(HarmonicEkfModel<N>, FilterKind::Ekf);
+                if !SCALED {
+                    compare!(HarmonicKfModel<N>, FilterKind::Kf);
+                }
+            }
+
+            #[test]
+            fn ekf_jacobian_equals_central_differences() {
+                let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+                let m = HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3)
+                    .unwrap();
+                let x0 = x();
+                let mut f = SMatrix::<f64, N, N>::zeros();
+                m.transition(&x0, 1e3, &mut f);
+                let mut scratch = SMatrix::<f64, N, N>::zeros();
+                for j in 0..N {
+                    let h = if j < OSC { 1e-6 } else { 1.0 };
+                    let (mut xp, mut xm) = (x0, x0);
+                    xp[j] += h;
+                    xm[j] -= h;
+                    let d = (m.transition(&xp, 1e3, &mut scratch)
+                        - m.transition(&xm, 1e3, &mut scratch))
+                        / (2.0 * h);
+                    for i in 0..N {
+                        assert!(
+                            (d[i] - f[(i, j)]).abs() <= 1e-6 * f[(i, j)].abs().max(1e-9),
+                            "F[{i}][{j}]: {} vs {}",
+                            f[(i, j)],
+                            d[i]
+                        );
+                    }
+                }
+            }
+
+            #[test]
+            fn surface_velocity_and_elevation_follow_the_plants_convention() {
+                // One wave component a cos(w t + phi) at an oscillator's frequency: the plant's force
+                // is a (Re F cos + Im F sin) (wec-plant's waves), its v_f = -a w sin(w t + phi).
+                let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+                let m = HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3)
+                    .unwrap();
+                let o = m.oscillators();
+                let w = o.frequencies_rad_per_s().nth(3).unwrap();
+                let (fr, fi) = hydro.excitation(w);
+                let (a, phi) = (0.8, 0.7);
+                for t in [0.0, 1.3, 4.2] {
+                    let th = w * t + phi;
+                    let f_ex = a * (fr * th.cos() + fi * th.sin());
+                    // the pair's phasor c - i s = conj(F) a e^(i theta)
+                    let (re, im) = (
+                        a * (fr * th.cos() + fi * th.sin()),
+                        a * (fr * th.sin() - fi * th.cos()),
+                    );
+                    let mut x = SVector::<f64, N>::zeros();
+                    x[OSC + 6] = re;
+                    x[OSC + 7] = -im;
+                    assert!((o.excitation_force_n(&x) - f_ex).abs() < 1e-6);
+                    assert!((o.elevation_m(&x) - a * th.cos()).abs() < 1e-12);
+                    assert!((o.surface_velocity_mps(&x) + a * w * th.sin()).abs() < 1e-12);
+                    // and the frame's turn advances the wave: one step later, the same wave
+                    let mut later = o.clone();
+                    later.advance_frame();
+                    let th1 = th + w * 1e-3;
+                    assert!((later.elevation_m(&x) - a * th1.cos()).abs() < 1e-9);
+                }
+            }
+
+            #[test]
+            fn forecast_into_equals_one_forecast_per_horizon() {
+                for (turning, steps, zeta) in [(true, 1234, 0.0), (false, 0, 0.0), (false, 0, 0.05)]
+                {
+                    let (mut ekf, _) = models(turning, steps);
+                    ekf.osc.zeta = zeta;
+                    let (x, p) = (x(), spd());
+                    let (mut mean, mut var) = ([0.0; 33], [0.0; 33]);
+                    ekf.forecast_into(&x, &p, 0.25, 1e-3, &mut mean, &mut var);
+                    for j in 0..33 {
+                        let (m, v) = ekf.forecast(&x, &p, j as f64 * 0.25, 1e-3);
+                        assert!(
+                            (mean[j] - m).abs() <= 1e-9 * m.abs().max(1.0),
+                            "{j}: {} {m}",
+                            mean[j]
+                        );
+                        assert!((var[j] - v).abs() <= 1e-9 * v.abs(), "{j}: {} {v}", var[j]);
+                    }
+                }
+            }
+
+            #[test]
+            fn forecast_of_an_undamped_pair_is_the_rotation() {
+                let (wec, hydro) = (WecConfig::default(), HydroTable::default());
+                let m = HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3)
+                    .unwrap();
+                let mut x = x();
+                let p = spd();
+                let (now, _) = m.forecast(&x, &p, 0.0, 1e-3);
+                assert!((now - m.oscillators().excitation_force_n(&x)).abs() < 1e-9);
+                let (ahead, var) = m.forecast(&x, &p, 0.5, 1e-3);
+                let mut later = m.clone();
+                for _ in 0..500 {
+                    later.advance_frame();
+                }
                 assert!(
-                    (d[i] - f[(i, j)]).abs() <= 1e-6 * f[(i, j)].abs().max(1e-9),
-                    "F[{i}][{j}]: {} vs {}",
-                    f[(i, j)],
-                    d[i]
+                    (ahead - later.oscillators().excitation_force_n(&x)).abs() < 1e-6 * ahead.abs()
+                );
+                assert!(
+                    var > later.forecast(&x, &p, 0.0, 1e-3).1 - 1e-9,
+                    "uncertainty grows"
+                );
+                // In the fixed frame the pairs rotate instead: the same forecast.
+                let mut fixed = m.clone();
+                fixed.osc.turning = false;
+                let mut f = SMatrix::<f64, N, N>::zeros();
+                for _ in 0..500 {
+                    let mut next = x;
+                    fixed.osc.step_pairs(&x, &mut next, &mut f);
+                    x = next;
+                }
+                assert!(
+                    (ahead - fixed.oscillators().excitation_force_n(&x)).abs() < 1e-6 * ahead.abs()
                 );
             }
         }
-    }
-
-    #[test]
-    fn surface_velocity_and_elevation_follow_the_plants_convention() {
-        // One wave component a cos(w t + phi) at an oscillator's frequency: the plant's force
-        // is a (Re F cos + Im F sin) (wec-plant's waves), its v_f = -a w sin(w t + phi).
-        let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-        let m = HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3).unwrap();
-        let o = m.oscillators();
-        let w = o.frequencies_rad_per_s().nth(3).unwrap();
-        let (fr, fi) = hydro.excitation(w);
-        let (a, phi) = (0.8, 0.7);
-        for t in [0.0, 1.3, 4.2] {
-            let th = w * t + phi;
-            let f_ex = a * (fr * th.cos() + fi * th.sin());
-            // the pair's phasor c - i s = conj(F) a e^(i theta)
-            let (re, im) = (
-                a * (fr * th.cos() + fi * th.sin()),
-                a * (fr * th.sin() - fi * th.cos()),
-            );
-            let mut x = SVector::<f64, N>::zeros();
-            x[OSC + 6] = re;
-            x[OSC + 7] = -im;
-            assert!((o.excitation_force_n(&x) - f_ex).abs() < 1e-6);
-            assert!((o.elevation_m(&x) - a * th.cos()).abs() < 1e-12);
-            assert!((o.surface_velocity_mps(&x) + a * w * th.sin()).abs() < 1e-12);
-            // and the frame's turn advances the wave: one step later, the same wave
-            let mut later = o.clone();
-            later.advance_frame();
-            let th1 = th + w * 1e-3;
-            assert!((later.elevation_m(&x) - a * th1.cos()).abs() < 1e-9);
-        }
-    }
-
-    #[test]
-    fn forecast_into_equals_one_forecast_per_horizon() {
-        for (turning, steps, zeta) in [(true, 1234, 0.0), (false, 0, 0.0), (false, 0, 0.05)] {
-            let (mut ekf, _) = models(turning, steps);
-            ekf.osc.zeta = zeta;
-            let (x, p) = (x(), spd());
-            let (mut mean, mut var) = ([0.0; 33], [0.0; 33]);
-            ekf.forecast_into(&x, &p, 0.25, 1e-3, &mut mean, &mut var);
-            for j in 0..33 {
-                let (m, v) = ekf.forecast(&x, &p, j as f64 * 0.25, 1e-3);
-                assert!(
-                    (mean[j] - m).abs() <= 1e-9 * m.abs().max(1.0),
-                    "{j}: {} {m}",
-                    mean[j]
-                );
-                assert!((var[j] - v).abs() <= 1e-9 * v.abs(), "{j}: {} {v}", var[j]);
-            }
-        }
-    }
-
-    #[test]
-    fn forecast_of_an_undamped_pair_is_the_rotation() {
-        let (wec, hydro) = (WecConfig::default(), HydroTable::default());
-        let m = HarmonicEkfModel::<N>::build(&wec, &hydro, &tuning(FilterKind::Ekf), 1e-3).unwrap();
-        let mut x = x();
-        let p = spd();
-        let (now, _) = m.forecast(&x, &p, 0.0, 1e-3);
-        assert!((now - m.oscillators().excitation_force_n(&x)).abs() < 1e-9);
-        let (ahead, var) = m.forecast(&x, &p, 0.5, 1e-3);
-        let mut later = m.clone();
-        for _ in 0..500 {
-            later.advance_frame();
-        }
-        assert!((ahead - later.oscillators().excitation_force_n(&x)).abs() < 1e-6 * ahead.abs());
-        assert!(
-            var > later.forecast(&x, &p, 0.0, 1e-3).1 - 1e-9,
-            "uncertainty grows"
-        );
-        // In the fixed frame the pairs rotate instead: the same forecast.
-        let mut fixed = m.clone();
-        fixed.osc.turning = false;
-        let mut f = SMatrix::<f64, N, N>::zeros();
-        for _ in 0..500 {
-            let mut next = x;
-            fixed.osc.step_pairs(&x, &mut next, &mut f);
-            x = next;
-        }
-        assert!((ahead - fixed.oscillators().excitation_force_n(&x)).abs() < 1e-6 * ahead.abs());
-    }
+    };
 }
+
+#[cfg(test)]
+harmonic_tests!(tests, 26);
+#[cfg(test)]
+harmonic_tests!(tests_friction_scale, 27);

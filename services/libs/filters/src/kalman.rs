@@ -80,6 +80,23 @@ pub trait TransitionModel<const N: usize>: Sized {
     /// Diagonal of the discrete process noise Q_k (Ts times the intensities).
     fn process_noise(&self) -> SVector<f64, N>;
 
+    /// The state before the first measurement (which then sets z); the default is zero.
+    /// A parameter the filter estimates starts at its nominal value here.
+    fn initial_state(&self) -> SVector<f64, N> {
+        SVector::zeros()
+    }
+
+    /// The state that describes the device rather than the sea (a friction scale), which a reset
+    /// keeps ([`StateEstimator::reset`]); the default: none.
+    fn device_state(&self) -> Option<usize> {
+        None
+    }
+
+    /// Keeps the state within what the model allows, after each measurement update (a
+    /// parameter that cannot be negative); the default allows everything.
+    #[inline(always)]
+    fn constrain(&self, _x: &mut SVector<f64, N>) {}
+
     /// Diagonal of the initial covariance P0.
     fn initial_variances(&self) -> SVector<f64, N>;
 
@@ -279,7 +296,10 @@ pub trait StateEstimator {
     fn covariance(&self) -> &[f64];
     /// The gain K of the last update (zero before the first).
     fn gain(&self) -> &[f64];
-    /// Back to the state before the first sample: x = 0, P = P0, converging.
+    /// Back to the state before the first sample: x = 0, P = P0, converging. What the filter has
+    /// learnt of the device and its sensors is kept: a state the model names as the device's
+    /// ([`TransitionModel::device_state`], the friction scale) with its variance, and the
+    /// sensor-noise scale; a gap in the data does not change the device.
     fn reset(&mut self);
     /// Checks that the state and the covariance are finite and the variances positive.
     fn health(&self) -> Result<(), HealthError>;
@@ -332,6 +352,58 @@ impl Settling {
     }
 }
 
+/// The sensor-noise scale lambda matched to the innovations (`noise_adaptation` in the tuning):
+/// for a consistent filter E[e^2] = P^-[z][z] + R, so the noise the innovations show is
+/// mean(e^2) - mean(P^-[z][z]), and lambda is that over the configured R.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct NoiseAdapter {
+    /// Ts / time constant: the weight of each new update in the means.
+    alpha: f64,
+    min_scale: f64,
+    max_scale: f64,
+    /// Whether the means hold anything (they start at the first converged update).
+    started: bool,
+    mean_innovation2_m2: f64,
+    mean_prior_var_z_m2: f64,
+    scale: f64,
+}
+
+impl NoiseAdapter {
+    fn new(a: &wec_config::estimator::NoiseAdaptation, ts_s: f64) -> Self {
+        Self {
+            alpha: (ts_s / a.time_constant_s).min(1.0),
+            min_scale: a.min_scale,
+            max_scale: a.max_scale,
+            started: false,
+            mean_innovation2_m2: 0.0,
+            mean_prior_var_z_m2: 0.0,
+            scale: 1.0,
+        }
+    }
+
+    /// The means start again (from the current lambda, which is kept).
+    fn restart(&mut self) {
+        self.started = false;
+    }
+
+    /// One update's innovation^2 and prior P[z][z]; the new lambda for the configured R.
+    #[inline]
+    fn observe(&mut self, innovation2_m2: f64, prior_var_z_m2: f64, r0_m2: f64) -> f64 {
+        if !self.started {
+            // the means start where the current lambda puts them
+            self.started = true;
+            self.mean_innovation2_m2 = prior_var_z_m2 + self.scale * r0_m2;
+            self.mean_prior_var_z_m2 = prior_var_z_m2;
+        }
+        self.mean_innovation2_m2 += self.alpha * (innovation2_m2 - self.mean_innovation2_m2);
+        self.mean_prior_var_z_m2 += self.alpha * (prior_var_z_m2 - self.mean_prior_var_z_m2);
+        let noise = (self.mean_innovation2_m2 - self.mean_prior_var_z_m2) / r0_m2;
+        // NaN-safe: a NaN noise keeps the bound below
+        self.scale = noise.max(self.min_scale).min(self.max_scale);
+        self.scale
+    }
+}
+
 /// The Kalman filter over a transition model: state, covariance, tuning and the one
 /// predict/update core of every filter.
 #[derive(Debug, Clone, PartialEq)]
@@ -341,6 +413,12 @@ pub struct Kalman<M, const N: usize> {
     /// Diagonal of the discrete process noise Q_k = Ts diag(q).
     q: SVector<f64, N>,
     r_m2: f64,
+    /// The configured R and q_v Ts (`q` and `r_m2` are lambda times them under adaptation).
+    r0_m2: f64,
+    q_v0: f64,
+    adapter: Option<NoiseAdapter>,
+    /// The device's state and its variance, kept through a reset for the next initialisation.
+    kept_device: Option<(f64, f64)>,
     /// Diagonal of P0.
     p0: SVector<f64, N>,
     x: SVector<f64, N>,
@@ -399,10 +477,18 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             return Err(BuildError::NonFiniteModel);
         }
         let p0 = model.initial_variances();
+        let q = model.process_noise();
         Ok(Self {
             ts_s,
-            q: model.process_noise(),
+            q,
             r_m2: tuning.r_z_m2,
+            r0_m2: tuning.r_z_m2,
+            q_v0: q[V],
+            adapter: tuning
+                .noise_adaptation
+                .as_ref()
+                .map(|a| NoiseAdapter::new(a, ts_s)),
+            kept_device: None,
             p0,
             x: SVector::zeros(),
             p: SMatrix::from_diagonal(&p0),
@@ -414,6 +500,12 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             excitation: None,
             model,
         })
+    }
+
+    /// The sensor-noise scale lambda now: 1 without `noise_adaptation` (R and q_v are lambda
+    /// times the configured).
+    pub fn noise_scale(&self) -> f64 {
+        self.adapter.map_or(1.0, |a| a.scale)
     }
 
     /// The transition model.
@@ -493,10 +585,15 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
     /// The first measurement: z from it, the other states zero, P = P0 with the z variance
     /// replaced by R (the measurement is all that is known of z).
     fn initialise(&mut self, z_m: f64) -> Update {
-        self.x = SVector::zeros();
+        self.x = self.model.initial_state();
         self.x[Z] = z_m;
         self.p = SMatrix::from_diagonal(&self.p0);
         self.p[(Z, Z)] = self.r_m2;
+        if let (Some(i), Some((value, var))) = (self.model.device_state(), self.kept_device.take())
+        {
+            self.x[i] = value;
+            self.p[(i, i)] = var;
+        }
         self.k = SVector::zeros();
         self.k[Z] = 1.0;
         self.initialised = true;
@@ -549,9 +646,19 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
         }
         // H = e_z: H P^- H^T = P[z][z], P^- H^T = column z (eq. 17, 24).
         let innovation = z_m - self.x[Z];
-        let s = self.p[(Z, Z)] + self.r_m2;
+        let prior_var_z = self.p[(Z, Z)];
+        let s = prior_var_z + self.r_m2;
         let nis = innovation * innovation / s;
         let applied = nis.is_finite() && s > 0.0 && nis <= nis_gate;
+        if applied
+            && self.settling.converged
+            && let Some(a) = &mut self.adapter
+        {
+            // lambda for the next step (this update keeps the S it was gated with)
+            let scale = a.observe(innovation * innovation, prior_var_z, self.r0_m2);
+            self.r_m2 = scale * self.r0_m2;
+            self.q[V] = scale * self.q_v0;
+        }
         if applied {
             // Plain arrays rather than nalgebra's iterators: the loops vectorise.
             let ph: [f64; N] = *crate::kernels::column(self.p.as_slice(), Z);
@@ -563,6 +670,7 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             // x^+ = x^- + K (y - H x^-) (eq. 19, 25).
             let x: &mut [f64; N] = self.x.as_mut_slice().try_into().expect("N states");
             crate::kernels::axpy::<false, N>(x, innovation, &k);
+            self.model.constrain(&mut self.x);
             // Joseph form P^+ = (I - K H) P^- (I - K H)^T + K R K^T (eq. 20, 26 in a stable
             // form). With H = e_z, I - K H is a rank-one correction of I, and the product is
             //   P^+_ij = P_ij - K_i P_zj - P_iz K_j + (P_zz + R) K_i K_j
@@ -665,10 +773,23 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
     }
 
     fn reset(&mut self) {
+        if let Some(i) = self.model.device_state()
+            && self.initialised
+        {
+            let (value, var) = (self.x[i], self.p[(i, i)]);
+            // a reset after a divergence keeps nothing that is not a number
+            if value.is_finite() && var.is_finite() && var > 0.0 {
+                self.kept_device = Some((value, var));
+            }
+        }
         self.x = SVector::zeros();
         self.p = SMatrix::from_diagonal(&self.p0);
         self.k = SVector::zeros();
         self.initialised = false;
+        // lambda (and the R and q_v it scales) is kept; its means start again
+        if let Some(a) = &mut self.adapter {
+            a.restart();
+        }
         self.settling.reset();
         self.model.reset_frame();
         self.excitation = None;
@@ -881,8 +1002,9 @@ mod tests {
         let (wec, hydro) = (WecConfig::default(), HydroTable::default());
         let est = EstimatorConfig::default();
         compare(ekf());
+        // the shipped EKF (12 oscillators and the friction scale), and its law held
         compare(
-            Kalman::<HarmonicEkfModel<30>, 30>::new(
+            Kalman::<HarmonicEkfModel<31>, 31>::new(
                 &wec,
                 &hydro,
                 est.tuning(FilterKind::Ekf),
@@ -890,6 +1012,12 @@ mod tests {
             )
             .unwrap(),
         );
+        let mut held = est.tuning(FilterKind::Ekf).clone();
+        if let Some(n) = &mut held.nonlinear {
+            n.friction = wec_config::estimator::FrictionModel::Smooth;
+            (n.friction_scale_q_per_s, n.friction_scale_p0) = (None, None);
+        }
+        compare(Kalman::<HarmonicEkfModel<30>, 30>::new(&wec, &hydro, &held, 1e-3).unwrap());
         compare(
             Kalman::<HarmonicKfModel<30>, 30>::new(&wec, &hydro, est.tuning(FilterKind::Kf), 1e-3)
                 .unwrap(),

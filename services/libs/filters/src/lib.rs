@@ -76,7 +76,7 @@ pub use harmonic::{HarmonicEkfModel, HarmonicKfModel, Oscillators};
 pub use kalman::{
     BuildError, Estimate, HealthError, Kalman, StateEstimator, TransitionModel, Update,
 };
-pub use model::{LinearModel, NonlinearModel, STATE_NAMES};
+pub use model::{LinearModel, NonlinearModel, STATE_NAMES, stable_friction_sharpness};
 use wec_config::{Scenario, WecConfig};
 pub use wec_messages::FilterKind;
 

@@ -27,16 +27,50 @@ pub(crate) fn heave_p0(t: &FilterTuning) -> [f64; 6] {
     [t.p0_z_m2, t.p0_v_m2_per_s2, r, r, r, r]
 }
 
-/// The EKF's heave model: the device's drag, and its friction as `[ekf.nonlinear]` says.
-pub(crate) fn ekf_heave_model(wec: &WecConfig, t: &FilterTuning) -> Result<HeaveModel, BuildError> {
+/// The EKF's heave model at sensor period `ts_s`: the device's drag, and its friction as
+/// `[ekf.nonlinear]` says.
+///
+/// The friction's sign is smoothed with the configured sharpness k, but never more sharply than
+/// [`stable_friction_sharpness`] allows at this period: near v = 0 the friction's slope is
+/// F_n mu_s k, and the explicit Euler step of v stays monotone only while Ts F_n mu_s k / M <= 1.
+/// (At 1 kHz the limit is 2,446 s/m, above any shipped k; at 100 Hz it is 245 s/m.) With the
+/// friction's scale estimated the limit is halved, so that the scale can reach 2 at any rate
+/// (the filter keeps it where the step stays monotone).
+pub(crate) fn ekf_heave_model(
+    wec: &WecConfig,
+    t: &FilterTuning,
+    ts_s: f64,
+) -> Result<HeaveModel, BuildError> {
     let n = t.nonlinear.as_ref().ok_or_else(|| {
         BuildError::Model("the EKF needs its nonlinear options ([ekf.nonlinear])".into())
     })?;
     let friction = match n.friction {
-        FrictionModel::Smooth => FrictionLaw::new(&wec.friction, n.friction_sharpness_s_per_m),
+        FrictionModel::Smooth | FrictionModel::Estimated => {
+            let headroom = if n.friction == FrictionModel::Estimated {
+                2.0
+            } else {
+                1.0
+            };
+            let k = n
+                .friction_sharpness_s_per_m
+                .min(stable_friction_sharpness(wec, ts_s) / headroom);
+            FrictionLaw::new(&wec.friction, k)
+        }
         FrictionModel::None => FrictionLaw::none(),
     };
     Ok(HeaveModel::new(wec, DragLaw::new(wec), friction))
+}
+
+/// The sharpest smooth sign the EKF's Euler step of v takes at sensor period `ts_s`:
+/// k = M / (Ts F_n mu_s), where the friction's slope at v = 0 times Ts / M is 1
+/// ([`ekf_heave_model`]); infinite for a frictionless device.
+pub fn stable_friction_sharpness(wec: &WecConfig, ts_s: f64) -> f64 {
+    let stick_n = wec.friction.normal_force_n * wec.friction.mu_static.max(wec.friction.mu_dynamic);
+    if stick_n > 0.0 {
+        wec.floater.total_mass_kg() / (ts_s * stick_n)
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// The heave model without drag and friction discretised exactly by zero-order hold:
@@ -253,7 +287,16 @@ impl TransitionModel<STATE_DIM> for NonlinearModel {
         ts_s: f64,
     ) -> Result<Self, BuildError> {
         let (q, p0) = random_walk_noise(tuning, ts_s)?;
-        let heave = ekf_heave_model(wec, tuning)?;
+        if tuning
+            .nonlinear
+            .as_ref()
+            .is_some_and(|n| n.estimates_friction())
+        {
+            return Err(BuildError::Model(
+                "nonlinear.friction = \"estimated\" needs the harmonic excitation model".into(),
+            ));
+        }
+        let heave = ekf_heave_model(wec, tuning, ts_s)?;
         let j = heave.jacobian(&HeaveState::zeros(), 0.0);
         let mut f_fixed = StateMatrix::identity();
         for r in 0..6 {

@@ -88,6 +88,32 @@ fn a_filter_step_allocates_nothing() {
     assert_eq!(steps_allocate(&mut ekf), 0, "EKF");
     assert_eq!(steps_allocate(&mut kf), 0, "KF");
     assert_eq!(steps_allocate(&mut chosen), 0, "Filter::Ekf");
+    // The shipped filters: harmonic, the EKF with its friction scale, both adapting the noise.
+    let shipped = EstimatorConfig::default();
+    for kind in [FilterKind::Ekf, FilterKind::Kf] {
+        let mut f = Filter::new(
+            kind,
+            &wec,
+            &wec_model::HydroTable::default(),
+            shipped.tuning(kind),
+            ts,
+        )
+        .unwrap();
+        assert!(shipped.tuning(kind).noise_adaptation.is_some());
+        assert_eq!(steps_allocate(&mut f), 0, "shipped {kind:?}");
+    }
+    assert!(
+        Filter::new(
+            FilterKind::Ekf,
+            &wec,
+            &wec_model::HydroTable::default(),
+            shipped.tuning(FilterKind::Ekf),
+            ts,
+        )
+        .unwrap()
+        .friction_scale()
+        .is_some()
+    );
 }
 
 /// The AR forecaster's per-sample update (decimated fits and solves included) and its forecast

@@ -234,10 +234,27 @@ impl HeaveModel {
         u_n: f64,
         v_f_mps: f64,
     ) -> (HeaveState, HeaveMatrix) {
+        let (d, j, _) = self.derivative_and_jacobian_scaled(x, f_ex_n, u_n, v_f_mps, 1.0);
+        (d, j)
+    }
+
+    /// [`derivative_and_jacobian`](Self::derivative_and_jacobian) with the friction law scaled
+    /// by `friction_scale` (an EKF that estimates the scale), and the unscaled friction force,
+    /// which is d(M dv/dt)/d(scale). A scale of 1 gives the unscaled numbers to the last bit.
+    #[inline]
+    pub fn derivative_and_jacobian_scaled(
+        &self,
+        x: &HeaveState,
+        f_ex_n: f64,
+        u_n: f64,
+        v_f_mps: f64,
+        friction_scale: f64,
+    ) -> (HeaveState, HeaveMatrix, f64) {
         let (friction_n, friction_slope) = self.friction.force_and_derivative(x[V]);
         (
-            self.derivative_with(x, f_ex_n, u_n, v_f_mps, friction_n),
-            self.jacobian_with(x, v_f_mps, friction_slope),
+            self.derivative_with(x, f_ex_n, u_n, v_f_mps, friction_scale * friction_n),
+            self.jacobian_with(x, v_f_mps, friction_scale * friction_slope),
+            friction_n,
         )
     }
 
