@@ -648,7 +648,7 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             .is_some_and(|n| n.drag_velocity == DragVelocity::Relative);
         let heave = ekf_heave_model(wec, tuning, ts_s)?;
         let f = &heave.friction;
-        let stick_slope = (f.coulomb_n + f.stribeck_n) * f.sharpness_s_per_m;
+        let stick_slope = f.breakaway_n().abs() * f.sharpness_s_per_m;
         let max_friction_scale = if stick_slope > 0.0 {
             heave.total_mass_kg / (ts_s * stick_slope)
         } else {

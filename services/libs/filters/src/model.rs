@@ -65,7 +65,7 @@ pub(crate) fn ekf_heave_model(
 /// k = M / (Ts F_n mu_s), where the friction's slope at v = 0 times Ts / M is 1
 /// ([`ekf_heave_model`]); infinite for a frictionless device.
 pub fn stable_friction_sharpness(wec: &WecConfig, ts_s: f64) -> f64 {
-    let stick_n = wec.friction.normal_force_n * wec.friction.mu_static.max(wec.friction.mu_dynamic);
+    let stick_n = FrictionLaw::new(&wec.friction, 1.0).breakaway_n().abs();
     if stick_n > 0.0 {
         wec.floater.total_mass_kg() / (ts_s * stick_n)
     } else {

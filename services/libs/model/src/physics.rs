@@ -110,6 +110,13 @@ impl FrictionLaw {
         }
     }
 
+    /// The friction force's magnitude as v leaves 0 (Coulomb + Stribeck: F_n mu_s), so the
+    /// slope of the smooth law at v = 0 is this times the sharpness.
+    #[inline]
+    pub fn breakaway_n(&self) -> f64 {
+        self.coulomb_n + self.stribeck_n
+    }
+
     /// s(v) = tanh(k v), as (1 - e^(-2|kv|)) / (1 + e^(-2|kv|)) with the sign of v: one `exp`
     /// (the same one the Stribeck term calls) instead of libm's `tanh`, which calls `expm1`
     /// and costs more than twice as much in the EKF's step. Near v = 0 the subtraction leaves
