@@ -345,6 +345,8 @@ struct RawExcitation {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     band_rad_per_s: Option<[f64; 2]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    spacing: Option<Spacing>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     damping_ratio: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     q_n2_per_s: Option<f64>,
@@ -370,6 +372,7 @@ impl TryFrom<RawExcitation> for Excitation {
             "random-walk" => {
                 forbid(r.components.is_some(), "components")?;
                 forbid(r.band_rad_per_s.is_some(), "band_rad_per_s")?;
+                forbid(r.spacing.is_some(), "spacing")?;
                 forbid(r.damping_ratio.is_some(), "damping_ratio")?;
                 forbid(r.q_n2_per_s.is_some(), "q_n2_per_s")?;
                 forbid(r.p0_n2.is_some(), "p0_n2")?;
@@ -388,6 +391,8 @@ impl TryFrom<RawExcitation> for Excitation {
                     band_rad_per_s: r
                         .band_rad_per_s
                         .ok_or("model = \"harmonic\" needs the key `band_rad_per_s`")?,
+                    // absent: the equal bins of the configurations written before the key
+                    spacing: r.spacing.unwrap_or(Spacing::Linear),
                     damping_ratio: need(r.damping_ratio, "damping_ratio")?,
                     q_n2_per_s: need(r.q_n2_per_s, "q_n2_per_s")?,
                     p0_n2: need(r.p0_n2, "p0_n2")?,
@@ -408,6 +413,7 @@ impl From<Excitation> for RawExcitation {
             p0_f_n2: None,
             components: None,
             band_rad_per_s: None,
+            spacing: None,
             damping_ratio: None,
             q_n2_per_s: None,
             p0_n2: None,
@@ -422,6 +428,7 @@ impl From<Excitation> for RawExcitation {
                 r.model = "harmonic".into();
                 r.components = Some(h.components);
                 r.band_rad_per_s = Some(h.band_rad_per_s);
+                r.spacing = Some(h.spacing);
                 r.damping_ratio = Some(h.damping_ratio);
                 r.q_n2_per_s = Some(h.q_n2_per_s);
                 r.p0_n2 = Some(h.p0_n2);
@@ -448,8 +455,10 @@ pub struct RandomWalkTuning {
 pub struct HarmonicTuning {
     /// Number of oscillators N, one of [`HARMONIC_COMPONENTS`].
     pub components: usize,
-    /// [w_lo, w_hi], rad/s: the oscillators sit at the centres of N equal bins of this band.
+    /// [w_lo, w_hi], rad/s: the oscillators sit at the centres of N bins of this band.
     pub band_rad_per_s: [f64; 2],
+    /// How the band is cut into the N bins (key `spacing`, optional: absent is `"linear"`).
+    pub spacing: Spacing,
     /// zeta of every oscillator (0 = undamped; a little damping forgets old amplitude).
     pub damping_ratio: f64,
     /// Process noise intensity on each c_i and s_i, N^2/s.
@@ -461,13 +470,40 @@ pub struct HarmonicTuning {
 /// The numbers of oscillators the filters are built for (static matrix sizes).
 pub const HARMONIC_COMPONENTS: [usize; 5] = [4, 6, 8, 10, 12];
 
+/// How a harmonic model's band is cut into its oscillators' bins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Spacing {
+    /// N bins of equal width; each oscillator at its bin's centre (w_lo + (i + 1/2) width).
+    Linear,
+    /// N bins of equal width in ln w (the same ratio w_hi/w_lo per bin); each oscillator at its
+    /// bin's geometric centre, w_lo (w_hi/w_lo)^((i + 1/2)/N). A sea spectrum's width scales
+    /// with its peak frequency, so this puts the same number of oscillators under a long
+    /// swell's peak as under a short sea's (docs/model.md section 9.1).
+    Geometric,
+}
+
+impl Spacing {
+    /// The value as written in `estimator.toml`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Spacing::Linear => "linear",
+            Spacing::Geometric => "geometric",
+        }
+    }
+}
+
 impl HarmonicTuning {
-    /// The oscillators' frequencies: the centres of `components` equal bins of the band, rad/s.
+    /// The oscillators' frequencies: the centres of `components` bins of the band (equal in w
+    /// or in ln w, by `spacing`), rad/s, ascending.
     pub fn frequencies_rad_per_s(&self) -> impl Iterator<Item = f64> + '_ {
         let [lo, hi] = self.band_rad_per_s;
-        let n = self.components;
-        let width = (hi - lo) / n as f64;
-        (0..n).map(move |i| lo + (i as f64 + 0.5) * width)
+        let n = self.components as f64;
+        let (width, spacing) = ((hi - lo) / n, self.spacing);
+        (0..self.components).map(move |i| match spacing {
+            Spacing::Linear => lo + (i as f64 + 0.5) * width,
+            Spacing::Geometric => lo * (hi / lo).powf((i as f64 + 0.5) / n),
+        })
     }
 }
 
@@ -1081,7 +1117,7 @@ mod tests {
         let e = with(|t| t.replacen("q_n2_per_s = ", "q_n2_per_s = -", 1)).unwrap_err();
         assert!(
             e.to_string()
-                .contains("`ekf.excitation.q_n2_per_s` = -8320000"),
+                .contains("`ekf.excitation.q_n2_per_s` = -4680000"),
             "{e}"
         );
         let e = with(|t| t.replacen("[ekf]\n", "[ekf]\nq_diag = [1.0]\n", 1)).unwrap_err();
@@ -1250,6 +1286,86 @@ mod tests {
         assert!(
             e.to_string().contains("`ekf.nonlinear.drag_velocity`")
                 && e.to_string().contains("harmonic"),
+            "{e}"
+        );
+    }
+
+    /// The shipped text with the EKF's `spacing` line (if any) replaced by `line` (or removed).
+    fn with_ekf_spacing(line: Option<&str>) -> Result<EstimatorConfig, ConfigError> {
+        with(|t| {
+            let kept: Vec<&str> = t.lines().filter(|l| !l.starts_with("spacing =")).collect();
+            let mut out = Vec::new();
+            let mut done = false;
+            for l in kept {
+                out.push(l.to_string());
+                if !done && l.starts_with("band_rad_per_s =") {
+                    if let Some(line) = line {
+                        out.push(line.to_string());
+                    }
+                    done = true;
+                }
+            }
+            out.join("\n")
+        })
+    }
+
+    fn ekf_harmonic(c: &EstimatorConfig) -> &HarmonicTuning {
+        match &c.ekf.excitation {
+            Excitation::Harmonic(h) => h,
+            Excitation::RandomWalk(_) => panic!("the shipped EKF is harmonic"),
+        }
+    }
+
+    #[test]
+    fn harmonic_spacing_key() {
+        // absent: the equal bins the key's older files meant
+        let lin = with_ekf_spacing(None).unwrap();
+        let h = ekf_harmonic(&lin).clone();
+        assert_eq!(h.spacing, Spacing::Linear);
+        let [lo, hi] = h.band_rad_per_s;
+        let w: Vec<f64> = h.frequencies_rad_per_s().collect();
+        let width = (hi - lo) / h.components as f64;
+        assert!((w[0] - (lo + width / 2.0)).abs() < 1e-12, "{w:?}");
+        assert!(w.windows(2).all(|p| (p[1] - p[0] - width).abs() < 1e-12));
+        // geometric: a constant ratio, the first at lo (hi/lo)^(1/2N), the last at hi (lo/hi)^(1/2N)
+        let geo = with_ekf_spacing(Some("spacing = \"geometric\"")).unwrap();
+        let g = ekf_harmonic(&geo).clone();
+        assert_eq!(g.spacing, Spacing::Geometric);
+        let w: Vec<f64> = g.frequencies_rad_per_s().collect();
+        let n = g.components as f64;
+        let ratio = (hi / lo).powf(1.0 / n);
+        assert!((w[0] - lo * ratio.sqrt()).abs() < 1e-12, "{w:?}");
+        assert!((w[w.len() - 1] - hi / ratio.sqrt()).abs() < 1e-12, "{w:?}");
+        assert!(w.windows(2).all(|p| (p[1] / p[0] - ratio).abs() < 1e-12));
+        // the same band and count otherwise; a round trip keeps it
+        assert_eq!(g.components, h.components);
+        let text = toml::to_string(&geo).unwrap();
+        let back = EstimatorConfig::from_toml(&text, &Origin::File("r.toml".into())).unwrap();
+        assert_eq!(ekf_harmonic(&back).spacing, Spacing::Geometric);
+        assert_eq!(
+            with_ekf_spacing(Some("spacing = \"linear\"")).unwrap().ekf,
+            lin.ekf
+        );
+        assert!(text.contains("spacing = \"geometric\""), "{text}");
+        // a value it does not know is named
+        let e = with_ekf_spacing(Some("spacing = \"log\"")).unwrap_err();
+        assert!(
+            e.to_string().contains("log") && e.to_string().contains("geometric"),
+            "{e}"
+        );
+        // not a key of the random walk
+        let e = EstimatorConfig::from_toml(
+            &RANDOM_WALK_ESTIMATOR_TOML.replacen(
+                "q_f_n2_per_s =",
+                "spacing = \"linear\"\nq_f_n2_per_s =",
+                1,
+            ),
+            &Origin::File("e.toml".into()),
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`spacing` is not a key of model = \"random-walk\""),
             "{e}"
         );
     }

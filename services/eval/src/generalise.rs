@@ -55,6 +55,8 @@ pub struct SeedRow {
     pub nmse_fex: Spread,
     pub nmse_v: Spread,
     pub ied: Spread,
+    /// Points of IED per ms of lag of the f_ex estimate ([`crate::score::Scores`]).
+    pub ied_per_ms_lag: Spread,
     /// The forecast's NMSE of f_ex 1 s and 2 s ahead.
     pub forecast_1s: Spread,
     pub forecast_2s: Spread,
@@ -100,6 +102,7 @@ pub fn seeds(
                 nmse_fex: Spread::of(scores.iter().map(|s| s.nmse_fex)),
                 nmse_v: Spread::of(scores.iter().map(|s| s.nmse_v)),
                 ied: Spread::of(scores.iter().map(|s| s.ied)),
+                ied_per_ms_lag: Spread::of(scores.iter().map(|s| s.ied_per_ms_lag)),
                 forecast_1s: Spread::of(mine.iter().map(|r| forecast_at(r, f, 1.0))),
                 forecast_2s: Spread::of(mine.iter().map(|r| forecast_at(r, f, 2.0))),
             });
@@ -111,17 +114,18 @@ pub fn seeds(
 /// The seeds table in Markdown: mean [min, max] per cell.
 pub fn seeds_table(rows: &[SeedRow]) -> String {
     let mut o = String::from(
-        "| scenario | filter | NMSE f_ex | NMSE v | IED | forecast 1 s | forecast 2 s |\n|---|---|---:|---:|---:|---:|---:|\n",
+        "| scenario | filter | NMSE f_ex | NMSE v | IED | IED per ms of lag | forecast 1 s | forecast 2 s |\n|---|---|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         let _ = writeln!(
             o,
-            "| {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
             label(&r.scenario),
             r.filter.as_str().to_uppercase(),
             r.nmse_fex.cell(),
             r.nmse_v.cell(),
             r.ied.cell(),
+            r.ied_per_ms_lag.cell(),
             r.forecast_1s.cell(),
             r.forecast_2s.cell()
         );

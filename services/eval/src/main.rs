@@ -435,7 +435,7 @@ fn forecast_tune(args: &ForecastTuneArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Tune the filters' noise (and the harmonic model's size and band) from sensor records alone,
+/// Tune the filters' noise (and the harmonic model's size, band and spacing) from sensor records alone,
 /// by maximum likelihood of the innovations (no truth needed), and write a complete
 /// estimator.toml that `wec-estimator --estimator-config` and `wec-eval --estimator-config` take
 /// as it is. Prints each improvement as it is found and the criterion's value.
@@ -455,7 +455,7 @@ struct TuneArgs {
     /// from the shipped configuration of that model).
     #[arg(long, value_enum)]
     model: Option<ModelArg>,
-    /// Only the noise intensities: keep the harmonic model's oscillator count and band.
+    /// Only the noise intensities: keep the harmonic model's oscillator count, band and spacing.
     #[arg(long)]
     noise_only: bool,
     /// Seconds of each record the criterion skips (the filter's start), s.
@@ -723,8 +723,10 @@ fn tune(args: &TuneArgs) -> anyhow::Result<()> {
         println!("  r_z_m2 = {:e}", t.tuning.r_z_m2);
         if let wec_config::estimator::Excitation::Harmonic(h) = &t.tuning.excitation {
             println!(
-                "  components = {}, band_rad_per_s = {:?}",
-                h.components, h.band_rad_per_s
+                "  components = {}, band_rad_per_s = {:?}, spacing = \"{}\"",
+                h.components,
+                h.band_rad_per_s,
+                h.spacing.as_str()
             );
         }
     }

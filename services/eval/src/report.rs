@@ -195,8 +195,12 @@ fn tuning_rows(out: &mut String, name: &str, t: &FilterTuning) {
     let model = match &t.excitation {
         Excitation::RandomWalk(_) => "random walk".to_string(),
         Excitation::Harmonic(h) => format!(
-            "harmonic: {} oscillators over {}..{} rad/s, zeta {}",
-            h.components, h.band_rad_per_s[0], h.band_rad_per_s[1], h.damping_ratio
+            "harmonic: {} oscillators over {}..{} rad/s ({} spacing), zeta {}",
+            h.components,
+            h.band_rad_per_s[0],
+            h.band_rad_per_s[1],
+            h.spacing.as_str(),
+            h.damping_ratio
         ),
     };
     let nonlinear = t

@@ -15,6 +15,9 @@ pub struct Scores {
     pub nmse_v: f64,
     /// Incident energy drop (0 is perfect; positive when the estimate under-states the energy).
     pub ied: f64,
+    /// Points of IED per millisecond of lag of the f_ex estimate
+    /// (`wec_filters::metrics::ied_per_ms_lag`): how closely the IED hangs on timing.
+    pub ied_per_ms_lag: f64,
     /// Samples scored.
     pub samples: usize,
 }
@@ -74,6 +77,13 @@ impl Scorer {
             nmse_fex: metrics::nmse(&self.f_ex_n, &self.f_ex_hat_n),
             nmse_v: metrics::nmse(&self.v_mps, &self.v_hat_mps),
             ied: metrics::ied(
+                &self.f_ex_n,
+                &self.v_mps,
+                &self.f_ex_hat_n,
+                &self.v_hat_mps,
+                ts_s,
+            ),
+            ied_per_ms_lag: metrics::ied_per_ms_lag(
                 &self.f_ex_n,
                 &self.v_mps,
                 &self.f_ex_hat_n,

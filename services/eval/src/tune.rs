@@ -1,4 +1,4 @@
-//! `wec-eval tune`: the filters' noise (and the harmonic model's size and band) from sensor
+//! `wec-eval tune`: the filters' noise (and the harmonic model's size, band and spacing) from sensor
 //! records alone, without the true f_ex (docs/model.md section 9.4).
 //!
 //! **Criterion: maximum likelihood of the innovations.** For a (locally) linear-Gaussian filter
@@ -10,14 +10,16 @@
 //!
 //! **Search.** Coordinate ascent in log10 of each continuous parameter (the excitation model's
 //! q, then the white force on v, then R), with steps of 1, 1/2 and 1/4 decade; then, for the
-//! harmonic model, each oscillator count of [`HARMONIC_COMPONENTS`] and a few bands, each at
-//! the continuous optimum; then one more continuous pass. Every evaluation runs the filter
+//! harmonic model, each oscillator count of [`HARMONIC_COMPONENTS`] and a few bands, each with
+//! both spacings, at the continuous optimum; then one more continuous pass. Every evaluation runs the filter
 //! over every record; records are spread over threads.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-use wec_config::estimator::{Excitation, FrictionModel, HARMONIC_COMPONENTS, HarmonicTuning};
+use wec_config::estimator::{
+    Excitation, FrictionModel, HARMONIC_COMPONENTS, HarmonicTuning, Spacing,
+};
 use wec_config::{EstimatorConfig, FilterKind, FilterTuning, WecConfig};
 use wec_filters::{BuildError, Filter, StateEstimator};
 use wec_model::HydroTable;
@@ -26,6 +28,9 @@ use crate::batch::{self, BatchError, SensorRecord};
 
 /// The bands tried for a harmonic model, rad/s: the default wave band, a lower and a wider one.
 pub const BANDS_RAD_PER_S: [[f64; 2]; 4] = [[0.3, 2.5], [0.2, 2.0], [0.3, 3.0], [0.4, 2.0]];
+
+/// The spacings tried for a harmonic model's oscillators over each band.
+pub const SPACINGS: [Spacing; 2] = [Spacing::Linear, Spacing::Geometric];
 
 /// What to tune.
 #[derive(Debug, Clone)]
@@ -305,7 +310,7 @@ impl Search<'_> {
         best
     }
 
-    /// Each oscillator count and band at the current noise.
+    /// Each oscillator count, band and spacing at the current noise.
     fn structure(&mut self, t: &mut FilterTuning, mut best: f64) -> f64 {
         let Excitation::Harmonic(h0) = &t.excitation else {
             return best;
@@ -313,20 +318,26 @@ impl Search<'_> {
         let h0: HarmonicTuning = h0.clone();
         for n in HARMONIC_COMPONENTS {
             for band in BANDS_RAD_PER_S {
-                if n == h0.components && band == h0.band_rad_per_s {
-                    continue;
-                }
-                let mut c = t.clone();
-                if let Excitation::Harmonic(h) = &mut c.excitation {
-                    h.components = n;
-                    h.band_rad_per_s = band;
-                    // the same total variance spread over n oscillators
-                    h.q_n2_per_s = h0.q_n2_per_s * h0.components as f64 / n as f64;
-                }
-                let s = self.score(&c);
-                if s > best {
-                    (best, *t) = (s, c);
-                    self.report(&format!("{n} oscillators, {band:?} rad/s"), best);
+                for spacing in SPACINGS {
+                    if n == h0.components && band == h0.band_rad_per_s && spacing == h0.spacing {
+                        continue;
+                    }
+                    let mut c = t.clone();
+                    if let Excitation::Harmonic(h) = &mut c.excitation {
+                        h.components = n;
+                        h.band_rad_per_s = band;
+                        h.spacing = spacing;
+                        // the same total variance spread over n oscillators
+                        h.q_n2_per_s = h0.q_n2_per_s * h0.components as f64 / n as f64;
+                    }
+                    let s = self.score(&c);
+                    if s > best {
+                        (best, *t) = (s, c);
+                        self.report(
+                            &format!("{n} oscillators, {band:?} rad/s, {}", spacing.as_str()),
+                            best,
+                        );
+                    }
                 }
             }
         }
@@ -405,7 +416,7 @@ pub fn tuned_config(base: &EstimatorConfig, tuned: &[Tuned]) -> EstimatorConfig 
 pub fn config_text(cfg: &EstimatorConfig, tuned: &[Tuned], sensors: &[PathBuf]) -> String {
     let mut head = String::from(
         "# Written by `wec-eval tune`: the noise intensities (and, for a harmonic model, the\n\
-         # oscillator count and band) that maximise the mean innovation log-likelihood per sample\n\
+         # oscillator count, band and spacing) that maximise the mean innovation log-likelihood per sample\n\
          # over these sensor records (no truth used):\n",
     );
     for p in sensors {

@@ -6,9 +6,16 @@
 //! than S3's since the EKF estimates the friction's scale (docs/model.md section 9.9): over the
 //! first two minutes of S1's long waves (about 14 reversals in the 90 s scored) that estimate
 //! is still a few percent off, and each percent of friction is about a percent of S1's incident
-//! energy. This record's S1 IED is -13.3 % with the scale estimated, -5.2 % with the law held
-//! (-5.5 % and -1.4 % over 630 s). The thresholds sit a few points below what the default gives,
-//! so that a retuning that keeps the targets passes and a broken filter, feed or metric does not.
+//! energy. This record's S1 IED was -13.3 % with the scale estimated and the oscillators spaced
+//! equally, -5.2 % with the law held (-5.5 % and -1.4 % over 630 s); with the geometric spacing
+//! (the shipped tuning since) it is 0.3 % in S1 and 19.1 % in S3 (1.4 % and 8.3 % over 630 s):
+//! the smaller excitation q that spacing came with lags more while the oscillators' amplitudes
+//! settle, and S3's first two minutes here are its worst (IED per 30 s window 24, 19, 16 %,
+//! then 5 to 14 %; on the tuning records' first 120 s, S3's IED is -3.1 to 5.1 %). IED over
+//! 90 s is no accuracy target (docs/model.md section 6.1: a millisecond of lag is 0.3 points in
+//! S3); the bounds sit a few points beyond what the default gives, so that a retuning that
+//! keeps the targets passes and a broken filter, feed or metric (which gives tens of percent
+//! and NMSE in the eighties) does not.
 
 use wec_config::{FilterKind, Scenario};
 use wec_eval::run::{EvalSettings, run_scenarios};
@@ -24,7 +31,7 @@ fn s1_and_s3_over_120_s() {
     ];
     let runs = run_scenarios(&scenarios, &settings, 2).unwrap();
     // (scenario, min EKF NMSE f_ex, max |EKF IED|)
-    for (run, min_nmse_fex, max_abs_ied) in [(&runs[0], 93.0, 16.0), (&runs[1], 93.5, 13.0)] {
+    for (run, min_nmse_fex, max_abs_ied) in [(&runs[0], 93.0, 16.0), (&runs[1], 93.5, 24.0)] {
         let name = &run.scenario.name;
         let ekf = run.filter(FilterKind::Ekf).unwrap().scores;
         let kf = run.filter(FilterKind::Kf).unwrap().scores;

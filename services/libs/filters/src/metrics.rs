@@ -44,6 +44,32 @@ pub fn ied(f_ex: &[f64], v: &[f64], f_ex_hat: &[f64], v_hat: &[f64], ts_s: f64) 
     100.0 * (e - e_hat) / e
 }
 
+/// How much the IED moves per millisecond of lag of `f_ex_hat`, in points of IED per ms: the
+/// IED with each `f_ex_hat` one sample later (`f_ex_hat[k-1] v_hat[k]`) minus the IED as
+/// scored, both over samples 1.., divided by Ts in ms. Positive: a lag raises the IED.
+///
+/// For one wave component with v leading f_ex by psi it is about 100 tan(psi) w / 1000 per
+/// ms. A floater driven well below its heave resonance (this one's is about 2 rad/s) has psi
+/// near 90 degrees, so the IED there hangs on the estimate's phase to a fraction of a
+/// milliradian (docs/model.md section 6.1).
+///
+/// # Panics
+/// If the records differ in length.
+pub fn ied_per_ms_lag(f_ex: &[f64], v: &[f64], f_ex_hat: &[f64], v_hat: &[f64], ts_s: f64) -> f64 {
+    let n = f_ex.len();
+    assert!(
+        v.len() == n && f_ex_hat.len() == n && v_hat.len() == n,
+        "ied_per_ms_lag: the four records must have the same length"
+    );
+    if n < 2 {
+        return f64::NAN;
+    }
+    let e = incident_energy_j(&f_ex[1..], &v[1..], ts_s);
+    let e_hat = incident_energy_j(&f_ex_hat[1..], &v_hat[1..], ts_s);
+    let e_lagged = incident_energy_j(&f_ex_hat[..n - 1], &v_hat[1..], ts_s);
+    100.0 * (e_hat - e_lagged) / e / (ts_s * 1e3)
+}
+
 /// `Ts sum(f_ex v)`, J.
 pub fn incident_energy_j(f_ex: &[f64], v: &[f64], ts_s: f64) -> f64 {
     ts_s * f_ex.iter().zip(v).map(|(f, v)| f * v).sum::<f64>()
@@ -63,6 +89,26 @@ mod tests {
         assert!((nmse(&x, &[0.5, 2.0, 3.0, 4.5]) - 90.0).abs() < 1e-12);
         // Worse than the mean: negative.
         assert!(nmse(&x, &[4.0, 3.0, 2.0, 1.0]) < 0.0);
+    }
+
+    #[test]
+    fn ied_per_ms_lag_of_one_component() {
+        // f = cos(w t), v leading it by psi: lagging f by Ts moves the IED by
+        // 100 (cos psi - cos(psi + w Ts)) / cos psi, about 100 tan(psi) w Ts.
+        let (w, psi, ts) = (0.5, 1.4_f64, 1e-3);
+        let n = 200_000; // 100 s, 8 periods
+        let t = |k: usize| k as f64 * ts;
+        let f: Vec<f64> = (0..n).map(|k| 1e5 * (w * t(k)).cos()).collect();
+        let v: Vec<f64> = (0..n).map(|k| 0.7 * (w * t(k) + psi).cos()).collect();
+        let s = ied_per_ms_lag(&f, &v, &f, &v, ts);
+        let want = 100.0 * (psi.cos() - (psi + w * ts).cos()) / psi.cos();
+        assert!((s - want).abs() < 0.01 * want, "{s} against {want}");
+        assert!((want - 100.0 * psi.tan() * w * ts).abs() < 0.01 * want);
+        // the estimate leading instead: the same slope, as the lag is measured from it
+        let early: Vec<f64> = (0..n).map(|k| 1e5 * (w * (t(k) + 0.01)).cos()).collect();
+        let s2 = ied_per_ms_lag(&f, &v, &early, &v, ts);
+        assert!((s2 - s).abs() < 0.05 * s, "{s2} against {s}");
+        assert!(ied_per_ms_lag(&f[..1], &v[..1], &f[..1], &v[..1], ts).is_nan());
     }
 
     #[test]
