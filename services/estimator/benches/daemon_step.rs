@@ -8,6 +8,8 @@
 //!   a busy-polling consumer;
 //! * `publish/send_with, listener armed`: the same when the consumer's listener consumed the
 //!   last notification (an event-waiting consumer): the notify is a system call;
+//! * `farm/...`: a farm batch's filtering of 1,000 random-walk WECs without the transport,
+//!   against one channel stepped 1,000 times (what 1,000 channels' state costs the caches);
 //! * `daemon/per_sample`: the daemon loop's body for one queued sample: `try_recv`, time stamp,
 //!   `on_sample`, `send_with` with the send time stamp, and the processing-time histogram
 //!   record. This is the soak's estimator-processing stage plus the send and the notify.
@@ -52,8 +54,12 @@ fn sample(seq: u64) -> SensorSample {
 
 /// An EKF channel past its transient, and the next sequence number.
 fn warm_channel() -> (Channel, u64) {
+    warm_channel_with(&EstimatorConfig::default(), 0)
+}
+
+/// An EKF channel of `est` for WEC `id` past its transient, and the next sequence number.
+fn warm_channel_with(est: &EstimatorConfig, id: u32) -> (Channel, u64) {
     let wec = WecConfig::default();
-    let est = EstimatorConfig::default();
     let filter = Filter::new(
         FilterKind::Ekf,
         &wec,
@@ -62,12 +68,61 @@ fn warm_channel() -> (Channel, u64) {
         wec.sensors.period_s,
     )
     .unwrap();
-    let mut ch = Channel::new(0, filter, est.input.clone());
+    let mut ch = Channel::new(id, filter, est.input.clone());
     let warm = 10_000;
     for k in 0..warm {
-        ch.on_sample(&sample(k), k * TS_NS);
+        let mut s = sample(k);
+        s.wec_id = id;
+        ch.on_sample(&s, k * TS_NS);
     }
     (ch, warm)
+}
+
+/// A farm batch's filtering without the transport: one sample through each of `n` random-walk
+/// EKF channels (the soak's `--estimator-config config/estimator-random-walk.toml`), each
+/// estimate queued for the batch reply, as `daemon::process_into_batch` does. Against one
+/// channel stepped `n` times, the difference is what `n` channels' state costs the caches.
+fn bench_farm(c: &mut Criterion) {
+    const N: usize = 1_000;
+    let est = EstimatorConfig::random_walk();
+    let mut channels: Vec<Channel> = (0..N as u32)
+        .map(|id| warm_channel_with(&est, id).0)
+        .collect();
+    let mut one = warm_channel_with(&est, 0).0;
+    let mut batch: Vec<Estimate> = Vec::with_capacity(N);
+    let mut seq = 10_000u64;
+    let mut g = c.benchmark_group("farm");
+    g.throughput(criterion::Throughput::Elements(N as u64));
+    g.bench_function("1,000 random-walk channels, one sample each", |b| {
+        b.iter(|| {
+            let base = sample(seq);
+            for ch in channels.iter_mut() {
+                let mut s = base;
+                s.wec_id = ch.wec_id();
+                if let Some(e) = ch.on_sample(black_box(&s), seq * TS_NS) {
+                    batch.push(e);
+                }
+            }
+            seq += 1;
+            black_box(&batch);
+            batch.clear();
+        })
+    });
+    let mut seq1 = 10_000u64;
+    g.bench_function("one random-walk channel, 1,000 samples", |b| {
+        b.iter(|| {
+            for _ in 0..N {
+                let s = sample(seq1);
+                if let Some(e) = one.on_sample(black_box(&s), seq1 * TS_NS) {
+                    batch.push(e);
+                }
+                seq1 += 1;
+            }
+            black_box(&batch);
+            batch.clear();
+        })
+    });
+    g.finish();
 }
 
 fn bench_channel(c: &mut Criterion) {
@@ -176,6 +231,7 @@ fn bench_daemon_body(c: &mut Criterion, node: &IpcNode) {
 fn daemon_step(c: &mut Criterion) {
     let node = open_node(&prefix(), "bench-daemon-step").unwrap();
     bench_channel(c);
+    bench_farm(c);
     bench_publish(c, &node);
     bench_daemon_body(c, &node);
 }
