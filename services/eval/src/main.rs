@@ -654,12 +654,14 @@ fn batch(args: &BatchArgs) -> anyhow::Result<()> {
     }
     if let (Some((transient, s)), Some(truth)) = (o.scores, &args.truth) {
         println!(
-            "{name} against {} after {transient} s ({} samples): NMSE f_ex {:.2} %, NMSE v {:.2} %, IED {:.2} %",
+            "{name} against {} after {transient} s ({} samples): NMSE f_ex {:.2} %, NMSE v {:.2} %, IED {:.2} % \
+             ({:.2} points per ms of lag of f_ex, docs/model.md section 6.1)",
             truth.display(),
             s.samples,
             s.nmse_fex,
             s.nmse_v,
-            s.ied
+            s.ied,
+            s.ied_per_ms_lag
         );
     }
     Ok(())

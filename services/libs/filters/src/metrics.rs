@@ -95,8 +95,9 @@ mod tests {
     fn ied_per_ms_lag_of_one_component() {
         // f = cos(w t), v leading it by psi: lagging f by Ts moves the IED by
         // 100 (cos psi - cos(psi + w Ts)) / cos psi, about 100 tan(psi) w Ts.
-        let (w, psi, ts) = (0.5, 1.4_f64, 1e-3);
-        let n = 200_000; // 100 s, 8 periods
+        // a whole number of periods, so the records' sums of cos(2 w t + ...) vanish
+        let (w, psi, ts) = (2.0 * std::f64::consts::PI / 10.0, 1.4_f64, 1e-3);
+        let n = 200_000; // 200 s, 20 periods
         let t = |k: usize| k as f64 * ts;
         let f: Vec<f64> = (0..n).map(|k| 1e5 * (w * t(k)).cos()).collect();
         let v: Vec<f64> = (0..n).map(|k| 0.7 * (w * t(k) + psi).cos()).collect();
