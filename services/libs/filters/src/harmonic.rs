@@ -15,11 +15,14 @@
 //! v_f,i = Re(i w_i eta_i) = w_i (s_i Re F - c_i Im F) / |F|^2: linear in the pair. The EKF's drag
 //! can therefore act on v - v_f, v_f = g . x, as the plant's does.
 //!
-//! - [`HarmonicEkfModel`]: the EKF's heave model (drag, smooth friction) by explicit Euler, the
-//!   oscillators exact. F = [[I + Ts J_hh, Ts J_ho], [0, R]]: J_ho is non-zero in row v only
-//!   (d(dv/dt)/dc_i = (1 - f_d' g_ci)/M, d(dv/dt)/ds_i = -f_d' g_si / M) and R is block
-//!   diagonal; in the turning frame of [`Oscillators`] R is the identity and only the heave
-//!   rows propagate.
+//! - [`HarmonicEkfModel`]: the EKF's heave model (drag, smooth friction) by explicit Euler but
+//!   for z, which takes the half-step acceleration (z_k+1 = z_k + Ts v_k + Ts^2/2 dv/dt, exact
+//!   for a double integrator under a held acceleration: docs/model.md section 9.5), the
+//!   oscillators exact. F = [[F_hh, F_ho], [0, R]] with F_hh = I + Ts J_hh but for row z, which
+//!   is e_z + (Ts/2) e_v + (Ts/2) F_v; F_ho is Ts J_ho in row v (d(dv/dt)/dc_i =
+//!   (1 - f_d' g_ci)/M, d(dv/dt)/ds_i = -f_d' g_si / M), Ts/2 times that in row z, zero below;
+//!   R is block diagonal; in the turning frame of [`Oscillators`] R is the identity and only
+//!   the heave rows propagate.
 //! - [`HarmonicKfModel`]: the linear heave model and the oscillators together, discretised
 //!   exactly by the matrix exponential of the whole continuous system at construction.
 
@@ -662,15 +665,14 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             ts_s,
             ho_rows: [V, 0, 0, 0, 0, 0],
             ho_len: 1,
-            heave_block: HeaveBlock::FirstOrder,
+            heave_block: HeaveBlock::HalfStepZ { h: 0.5 * ts_s },
         })
     }
 
     /// Heave rows as the random-walk EKF's, row v over every oscillator, the pairs' 2x2 blocks.
     fn jacobian_pattern(&self) -> [[bool; N]; N] {
         let mut p = [[false; N]; N];
-        p[Z][Z] = true;
-        p[Z][V] = true;
+        p[Z] = [true; N]; // the half-step acceleration: row z is h e_v + h row v
         p[V] = [true; N];
         for row in &mut p[QR..QR + 4] {
             row[V] = true;
@@ -766,6 +768,16 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             f[(V, r)] = ts * inv_m * friction_n;
             f[(r, r)] = 1.0;
         }
+        // z takes the half-step acceleration: z_k+1 = z_k + Ts v_k + Ts^2/2 dv/dt, exact for a
+        // double integrator under an acceleration held over the step. Its row of F is
+        // e_z + h e_v + h F_v, h = Ts / 2 (HeaveBlock::HalfStepZ).
+        let h = 0.5 * ts;
+        next[Z] += h * ts * d[V];
+        for c in 0..N {
+            f[(Z, c)] = h * f[(V, c)];
+        }
+        f[(Z, Z)] += 1.0;
+        f[(Z, V)] += h;
         next
     }
 
@@ -1101,12 +1113,16 @@ macro_rules! harmonic_tests {
                     let (mut xp, mut xm) = (x0, x0);
                     xp[j] += h;
                     xm[j] -= h;
-                    let d = (m.transition(&xp, 1e3, &mut scratch)
-                        - m.transition(&xm, 1e3, &mut scratch))
-                        / (2.0 * h);
+                    let (np, nm) = (
+                        m.transition(&xp, 1e3, &mut scratch),
+                        m.transition(&xm, 1e3, &mut scratch),
+                    );
+                    let d = (np - nm) / (2.0 * h);
                     for i in 0..N {
+                        // the difference's rounding: a few ulps of the next state over 2 h
+                        let rounding = 4.0 * f64::EPSILON * np[i].abs().max(nm[i].abs()) / h;
                         assert!(
-                            (d[i] - f[(i, j)]).abs() <= 1e-6 * f[(i, j)].abs().max(1e-9),
+                            (d[i] - f[(i, j)]).abs() <= 1e-6 * f[(i, j)].abs().max(1e-9) + rounding,
                             "F[{i}][{j}]: {} vs {}",
                             f[(i, j)],
                             d[i]

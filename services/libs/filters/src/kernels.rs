@@ -88,14 +88,22 @@ pub(crate) fn column<const N: usize>(m: &[f64], k: usize) -> &[f64; N] {
         .expect("a column of N entries")
 }
 
-/// What the covariance propagation knows of the zeros of F's heave block F_hh.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What the covariance propagation knows of F's heave block F_hh.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum HeaveBlock {
     /// Any 6 x 6 block (the KF's exact discretisation, e^(A Ts), is dense).
     Dense,
-    /// F_hh = I + Ts J of the heave equations (the EKFs): dz/dt = v, so row z is [1, Ts, 0..],
-    /// and no radiation state depends on z, so column z is zero below row v.
+    /// F_hh = I + Ts J of the heave equations (the random-walk EKF): dz/dt = v, so row z is
+    /// [1, Ts, 0..], and no radiation state depends on z, so column z is zero below row v.
     FirstOrder,
+    /// F = I + Ts J but for row z, which takes the half-step acceleration (the harmonic EKF,
+    /// z_k+1 = z_k + Ts v_k + Ts^2/2 dv/dt): row z of F (over every state) is
+    /// e_z + h e_v + h F_v with h = Ts / 2, where F_v is row v of F. Column z is zero below
+    /// row v. The propagation uses the identity and never reads row z of F.
+    HalfStepZ {
+        /// Ts / 2, s.
+        h: f64,
+    },
 }
 
 /// P <- F P F^T in place, for a symmetric P and F = [[F_hh, F_ho], [0, I]]: the heave states
@@ -121,6 +129,11 @@ pub(crate) fn propagate_heave_rows<const FUSED: bool, const N: usize>(
 ) {
     const H: usize = HEAVE;
     let first_order = heave == HeaveBlock::FirstOrder;
+    let half_step_z = match heave {
+        HeaveBlock::HalfStepZ { h } => Some(h),
+        _ => None,
+    };
+    let z_free_below_v = first_order || half_step_z.is_some();
     let fd = f.as_slice(); // column-major: F_rk = fd[k N + r]
     // T = F_h P (6 x N): row r of T is the sum over k of F_rk times row k of P, which is
     // column k (P is symmetric and stored by columns).
@@ -128,11 +141,14 @@ pub(crate) fn propagate_heave_rows<const FUSED: bool, const N: usize>(
     {
         let pd = p.as_slice();
         for (r, tr) in t.iter_mut().enumerate() {
+            if r == Z && half_step_z.is_some() {
+                continue; // from row v below
+            }
             for k in 0..H {
                 // The structural zeros of a first-order F_hh (row z beyond v; column z in the
                 // radiation rows) are skipped, and other zeros where an axpy costs more than
                 // the test (N is a constant: the test is compiled out of the short rows).
-                if first_order && ((r == Z && k > V) || (r >= QR && k == Z)) {
+                if (first_order && r == Z && k > V) || (z_free_below_v && r >= QR && k == Z) {
                     continue;
                 }
                 let a = fd[k * N + r];
@@ -145,6 +161,14 @@ pub(crate) fn propagate_heave_rows<const FUSED: bool, const N: usize>(
             for k in H..N {
                 axpy::<FUSED, N>(&mut t[r], fd[k * N + r], column(pd, k));
             }
+        }
+        if let Some(h) = half_step_z {
+            // Row z of T = F_z P = P_z + h P_v + h T_v.
+            let (tz, rest) = t.split_at_mut(V);
+            let tz = &mut tz[Z];
+            tz.copy_from_slice(column::<N>(pd, Z));
+            axpy::<FUSED, N>(tz, h, column(pd, V));
+            axpy::<FUSED, N>(tz, h, &rest[0]);
         }
     }
     // Top-left T F_h^T: row i is the sum over k < H of T_ik times column k of F_hh (the first
@@ -163,6 +187,12 @@ pub(crate) fn propagate_heave_rows<const FUSED: bool, const N: usize>(
         }
         for (tli, ti) in tl.iter_mut().zip(&t) {
             tli[j] += dot_slices(&ti[H..], &fho[H..]);
+        }
+    }
+    if let Some(h) = half_step_z {
+        // Column z of T F_h^T: T_i . F_z = T_iz + h T_iv + h (T F_h^T)_iv.
+        for (tli, ti) in tl.iter_mut().zip(&t) {
+            tli[Z] = ti[Z] + h * ti[V] + h * tli[V];
         }
     }
     // The lower triangle, mirrored (P stays exactly symmetric); then T_o into the heave rows
