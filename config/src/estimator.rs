@@ -524,6 +524,29 @@ pub enum FrictionModel {
     Estimated,
 }
 
+/// How the EKF's smooth sign of v, tanh(k v), takes the filter's own uncertainty of v.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionSign {
+    /// tanh(k v) with k = `friction_sharpness_s_per_m` at every step.
+    #[default]
+    Fixed,
+    /// The sign's expectation under the filter's uncertainty of v (v ~ N(v^, P_vv)):
+    /// tanh(k_e v) with k_e = k / sqrt(1 + (pi/2) k^2 P_vv), so a sign the filter cannot
+    /// resolve is not applied as if it could (harmonic excitation model only).
+    Expected,
+}
+
+impl FrictionSign {
+    /// The name as in `estimator.toml`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Fixed => "fixed",
+            Self::Expected => "expected",
+        }
+    }
+}
+
 /// The velocity the EKF's drag acts on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -545,6 +568,9 @@ pub struct NonlinearOptions {
     pub friction_sharpness_s_per_m: f64,
     /// The velocity the drag acts on.
     pub drag_velocity: DragVelocity,
+    /// Whether the smooth sign takes the filter's uncertainty of v (absent: "fixed").
+    #[serde(default)]
+    pub friction_sign: FrictionSign,
     /// With `friction = "estimated"` (required then, rejected otherwise): the intensity of the
     /// random walk of the friction scale, 1/s (the scale is dimensionless).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -920,6 +946,13 @@ fn validate_tuning(v: &Validator<'_>, name: &str, t: &FilterTuning) -> Result<()
                 "\"relative\"",
                 "needs excitation.model = \"harmonic\" (a random walk has no wave to take v_f from)",
             )?;
+            v.check(
+                n.friction_sign == FrictionSign::Fixed
+                    || matches!(t.excitation, Excitation::Harmonic(_)),
+                &format!("{name}.nonlinear.friction_sign"),
+                "\"expected\"",
+                "needs excitation.model = \"harmonic\" (the random-walk EKF is the paper's)",
+            )?;
             let estimated = n.estimates_friction();
             v.check(
                 !estimated || matches!(t.excitation, Excitation::Harmonic(_)),
@@ -1285,6 +1318,42 @@ mod tests {
         .unwrap_err();
         assert!(
             e.to_string().contains("`ekf.nonlinear.drag_velocity`")
+                && e.to_string().contains("harmonic"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn friction_sign_key() {
+        let shipped = with(|t| t.to_string()).unwrap();
+        let n = shipped.ekf.nonlinear.as_ref().unwrap();
+        assert_eq!(n.friction_sign, FrictionSign::Expected);
+        // absent: the fixed sharpness the key's older files meant
+        let old = with(|t| t.replace("friction_sign = \"expected\"\n", "")).unwrap();
+        let o = old.ekf.nonlinear.as_ref().unwrap();
+        assert_eq!(o.friction_sign, FrictionSign::Fixed);
+        assert_eq!(FrictionSign::Fixed.as_str(), "fixed");
+        // a round trip keeps it
+        let text = toml::to_string(&shipped).unwrap();
+        assert!(text.contains("friction_sign = \"expected\""), "{text}");
+        // a value it does not know is named
+        let e = with(|t| t.replace("friction_sign = \"expected\"", "friction_sign = \"mean\""))
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("mean") && e.to_string().contains("expected"),
+            "{e}"
+        );
+        // the random-walk EKF is the paper's
+        let e = EstimatorConfig::from_toml(
+            &RANDOM_WALK_ESTIMATOR_TOML.replace(
+                "drag_velocity = \"absolute\"",
+                "drag_velocity = \"absolute\"\nfriction_sign = \"expected\"",
+            ),
+            &Origin::File("e.toml".into()),
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("`ekf.nonlinear.friction_sign`")
                 && e.to_string().contains("harmonic"),
             "{e}"
         );

@@ -27,7 +27,7 @@
 //!   exactly by the matrix exponential of the whole continuous system at construction.
 
 use nalgebra::{Const, DimMin, SMatrix, SVector};
-use wec_config::estimator::{DragVelocity, Excitation, HarmonicTuning};
+use wec_config::estimator::{DragVelocity, Excitation, FrictionSign, HarmonicTuning};
 use wec_config::{FilterKind, FilterTuning, WecConfig};
 use wec_model::HydroTable;
 use wec_model::physics::{HeaveModel, HeaveState};
@@ -597,6 +597,10 @@ pub struct HarmonicEkfModel<const N: usize> {
     ho_len: usize,
     /// F_hh = I + Ts J.
     heave_block: HeaveBlock,
+    /// `friction_sign = "expected"`: the sign's sharpness follows P_vv each step.
+    expected_sign: bool,
+    /// k as configured (bounded for the Euler step of v: [`ekf_heave_model`]).
+    base_sharpness: f64,
     /// The largest friction scale: where Ts times the scaled friction's slope at v = 0 over M
     /// reaches 1, beyond which the Euler step of v would overshoot ([`ekf_heave_model`]).
     max_friction_scale: f64,
@@ -618,6 +622,17 @@ impl<const N: usize> HarmonicEkfModel<N> {
     pub fn heave_model(&self) -> &HeaveModel {
         &self.heave
     }
+}
+
+/// The sharpness k_e of tanh(k_e v) that is the expectation of tanh(k v) for
+/// v ~ N(v^, var_v): tanh(k v) is close to erf(a v) with a = k sqrt(pi)/2 (the same slope at 0),
+/// whose expectation is erf(a v^ / sqrt(1 + 2 a^2 var_v)), so k_e = k / sqrt(1 + (pi/2) k^2 var_v)
+/// (docs/model.md section 9.9). Never above k; a negative variance counts as 0.
+#[inline(always)]
+pub fn expected_sign_sharpness(k_s_per_m: f64, var_v_m2_per_s2: f64) -> f64 {
+    k_s_per_m
+        / (1.0 + std::f64::consts::FRAC_PI_2 * k_s_per_m * k_s_per_m * var_v_m2_per_s2.max(0.0))
+            .sqrt()
 }
 
 #[inline]
@@ -658,6 +673,11 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
             f64::INFINITY
         };
         Ok(Self {
+            expected_sign: tuning
+                .nonlinear
+                .as_ref()
+                .is_some_and(|n| n.friction_sign == FrictionSign::Expected),
+            base_sharpness: heave.friction.sharpness_s_per_m,
             heave,
             max_friction_scale,
             osc,
@@ -693,6 +713,15 @@ impl<const N: usize> TransitionModel<N> for HarmonicEkfModel<N> {
 
     fn device_state(&self) -> Option<usize> {
         Self::ESTIMATES_FRICTION.then_some(Self::FRICTION_SCALE)
+    }
+
+    /// With `friction_sign = "expected"`: the sign's sharpness for the next step from P_vv.
+    #[inline(always)]
+    fn observe_covariance(&mut self, p: &SMatrix<f64, N, N>) {
+        if self.expected_sign {
+            self.heave.friction.sharpness_s_per_m =
+                expected_sign_sharpness(self.base_sharpness, p[(V, V)]);
+        }
     }
 
     fn initial_state(&self) -> SVector<f64, N> {
@@ -1096,6 +1125,35 @@ macro_rules! harmonic_tests {
                 compare!(HarmonicEkfModel<N>, FilterKind::Ekf);
                 if !SCALED {
                     compare!(HarmonicKfModel<N>, FilterKind::Kf);
+                }
+            }
+
+            #[test]
+            fn expected_sign_is_the_signs_mean_under_the_velocity_uncertainty() {
+                let k = 948.0;
+                assert_eq!(expected_sign_sharpness(k, 0.0), k);
+                assert_eq!(expected_sign_sharpness(k, -1.0), k);
+                for sd in [1e-4, 1e-3, 4e-3, 8e-3] {
+                    let ke = expected_sign_sharpness(k, sd * sd);
+                    assert!(ke < k && ke > 0.0);
+                    for m in [-3.0, -1.0, -0.3, 0.0, 0.5, 2.0, 4.0] {
+                        let mean = m * sd;
+                        // E[tanh(k v)], v ~ N(mean, sd^2), by the midpoint rule over +-8 sd
+                        let n = 4000;
+                        let (mut sum, mut weight) = (0.0, 0.0);
+                        for i in 0..n {
+                            let u = -8.0 + 16.0 * (i as f64 + 0.5) / n as f64;
+                            let w = (-0.5 * u * u).exp();
+                            sum += w * (k * (mean + u * sd)).tanh();
+                            weight += w;
+                        }
+                        let want = sum / weight;
+                        let got = (ke * mean).tanh();
+                        assert!(
+                            (got - want).abs() < 0.04,
+                            "sd {sd} mean {mean}: {got} vs {want}"
+                        );
+                    }
                 }
             }
 

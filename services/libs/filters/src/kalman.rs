@@ -60,6 +60,11 @@ pub trait TransitionModel<const N: usize>: Sized {
         false
     }
 
+    /// Sees the covariance before each prediction (a model whose law depends on the filter's
+    /// own uncertainty; the default ignores it).
+    #[inline(always)]
+    fn observe_covariance(&mut self, _p: &SMatrix<f64, N, N>) {}
+
     /// Moves the model's state frame on by one period, after each prediction.
     ///
     /// A model may carry some states in a frame that changes from step to step (the harmonic
@@ -617,6 +622,7 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             return;
         }
         // x_k^- = f(x_{k-1}^+, u_{k-1}) (eq. 18, 23); P_k^- = F P F^T + Q (eq. 16, 22).
+        self.model.observe_covariance(&self.p);
         self.x = self.model.transition(&self.x, f_em_prev_n, &mut self.f);
         if !self
             .model
