@@ -1076,7 +1076,10 @@ macro_rules! harmonic_tests {
                 let (wec, hydro) = (WecConfig::default(), HydroTable::default());
                 macro_rules! compare {
                     ($ty:ty, $kind:expr) => {{
-                        let t = tuning($kind);
+                        // at the configured noise: lambda would feed each frame's rounding
+                        // of the innovations back into R, which is not the frames' doing
+                        let mut t = tuning($kind);
+                        t.noise_adaptation = None;
                         let mut turning = Kalman::<$ty, N>::new(&wec, &hydro, &t, 1e-3).unwrap();
                         let mut fixed = turning.clone();
                         assert!(turning.model().osc.turning);

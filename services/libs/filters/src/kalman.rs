@@ -360,6 +360,14 @@ impl Settling {
 /// The sensor-noise scale lambda matched to the innovations (`noise_adaptation` in the tuning):
 /// for a consistent filter E[e^2] = P^-[z][z] + R, so the noise the innovations show is
 /// mean(e^2) - mean(P^-[z][z]), and lambda is that over the configured R.
+///
+/// The innovations hold the states' errors too until the estimate has converged, so they are
+/// used from the first converged update on. Before that, lambda comes from the z sensor alone
+/// (docs/model.md section 9.10): it starts at `max_scale`, the noisiest sensors the
+/// configuration allows, so that the first samples are trusted least, and after
+/// [`FIRST_ESTIMATE_DIFFERENCES`] second differences of consecutive samples
+/// d_k = z_k - 2 z_k-1 + z_k-2 it becomes their mean square over 6 R (for white noise
+/// E[d^2] = 6 R; the motion adds Ts^2 dv/dt, about 1e-6 m at 1 kHz against the noise's 1e-3 m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct NoiseAdapter {
     /// Ts / time constant: the weight of each new update in the means.
@@ -371,7 +379,20 @@ struct NoiseAdapter {
     mean_innovation2_m2: f64,
     mean_prior_var_z_m2: f64,
     scale: f64,
+    /// The first estimate from the second differences: their count and sum of squares, the
+    /// last two z, and how many consecutive samples those are (0 ..= 2). Done once the count
+    /// is reached or the means have started.
+    first_done: bool,
+    differences: u32,
+    sum_d2_m2: f64,
+    last_z_m: [f64; 2],
+    run: u8,
 }
+
+/// Second differences of z that give lambda's first value: the mean square of 100 of them is
+/// within about 20 % (one sd) of 6 R; the innovations refine it from the first converged
+/// update on. 0.1 s at 1 kHz, 1 s at 100 Hz.
+pub const FIRST_ESTIMATE_DIFFERENCES: u32 = 100;
 
 impl NoiseAdapter {
     fn new(a: &wec_config::estimator::NoiseAdaptation, ts_s: f64) -> Self {
@@ -382,13 +403,48 @@ impl NoiseAdapter {
             started: false,
             mean_innovation2_m2: 0.0,
             mean_prior_var_z_m2: 0.0,
-            scale: 1.0,
+            scale: a.max_scale,
+            first_done: false,
+            differences: 0,
+            sum_d2_m2: 0.0,
+            last_z_m: [0.0; 2],
+            run: 0,
         }
     }
 
-    /// The means start again (from the current lambda, which is kept).
+    /// The means start again (from the current lambda, which is kept), and so do the runs of
+    /// consecutive samples.
     fn restart(&mut self) {
         self.started = false;
+        self.run = 0;
+    }
+
+    /// Before the first estimate: one measurement, `follows` whether it is the sample right
+    /// after the one before. Returns lambda when this one completes the estimate.
+    #[inline]
+    fn observe_measurement(&mut self, z_m: f64, follows: bool, r0_m2: f64) -> Option<f64> {
+        if !z_m.is_finite() {
+            self.run = 0;
+            return None;
+        }
+        if !follows {
+            self.run = 0;
+        }
+        if self.run == 2 {
+            let d2 = z_m - 2.0 * self.last_z_m[0] + self.last_z_m[1];
+            self.sum_d2_m2 += d2 * d2;
+            self.differences += 1;
+        }
+        self.last_z_m = [z_m, self.last_z_m[0]];
+        self.run = (self.run + 1).min(2);
+        if self.differences < FIRST_ESTIMATE_DIFFERENCES {
+            return None;
+        }
+        self.first_done = true;
+        let noise = self.sum_d2_m2 / (6.0 * f64::from(self.differences) * r0_m2);
+        // NaN-safe, as below
+        self.scale = noise.max(self.min_scale).min(self.max_scale);
+        Some(self.scale)
     }
 
     /// One update's innovation^2 and prior P[z][z]; the new lambda for the configured R.
@@ -397,6 +453,7 @@ impl NoiseAdapter {
         if !self.started {
             // the means start where the current lambda puts them
             self.started = true;
+            self.first_done = true;
             self.mean_innovation2_m2 = prior_var_z_m2 + self.scale * r0_m2;
             self.mean_prior_var_z_m2 = prior_var_z_m2;
         }
@@ -436,6 +493,8 @@ pub struct Kalman<M, const N: usize> {
     sparsity: Sparsity<N>,
     /// f_ex and its variance after the last update (`None` after a prediction).
     excitation: Option<(f64, f64)>,
+    /// Predictions since the last update (1: this update's sample follows the last one).
+    predictions_since_update: u32,
 }
 
 fn check_tuning(t: &FilterTuning) -> Result<(), BuildError> {
@@ -482,17 +541,22 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             return Err(BuildError::NonFiniteModel);
         }
         let p0 = model.initial_variances();
-        let q = model.process_noise();
+        let mut q = model.process_noise();
+        let q_v0 = q[V];
+        let adapter = tuning
+            .noise_adaptation
+            .as_ref()
+            .map(|a| NoiseAdapter::new(a, ts_s));
+        // R and q_v start at lambda's start (1 without adaptation)
+        let scale = adapter.as_ref().map_or(1.0, |a| a.scale);
+        q[V] = scale * q_v0;
         Ok(Self {
             ts_s,
             q,
-            r_m2: tuning.r_z_m2,
+            r_m2: scale * tuning.r_z_m2,
             r0_m2: tuning.r_z_m2,
-            q_v0: q[V],
-            adapter: tuning
-                .noise_adaptation
-                .as_ref()
-                .map(|a| NoiseAdapter::new(a, ts_s)),
+            q_v0,
+            adapter,
             kept_device: None,
             p0,
             x: SVector::zeros(),
@@ -503,6 +567,7 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             settling: Settling::new(tuning, ts_s),
             sparsity: Sparsity::new(&model.jacobian_pattern()),
             excitation: None,
+            predictions_since_update: 0,
             model,
         })
     }
@@ -635,6 +700,7 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
         }
         self.model.advance_frame();
         self.excitation = None;
+        self.predictions_since_update = self.predictions_since_update.saturating_add(1);
     }
 
     #[inline(always)]
@@ -650,6 +716,8 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
             }
             return self.initialise(z_m);
         }
+        let follows = self.predictions_since_update == 1;
+        self.predictions_since_update = 0;
         // H = e_z: H P^- H^T = P[z][z], P^- H^T = column z (eq. 17, 24).
         let innovation = z_m - self.x[Z];
         let prior_var_z = self.p[(Z, Z)];
@@ -662,6 +730,13 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
         {
             // lambda for the next step (this update keeps the S it was gated with)
             let scale = a.observe(innovation * innovation, prior_var_z, self.r0_m2);
+            self.r_m2 = scale * self.r0_m2;
+            self.q[V] = scale * self.q_v0;
+        } else if let Some(a) = &mut self.adapter
+            && !a.first_done
+            && let Some(scale) = a.observe_measurement(z_m, follows, self.r0_m2)
+        {
+            // lambda's first value, from the sensor alone (for the next step)
             self.r_m2 = scale * self.r0_m2;
             self.q[V] = scale * self.q_v0;
         }
@@ -792,6 +867,7 @@ impl<M: TransitionModel<N>, const N: usize> StateEstimator for Kalman<M, N> {
         self.p = SMatrix::from_diagonal(&self.p0);
         self.k = SVector::zeros();
         self.initialised = false;
+        self.predictions_since_update = 0;
         // lambda (and the R and q_v it scales) is kept; its means start again
         if let Some(a) = &mut self.adapter {
             a.restart();
@@ -1060,5 +1136,76 @@ mod tests {
         assert!(s.converged, "latched");
         s.reset();
         assert!(!s.converged);
+    }
+    /// lambda's first value comes from the z sensor alone: it starts at `max_scale`, and the
+    /// second differences of consecutive samples of a slow motion plus white noise give the
+    /// noise's variance within their statistical error, whatever the motion; a gap starts the
+    /// run of consecutive samples again, so no difference spans it.
+    #[test]
+    fn the_first_noise_scale_comes_from_the_second_differences_of_z() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let shipped = EstimatorConfig::default();
+        let a = shipped.ekf.noise_adaptation.clone().expect("shipped");
+        let r0 = shipped.ekf.r_z_m2;
+        let ts = 1e-3;
+        for (factor, seed) in [(1.0, 1), (4.0, 2), (0.5, 3)] {
+            let mut ad = NoiseAdapter::new(&a, ts);
+            assert_eq!(ad.scale, a.max_scale);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let noise = Normal::new(0.0, factor * r0.sqrt()).unwrap();
+            let mut first = None;
+            let mut k = 0u32;
+            while first.is_none() {
+                let t = f64::from(k) * ts;
+                // a 0.5 m swell at 0.5 rad/s, and every 10th sample missing
+                let z = 0.5 * (0.5 * t).sin() + noise.sample(&mut rng);
+                let follows = k % 10 != 1;
+                if !k.is_multiple_of(10) {
+                    first = ad.observe_measurement(z, follows, r0);
+                }
+                k += 1;
+                assert!(k < 1000, "no estimate after {k} samples");
+            }
+            // the sample after a gap starts a run: 7 differences per 10 samples
+            assert_eq!(ad.differences, FIRST_ESTIMATE_DIFFERENCES);
+            assert!(k > 120, "{k}");
+            let scale = first.unwrap();
+            let want = factor * factor;
+            assert!(
+                (scale / want - 1.0).abs() < 0.5,
+                "noise x{factor}: scale {scale}, want {want}"
+            );
+            assert!(ad.first_done);
+        }
+        // A non-finite sample breaks the run and counts nothing.
+        let mut ad = NoiseAdapter::new(&a, ts);
+        for z in [0.0, 0.0, f64::NAN, 0.0, 0.0] {
+            assert_eq!(ad.observe_measurement(z, true, r0), None);
+        }
+        assert_eq!(ad.differences, 0);
+    }
+
+    /// With noise adaptation the filter starts at `max_scale` times the configured R and q_v
+    /// (it trusts its first samples least); without, at the configured noise.
+    #[test]
+    fn the_adapting_filter_starts_at_the_largest_noise() {
+        let shipped = EstimatorConfig::default();
+        let wec = WecConfig::default();
+        let max = shipped.ekf.noise_adaptation.as_ref().unwrap().max_scale;
+        let f = crate::Filter::new(
+            FilterKind::Ekf,
+            &wec,
+            &HydroTable::default(),
+            &shipped.ekf,
+            1e-3,
+        )
+        .unwrap();
+        assert_eq!(f.noise_scale(), max);
+        let mut held = shipped.ekf.clone();
+        held.noise_adaptation = None;
+        let f =
+            crate::Filter::new(FilterKind::Ekf, &wec, &HydroTable::default(), &held, 1e-3).unwrap();
+        assert_eq!(f.noise_scale(), 1.0);
     }
 }

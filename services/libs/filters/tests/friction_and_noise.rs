@@ -78,13 +78,21 @@ fn the_noise_scale_follows_the_sensors() {
         let mut f = ekf(&nominal, &shipped, o.ts_s);
         let s = run_and_score(&mut f, &rec, 30.0);
         let scale = f.noise_scale();
-        println!("sensor noise x{factor}: noise scale {scale:.2}, {s:?}");
+        let (friction, _) = f.friction_scale().expect("the shipped EKF estimates it");
+        println!(
+            "sensor noise x{factor}: noise scale {scale:.2}, friction scale {friction:.3}, {s:?}"
+        );
         assert!(
             (lo..=hi).contains(&scale),
             "sensor noise x{factor}: scale {scale} (variance x{})",
             factor * factor
         );
         assert!(s.nmse_f_ex > 97.0 && s.nmse_v > 99.0, "{s:?}");
+        // the device is the data sheet's: its friction is not booked elsewhere
+        assert!(
+            (friction - 1.0).abs() < 0.15,
+            "noise x{factor}: friction scale {friction}"
+        );
     }
     // Without adaptation the scale stays 1.
     let mut held = shipped.clone();
