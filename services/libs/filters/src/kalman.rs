@@ -724,19 +724,16 @@ impl<M: TransitionModel<N>, const N: usize> Kalman<M, N> {
         let s = prior_var_z + self.r_m2;
         let nis = innovation * innovation / s;
         let applied = nis.is_finite() && s > 0.0 && nis <= nis_gate;
-        if applied
-            && self.settling.converged
-            && let Some(a) = &mut self.adapter
-        {
-            // lambda for the next step (this update keeps the S it was gated with)
-            let scale = a.observe(innovation * innovation, prior_var_z, self.r0_m2);
-            self.r_m2 = scale * self.r0_m2;
-            self.q[V] = scale * self.q_v0;
-        } else if let Some(a) = &mut self.adapter
-            && !a.first_done
-            && let Some(scale) = a.observe_measurement(z_m, follows, self.r0_m2)
-        {
-            // lambda's first value, from the sensor alone (for the next step)
+        // lambda for the next step (this update keeps the S it was gated with): from the
+        // innovations once converged, before that its first value from the sensor alone
+        let scale = match &mut self.adapter {
+            Some(a) if applied && self.settling.converged => {
+                Some(a.observe(innovation * innovation, prior_var_z, self.r0_m2))
+            }
+            Some(a) if !a.first_done => a.observe_measurement(z_m, follows, self.r0_m2),
+            _ => None,
+        };
+        if let Some(scale) = scale {
             self.r_m2 = scale * self.r0_m2;
             self.q[V] = scale * self.q_v0;
         }
