@@ -132,6 +132,36 @@ fn forty_wecs_on_two_threads_reach_a_tick_reader_and_a_one_wec_client_without_lo
 }
 
 /// A third-party publisher that sends no tick: 3 WECs, `n` samples each at 1 kHz.
+/// A daemon asked for more WECs than its open-file limit allows stops at start-up with an error
+/// that names the limit and what to do (iceoryx2 itself reports only an internal failure).
+#[test]
+fn a_daemon_out_of_open_files_stops_and_names_the_limit() {
+    let mut d = Deployment::new("nofile");
+    let mut cmd = std::process::Command::new("bash");
+    // `ulimit -n` sets both the soft and the hard limit: the daemon cannot raise it.
+    cmd.arg("-c")
+        .arg("ulimit -n 300 && exec \"$0\" \"$@\"")
+        .arg(wec_tests::bin("wec-estimator"))
+        .args([
+            "--wec-ids",
+            "..100",
+            "--wake",
+            "farm",
+            "--prefix",
+            &d.prefix,
+        ]);
+    d.spawn("estimator", cmd);
+    let status = d.wait("estimator", LONG);
+    let log = d.log("estimator");
+    assert!(status.is_some_and(|s| !s.success()), "{status:?}\n{log}");
+    assert!(
+        log.contains("of this process's limit of 300 (RLIMIT_NOFILE")
+            && log.contains("opening WEC ")
+            && log.contains("ulimit -Hn"),
+        "{log}"
+    );
+}
+
 fn publish_without_tick(prefix: &str, n: u64) {
     let node = open_node(prefix, "test-untick-pub").unwrap();
     let pubs: Vec<_> = (0..3)

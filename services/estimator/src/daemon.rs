@@ -316,11 +316,10 @@ fn serve_share(
     let (last_status_ns, stats) = match d.wake {
         Wake::Tick => {
             let names: Vec<String> = ids.iter().map(|&id| sensors_service(id)).collect();
-            let group = [TickGroup::<SensorSample>::open(
-                &node,
-                SENSORS_TICK_SERVICE,
-                &names,
-            )?];
+            let group = [
+                TickGroup::<SensorSample>::open(&node, SENSORS_TICK_SERVICE, &names)
+                    .map_err(|e| files_note(e.into(), |_| "opening the sensor topics".into()))?,
+            ];
             let mut waiter = waiter.attach(&group)?;
             serving();
             let subs = group[0].subscribers();
@@ -331,7 +330,8 @@ fn serve_share(
             let sensors = ids
                 .iter()
                 .map(|&id| TopicSubscriber::<SensorSample>::open(&node, &sensors_service(id)))
-                .collect::<Result<Vec<_>, _>>()?;
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| files_note(e.into(), |_| "opening the sensor topics".into()))?;
             let mut waiter = waiter.attach(&sensors)?;
             serving();
             let last = loop_.serve(&mut wecs, &mut waiter, |wecs| drain_topics(&sensors, wecs))?;
@@ -343,7 +343,8 @@ fn serve_share(
                 FARM_SENSORS_SERVICE,
                 SENSORS_TICK_SERVICE,
             )?];
-            let mut farm = Farm::open(&node, settings, k, ids)?;
+            let mut farm = Farm::open(&node, settings, k, ids)
+                .map_err(|e| files_note(e, |_| "opening the farm's estimate batches".into()))?;
             farm.share_processing(&mut wecs);
             let mut waiter = waiter.attach(&batch)?;
             serving();
@@ -409,21 +410,22 @@ fn open_channels(
     let mut wecs: Vec<WecOutputs> = Vec::with_capacity(ids.len());
     for (index, &id) in ids.iter().enumerate() {
         let mut outputs = Vec::with_capacity(d.filters.len());
+        // The WECs opened so far hold their files while this one's error is explained.
+        let explain = |e: anyhow::Error| out_of_files(e, id, index, ids.len());
         for &kind in &d.filters {
             let filter = Filter::new(kind, &settings.wec, &hydro, est.tuning(kind), period_s)?;
             outputs.push(Output {
                 channel: Channel::new(id, filter, est.input.clone()),
-                estimates: Box::new(open_output(
-                    node,
-                    &estimate_service(id, kind),
-                    topic_events,
-                )?),
+                estimates: Box::new(
+                    open_output(node, &estimate_service(id, kind), topic_events)
+                        .map_err(|e| explain(e.into()))?,
+                ),
                 forecast: match &est.forecast {
                     f if f.enabled => Some(ForecastOutput {
-                        publisher: Box::new(TopicPublisher::open(
-                            node,
-                            &forecast_service(id, kind),
-                        )?),
+                        publisher: Box::new(
+                            TopicPublisher::open(node, &forecast_service(id, kind))
+                                .map_err(|e| explain(e.into()))?,
+                        ),
                         // The AR refits of a thread's channels spread over the refit
                         // period, not all on one sample (one WEC: phase 0, as ever).
                         forecaster: ExcitationForecaster::new(f, period_s)?
@@ -436,7 +438,10 @@ fn open_channels(
                     }),
                     _ => None,
                 },
-                status: Box::new(open_output(node, &status_service(id, kind), topic_events)?),
+                status: Box::new(
+                    open_output(node, &status_service(id, kind), topic_events)
+                        .map_err(|e| explain(e.into()))?,
+                ),
                 processing_ns: Processing::Own(wec_process::latency::heartbeat_histogram()),
                 received_at_last_status: 0,
                 reported_stale: false,
@@ -446,6 +451,40 @@ fn open_channels(
         wecs.push(outputs);
     }
     Ok(wecs)
+}
+
+/// `e`, from opening WEC `id`'s topics (the `index`-th of `count` on this thread), with the
+/// likely cause named when the process has run out of open files ([`files_note`]).
+fn out_of_files(e: anyhow::Error, id: u32, index: usize, count: usize) -> anyhow::Error {
+    let per_wec = |open: u64| {
+        if index > 0 {
+            format!(", about {} per WEC", open / index as u64)
+        } else {
+            String::new()
+        }
+    };
+    files_note(e, |open| {
+        format!(
+            "opening WEC {id}'s topics ({} of {count} on this thread){}",
+            index + 1,
+            per_wec(open)
+        )
+    })
+}
+
+/// `e`, from opening iceoryx2 ports (`what`, given the files open), with the likely cause named
+/// when the process has run out of open files: iceoryx2 reports the `EMFILE` of its `open`
+/// only as an unknown or internal failure.
+fn files_note(e: anyhow::Error, what: impl FnOnce(u64) -> String) -> anyhow::Error {
+    match wec_process::open_files_exhausted() {
+        Some((open, limit)) => e.context(format!(
+            "{}: {open} files open of this process's limit of {limit} (RLIMIT_NOFILE): raise \
+             the hard limit (`ulimit -Hn`, systemd `LimitNOFILE=`) or serve the WECs from more \
+             than one daemon (README, \"A wave farm\", open files)",
+            what(open)
+        )),
+        None => e,
+    }
 }
 
 /// The wait: the configured mode at the sensor period, waking at least once per stale limit

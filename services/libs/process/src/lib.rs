@@ -27,6 +27,6 @@ pub mod systemd;
 
 pub use logging::{CommonArgs, LogFormat, init_logging};
 pub use rt::{
-    available_cpus, lock_memory, pin_to_cpu, raise_open_file_limit, set_sched_fifo,
-    set_timer_slack_ns,
+    OPEN_FILES_MARGIN, available_cpus, lock_memory, open_files, open_files_exhausted, pin_to_cpu,
+    raise_open_file_limit, set_sched_fifo, set_timer_slack_ns,
 };

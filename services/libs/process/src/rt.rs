@@ -136,6 +136,34 @@ pub fn raise_open_file_limit() -> Result<u64> {
     }
 }
 
+/// This process's open files and its (soft) limit of them: the entries of `/proc/self/fd` and
+/// `RLIMIT_NOFILE`. `None` where either cannot be read.
+pub fn open_files() -> Option<(u64, u64)> {
+    // less the directory handle that reading it takes
+    let open = (std::fs::read_dir("/proc/self/fd").ok()?.count() as u64).saturating_sub(1);
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit is given a valid rlimit to fill.
+    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
+        return None;
+    }
+    Some((open, lim.rlim_cur))
+}
+
+/// Files a process may still open before [`open_files_exhausted`] says it has run out: one
+/// WEC's ports take 8 to 24.
+pub const OPEN_FILES_MARGIN: u64 = 64;
+
+/// `Some((open, limit))` when this process has run out of open files, or has fewer than
+/// [`OPEN_FILES_MARGIN`] left: the likely cause of an iceoryx2 port or service that failed to
+/// open, which iceoryx2 reports only as an unknown or internal failure (its `open` saw
+/// `EMFILE`).
+pub fn open_files_exhausted() -> Option<(u64, u64)> {
+    open_files().filter(|&(open, limit)| open.saturating_add(OPEN_FILES_MARGIN) >= limit)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,5 +202,26 @@ mod tests {
         // a second call keeps what the first reached
         assert_eq!(raise_open_file_limit().unwrap(), soft);
         assert!(available_cpus() >= 1);
+    }
+
+    #[test]
+    fn open_files_are_counted_and_running_out_is_seen() {
+        let (open, limit) = open_files().expect("/proc/self/fd and RLIMIT_NOFILE");
+        assert!(open >= 3 && limit > 0, "{open} of {limit}");
+        // Files opened are counted (other tests' threads may open and close some meanwhile,
+        // so the count is compared with a margin).
+        let held: Vec<std::fs::File> = (0..200)
+            .map(|_| std::fs::File::open("/proc/self/stat").unwrap())
+            .collect();
+        let (more, _) = open_files().unwrap();
+        assert!(
+            more + 20 >= open + 200,
+            "{open} -> {more} with 200 more open"
+        );
+        drop(held);
+        // Far below the limit, the files are not exhausted (at the limit: the farm tests).
+        if limit > open + 1000 {
+            assert_eq!(open_files_exhausted(), None);
+        }
     }
 }
