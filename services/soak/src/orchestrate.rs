@@ -504,7 +504,7 @@ struct Deployment {
     tracks: Vec<ProcTrack>,
     origin_ns: u64,
     load_start: f64,
-    jiffies_start: (u64, u64),
+    idle_start: Option<procstat::MachineIdle>,
 }
 
 impl Deployment {
@@ -718,7 +718,7 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
         }
     };
     let origin_ns = monotonic_ns();
-    let jiffies_start = procstat::machine_jiffies().unwrap_or((0, 0));
+    let idle_start = procstat::machine_idle();
     let mut tracks = vec![
         ProcTrack::new("publisher", publisher.pid()),
         ProcTrack::new("estimator", estimator.pid()),
@@ -752,7 +752,7 @@ fn start(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Deployment> {
         tracks,
         origin_ns,
         load_start,
-        jiffies_start,
+        idle_start,
     })
 }
 
@@ -866,7 +866,7 @@ struct RunEnd {
     interrupted: bool,
     end_ns: u64,
     load_end: f64,
-    jiffies_end: (u64, u64),
+    idle_end: Option<procstat::MachineIdle>,
 }
 
 /// Once a second: CPU and memory of each process, the heartbeats; until the publisher ends, a
@@ -959,7 +959,7 @@ fn sample(plan: &Plan, dep: &mut Deployment, shutdown: &Shutdown) -> anyhow::Res
         interrupted,
         end_ns: monotonic_ns(),
         load_end: 0.0,
-        jiffies_end: (0, 0),
+        idle_end: None,
     })
 }
 
@@ -970,7 +970,7 @@ fn drain_and_stop(plan: &Plan, dep: &mut Deployment, end: &mut RunEnd) -> anyhow
     for t in &mut dep.tracks[1..] {
         t.sample(dep.origin_ns);
     }
-    end.jiffies_end = procstat::machine_jiffies().unwrap_or((0, 0));
+    end.idle_end = procstat::machine_idle();
     end.load_end = procstat::load_average().unwrap_or(0.0);
     let mut children: Vec<&mut Child> = [
         Some(&mut dep.estimator),
@@ -1083,15 +1083,6 @@ fn latency_series(r: &ProbeReport, origin_ns: u64) -> Vec<SeriesPoint> {
         .collect()
 }
 
-/// The machine's busy share between two (busy, total) jiffy readings, percent.
-fn busy_percent((busy0, total0): (u64, u64), (busy1, total1): (u64, u64)) -> f64 {
-    if total1 > total0 {
-        100.0 * busy1.saturating_sub(busy0) as f64 / (total1 - total0) as f64
-    } else {
-        0.0
-    }
-}
-
 /// Reads the publisher's and the probe's files and puts the report together.
 fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Result<Report> {
     let a = &plan.args;
@@ -1100,7 +1091,7 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
         interrupted,
         end_ns,
         load_end,
-        jiffies_end,
+        idle_end,
     } = end;
     let heartbeats = dep
         .heartbeats
@@ -1179,7 +1170,10 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
         .map(|t| t.summary(a.duration, publishing_until_s))
         .collect();
     let ours_pct: f64 = summaries.iter().map(|s| s.cpu_avg_pct).sum();
-    let busy_pct = busy_percent(dep.jiffies_start, jiffies_end);
+    let busy_pct = match (&dep.idle_start, &idle_end) {
+        (Some(a), Some(b)) => procstat::busy_percent(a, b, procstat::ticks_per_second()),
+        _ => 0.0,
+    };
     let others_pct = (busy_pct - ours_pct / plan.cores.max(1) as f64).max(0.0);
     if others_pct > 10.0 {
         warnings.push(format!(

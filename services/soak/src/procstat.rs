@@ -157,20 +157,49 @@ impl ProcTrack {
     }
 }
 
-/// Clock ticks of the whole machine since boot, from `/proc/stat`: (busy, total); idle and
-/// iowait are not busy.
-pub fn machine_jiffies() -> Option<(u64, u64)> {
+/// The whole machine's idle time at one instant, from `/proc/stat`.
+#[derive(Debug, Clone, Copy)]
+pub struct MachineIdle {
+    /// Idle and iowait clock ticks of all CPUs since boot.
+    pub idle_ticks: u64,
+    /// The CPUs `/proc/stat` lists.
+    pub cpus: usize,
+    /// When it was read.
+    pub at: std::time::Instant,
+}
+
+/// Reads the machine's idle time now ([`MachineIdle`]).
+pub fn machine_idle() -> Option<MachineIdle> {
     use procfs::CurrentSI;
-    let cpu = procfs::KernelStats::current().ok()?.total;
-    let idle = cpu.idle + cpu.iowait.unwrap_or(0);
-    let total = cpu.user
-        + cpu.nice
-        + cpu.system
-        + idle
-        + cpu.irq.unwrap_or(0)
-        + cpu.softirq.unwrap_or(0)
-        + cpu.steal.unwrap_or(0);
-    Some((total - idle, total))
+    let stats = procfs::KernelStats::current().ok()?;
+    Some(MachineIdle {
+        idle_ticks: stats.total.idle + stats.total.iowait.unwrap_or(0),
+        cpus: stats.cpu_time.len().max(1),
+        at: std::time::Instant::now(),
+    })
+}
+
+/// The machine's busy share of all CPUs between two readings, percent: the wall clock's time
+/// on every CPU less the idle time. Not the busy fields of `/proc/stat`: a tickless kernel
+/// measures idle time at each idle entry and exit, but samples busy time at the scheduler's
+/// tick, and a pipeline woken at 1 kHz that sleeps between its bursts can miss nearly every
+/// tick (measured on this VM during a 1,000-WEC soak: 12 busy ticks in 10 s, 0.7 %, while the
+/// soak's own processes used 14 % of the machine; wall less idle gave 15 %). Steal time, the
+/// host's, counts as busy.
+pub fn busy_percent(start: &MachineIdle, end: &MachineIdle, ticks_per_s: u64) -> f64 {
+    let wall_ticks = end.at.saturating_duration_since(start.at).as_secs_f64()
+        * ticks_per_s as f64
+        * end.cpus as f64;
+    if wall_ticks <= 0.0 {
+        return 0.0;
+    }
+    let idle = end.idle_ticks.saturating_sub(start.idle_ticks) as f64;
+    (100.0 * (1.0 - idle / wall_ticks)).clamp(0.0, 100.0)
+}
+
+/// Clock ticks per second of `/proc/stat`'s counters.
+pub fn ticks_per_second() -> u64 {
+    procfs::ticks_per_second()
 }
 
 /// The 1-minute load average (`/proc/loadavg`).
@@ -187,8 +216,9 @@ mod tests {
 
     #[test]
     fn the_machine_is_read() {
-        let (busy, total) = machine_jiffies().expect("/proc/stat");
-        assert!(total > 0 && busy <= total);
+        let idle = machine_idle().expect("/proc/stat");
+        assert!(idle.cpus >= 1 && idle.idle_ticks > 0);
+        assert!(ticks_per_second() > 0);
         assert!(load_average().is_some_and(|l| l >= 0.0));
     }
 
@@ -212,5 +242,23 @@ mod tests {
         let s = track.summary(10.0, 10.0);
         assert_eq!(s.readings, 2);
         assert!(s.peak_rss_kb > 0);
+    }
+
+    #[test]
+    fn busy_is_the_wall_clock_on_every_cpu_less_the_idle_time() {
+        let t0 = std::time::Instant::now();
+        let at = |s: f64, idle_ticks: u64| MachineIdle {
+            idle_ticks,
+            cpus: 2,
+            at: t0 + std::time::Duration::from_secs_f64(s),
+        };
+        // 10 s on 2 CPUs at 100 ticks/s: 2,000 ticks of wall clock
+        let busy = busy_percent(&at(0.0, 5_000), &at(10.0, 6_700), 100);
+        assert!((busy - 15.0).abs() < 1e-9, "{busy}");
+        // all idle, none idle, and readings out of order
+        assert_eq!(busy_percent(&at(0.0, 0), &at(10.0, 2_000), 100), 0.0);
+        assert_eq!(busy_percent(&at(0.0, 0), &at(10.0, 0), 100), 100.0);
+        assert_eq!(busy_percent(&at(10.0, 0), &at(0.0, 0), 100), 0.0);
+        assert_eq!(busy_percent(&at(0.0, 0), &at(10.0, 9_000), 100), 0.0);
     }
 }
