@@ -193,3 +193,42 @@ fn soak_without_the_closed_loop_has_no_loop_section() {
     assert!(!stdout.contains("closed loop"), "{stdout}");
     assert!(!stdout.contains("| controller"), "{stdout}");
 }
+
+/// A soak whose estimator exits during start-up (here: two threads for one WEC, which the
+/// daemon refuses) fails with the daemon's reason and leaves no file of its own iceoryx2 prefix
+/// (`soak<pid>_`) behind: not the dead daemon's node, not the prefix's shared segment.
+#[test]
+fn a_soak_that_fails_at_start_up_says_why_and_leaves_nothing_behind() {
+    let mut d = Deployment::new("soakfail");
+    let out = d.path("report").display().to_string();
+    let args = [
+        "--wec-count",
+        "1",
+        "--threads",
+        "2",
+        "--duration",
+        "2",
+        "--out",
+        &out,
+    ];
+    let pid = d.start_with("soak", "wec-soak", &args, false);
+    let status = d.wait("soak", Duration::from_secs(120));
+    let log = d.log("soak");
+    assert!(status.is_some_and(|s| !s.success()), "{status:?}\n{log}");
+    assert!(log.contains("must not exceed the number of WECs"), "{log}");
+    let prefix = format!("soak{pid}_");
+    let mut left = Vec::new();
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/services",
+        "/tmp/iceoryx2/nodes",
+    ] {
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                left.push(e.path());
+            }
+        }
+    }
+    assert!(left.is_empty(), "left behind: {left:?}\n{log}");
+}

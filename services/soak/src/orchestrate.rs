@@ -372,13 +372,35 @@ pub fn run_series(
 fn run_once(args: &SoakArgs, relay: bool, shutdown: &Shutdown) -> anyhow::Result<Report> {
     let mut plan = prepare(args)?;
     plan.relay = relay;
-    let mut dep = start(&mut plan, shutdown)?;
-    let mut end = sample(&plan, &mut dep, shutdown)?;
-    drain_and_stop(&plan, &mut dep, &mut end)?;
-    let report = assemble_report(&mut plan, &dep, end)?;
-    dep.remove(&plan);
+    let report = run_planned(&mut plan, shutdown);
+    if report.is_err() {
+        // The failed run's processes are gone (dropped, so killed): what they left under the
+        // run's own prefix (a process that exited during start-up leaves its node's files and
+        // the prefix's shared management segment) goes too.
+        remove_leftovers(&plan);
+    }
+    let report = report?;
     write_report(&plan.args.out, &report)?;
     Ok(report)
+}
+
+/// [`run_once`] after the plan: start, sample, stop, report, and remove the deployment.
+fn run_planned(plan: &mut Plan, shutdown: &Shutdown) -> anyhow::Result<Report> {
+    let mut dep = start(plan, shutdown)?;
+    let mut end = sample(plan, &mut dep, shutdown)?;
+    drain_and_stop(plan, &mut dep, &mut end)?;
+    let report = assemble_report(plan, &dep, end)?;
+    dep.remove(plan);
+    Ok(report)
+}
+
+/// Removes what dead processes left under the plan's prefix, and, when the prefix is the run's
+/// own, every file of it.
+fn remove_leftovers(plan: &Plan) {
+    let _ = cleanup_dead_nodes(&plan.prefix);
+    if plan.own_prefix && plan.prefix != DEFAULT_PREFIX {
+        let _ = remove_prefix_files(&plan.prefix);
+    }
 }
 
 /// The run as planned before anything starts.
@@ -518,10 +540,7 @@ impl Deployment {
     fn remove(mut self, plan: &Plan) {
         self.heartbeats = None;
         self.node = None;
-        let _ = cleanup_dead_nodes(&plan.prefix);
-        if plan.own_prefix && plan.prefix != DEFAULT_PREFIX {
-            let _ = remove_prefix_files(&plan.prefix);
-        }
+        remove_leftovers(plan);
     }
 }
 
