@@ -19,19 +19,21 @@ pub fn latency_histogram() -> Histogram<u64> {
 }
 
 /// A heartbeat's histogram (the estimator's processing time per channel over one status
-/// period): 100 ns to 10 s, 2 significant digits, 32-bit counts: about 11 kB, where the full
-/// [`latency_histogram`] is about 220 kB. A daemon of 1,000 WECs keeps one per channel,
-/// touches one per sample and clears them all every second: at the full size that was 220 MB
-/// of memory, a cache miss per sample and 220 MB cleared per second.
+/// period): 1 ns to 10 s, 2 significant digits, 32-bit counts: about 14 kB, where the full
+/// [`latency_histogram`] is about 220 kB. The lowest value is 1 ns, not more: HdrHistogram's
+/// finest step is the power of two at or below it, so a floor of 100 ns counted in steps of
+/// 64 ns, 3 % of a 2 us processing time, not the 2 digits stated here. A daemon of 1,000 WECs
+/// keeps one per channel, touches one per sample and clears them all every second: at the
+/// full size that was 220 MB of memory, a cache miss per sample and 220 MB cleared per second.
 pub fn heartbeat_histogram() -> Histogram<u32> {
-    Histogram::new_with_bounds(100, 10_000_000_000, 2).expect("valid histogram bounds")
+    Histogram::new_with_bounds(1, 10_000_000_000, 2).expect("valid histogram bounds")
 }
 
-/// The coarse per-second histogram of the latency-over-time series: 1 us to 60 s, 2 significant
-/// digits, small enough (a few thousand buckets) that reading its percentiles once a second
-/// takes microseconds.
+/// The coarse per-second histogram of the latency-over-time series: 1 ns to 60 s, 2 significant
+/// digits (a floor of 1 us would count in steps of 512 ns), small enough (a few thousand
+/// buckets) that reading its percentiles once a second takes microseconds.
 pub fn interval_histogram() -> Histogram<u64> {
-    Histogram::new_with_bounds(1_000, 60_000_000_000, 2).expect("valid histogram bounds")
+    Histogram::new_with_bounds(1, 60_000_000_000, 2).expect("valid histogram bounds")
 }
 
 /// A histogram as hex text of its V2 encoding.
@@ -266,10 +268,29 @@ mod tests {
         }
         let p50 = h.value_at_quantile(0.5) as f64;
         assert!((p50 / 2_345.0 - 1.0).abs() < 0.01, "{p50}");
+        // Two digits hold at a microsecond or two too (a floor of 100 ns counted in 64 ns
+        // steps there, and read 2,111 for a median of 2,063): a bucket is at most 1/128 of its
+        // values.
+        for v in [150u64, 1_010, 2_033, 2_063, 5_000] {
+            let mut one = heartbeat_histogram();
+            one.saturating_record(v);
+            let top = one.value_at_quantile(0.5);
+            assert!(top >= v && top <= v + v / 128, "{v} read as {top}");
+        }
         assert!((h.max() as f64 / 9e9 - 1.0).abs() < 0.01);
         // Beyond the range: clamped, not lost.
         h.saturating_record(20_000_000_000);
         assert_eq!(h.len(), 6);
+    }
+
+    #[test]
+    fn the_interval_histogram_keeps_two_digits_at_tens_of_microseconds() {
+        for v in [1_000u64, 39_000, 41_300, 96_000, 1_392_000] {
+            let mut h = interval_histogram();
+            h.saturating_record(v);
+            let top = h.value_at_quantile(0.5);
+            assert!(top >= v && top <= v + v / 128, "{v} read as {top}");
+        }
     }
 
     #[test]
