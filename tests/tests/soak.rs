@@ -61,6 +61,9 @@ fn soak_at_1khz_loses_nothing() {
     println!("{}", d.stdout("soak"));
 }
 
+/// `--baseline --rounds 2`: floor, run, floor, run, each pair in its own round-N directory,
+/// and the report in `--out` with both rounds' ratios and their medians. (One round, the
+/// floor in `--out`/baseline, is the farm test's.)
 #[test]
 fn soak_with_its_floor_reports_the_ratio_to_a_bare_relay() {
     let mut d = Deployment::new("soakfloor");
@@ -71,29 +74,69 @@ fn soak_with_its_floor_reports_the_ratio_to_a_bare_relay() {
         "wec-soak",
         &[
             "--duration",
-            "3",
+            "2",
             "--wec-count",
             "4",
             "--threads",
             "2",
             "--baseline",
+            "--rounds",
+            "2",
             "--out",
             &out_arg,
         ],
     );
-    d.expect_success("soak", Duration::from_secs(180));
+    d.expect_success("soak", Duration::from_secs(300));
+    let stdout = d.stdout("soak");
     let json = std::fs::read_to_string(out.join("soak.json")).expect("soak.json");
-    let floor = std::fs::read_to_string(out.join("baseline").join("soak.json"))
-        .expect("the floor's own soak.json");
-    assert_eq!(top_level_u64(&json, "lost"), 0, "{}", d.stdout("soak"));
-    assert_eq!(top_level_u64(&floor, "lost"), 0, "{}", d.stdout("soak"));
-    assert!(floor.contains("bare relay"), "the floor ran the relay");
-    for key in ["\"baseline\": {", "\"p50_ratio\"", "\"p999_ratio\""] {
+    assert_eq!(top_level_u64(&json, "lost"), 0, "{stdout}");
+    for round in ["round-1", "round-2"] {
+        let run = std::fs::read_to_string(out.join(round).join("soak.json"))
+            .unwrap_or_else(|e| panic!("{round}/soak.json: {e}"));
+        let floor = std::fs::read_to_string(out.join(round).join("baseline").join("soak.json"))
+            .unwrap_or_else(|e| panic!("{round}/baseline/soak.json: {e}"));
+        assert_eq!(top_level_u64(&run, "lost"), 0, "{stdout}");
+        assert_eq!(top_level_u64(&floor, "lost"), 0, "{stdout}");
+        assert!(
+            floor.contains("bare relay"),
+            "{round}: the floor ran the relay"
+        );
+        assert!(
+            !run.contains("bare relay"),
+            "{round}: the run ran the estimator"
+        );
+        assert!(run.contains("\"p50_ratio\""), "{round}: no ratio");
+    }
+    for key in [
+        "\"baseline\": {",
+        "\"p50_ratio\"",
+        "\"p999_ratio\"",
+        "\"rounds\": [",
+        "\"p50_ratio_median\"",
+        "\"p999_ratio_median\"",
+    ] {
         assert!(json.contains(key), "no {key} in soak.json");
     }
-    let stdout = d.stdout("soak");
+    assert_eq!(
+        json.matches("\"floor_p50_us\"").count(),
+        2,
+        "two rounds in soak.json"
+    );
     assert!(stdout.contains("against the floor"), "{stdout}");
+    assert!(stdout.contains("round 2: p50"), "{stdout}");
+    assert!(stdout.contains("median of 2 rounds"), "{stdout}");
     assert!(stdout.contains("2 thread(s)"), "{stdout}");
+}
+
+#[test]
+fn soak_rounds_need_the_floor() {
+    let out = std::process::Command::new(wec_tests::bin("wec-soak"))
+        .args(["--rounds", "3"])
+        .output()
+        .expect("wec-soak runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--baseline"), "{err}");
 }
 
 /// `--closed-loop`: the plant with its active power take-off as the source, `wec-controller`

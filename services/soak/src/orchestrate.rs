@@ -134,6 +134,14 @@ pub struct SoakArgs {
     /// the report gives the real run's end-to-end p50 and p99.9 as ratios to the floor's.
     #[arg(long)]
     pub baseline: bool,
+    /// With `--baseline`: K pairs of a floor and a run, alternating (floor, run, floor, run,
+    /// ...), each pair into `--out`/round-N (its floor in round-N/baseline), so that what the
+    /// machine does slowly over the runs (the host's other guests, the load) falls on floors
+    /// and runs alike. The report in `--out` is the last round's, and its comparison carries
+    /// every round's ratios and their medians.
+    #[arg(long, default_value_t = 1, requires = "baseline", value_name = "K",
+          value_parser = clap::value_parser!(u32).range(1..=50))]
+    pub rounds: u32,
     /// Run one soak per WEC count of this list (e.g. `1,10,100,1000`; `--wec-count` is then
     /// ignored), each into `--out`/wecs-N, and write how the CPU of the estimator, the
     /// publisher and the probe grows with the count: a table, series.json and
@@ -309,25 +317,48 @@ fn nap_until(deadline_ns: u64, shutdown: &Shutdown) {
 /// [`assemble_report`] and [`write_report`].
 ///
 /// With `--baseline`, the floor runs first (a bare relay in the estimator's place, its report
-/// in `--out`/baseline), then the real run, whose report carries the comparison.
+/// in `--out`/baseline), then the real run, whose report carries the comparison. With
+/// `--rounds K`, K such pairs one after the other, in `--out`/round-N; the report in `--out` is
+/// the last round's, its comparison with every round's ratios (a stop request ends the rounds
+/// after the pair under way, and the report has the pairs that ran).
 pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
-    let floor = if args.baseline {
-        let mut bare = args.clone();
-        bare.out = args.out.join("baseline");
+    if !args.baseline {
+        return run_once(args, false, shutdown);
+    }
+    let rounds = args.rounds.max(1);
+    let mut pairs: Vec<(Report, Report)> = Vec::with_capacity(rounds as usize);
+    for round in 1..=rounds {
+        if round > 1 && shutdown.requested() {
+            break;
+        }
+        let mut real = args.clone();
+        if rounds > 1 {
+            real.out = args.out.join(format!("round-{round}"));
+            println!("wec-soak: round {round} of {rounds}");
+        }
+        let mut bare = real.clone();
+        bare.out = real.out.join("baseline");
         bare.prefix = args.prefix.as_ref().map(|p| format!("{p}b"));
         println!("wec-soak: the floor first (a bare relay in the estimator's place)");
         let floor = run_once(&bare, true, shutdown)?;
         print!("{}", floor.table());
         println!("\nwec-soak: now the estimator");
-        Some(floor)
-    } else {
-        None
-    };
-    let mut report = run_once(args, false, shutdown)?;
-    if let Some(floor) = floor {
+        let mut report = run_once(&real, false, shutdown)?;
         report.baseline = Some(Baseline::compare(&report, &floor));
-        write_report(&args.out, &report)?;
+        write_report(&real.out, &report)?;
+        if round < rounds {
+            print!("{}", report.table());
+        }
+        pairs.push((floor, report));
     }
+    let baseline = Baseline::of_rounds(&pairs);
+    let (_, mut report) = pairs.pop().context("--baseline ran no round")?;
+    report.baseline = baseline;
+    if rounds > 1 {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating {}", args.out.display()))?;
+    }
+    write_report(&args.out, &report)?;
     Ok(report)
 }
 

@@ -54,19 +54,110 @@ pub struct Baseline {
     pub p50_ratio: f64,
     /// This run's end-to-end p99.9 over the floor's.
     pub p999_ratio: f64,
+    /// `--rounds K` (K > 1): every pair of a floor and a run, in the order they ran; the
+    /// fields above are the last pair's.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rounds: Vec<Round>,
+    /// The median over `rounds` of the p50 ratios (K > 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub p50_ratio_median: Option<f64>,
+    /// The median over `rounds` of the p99.9 ratios (K > 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub p999_ratio_median: Option<f64>,
+}
+
+/// One pair of `--baseline --rounds K`: a floor, then the run right after it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Round {
+    /// The floor's end-to-end p50 and p99.9, us.
+    pub floor_p50_us: f64,
+    /// See `floor_p50_us`.
+    pub floor_p999_us: f64,
+    /// The run's end-to-end p50 and p99.9, us.
+    pub p50_us: f64,
+    /// See `p50_us`.
+    pub p999_us: f64,
+    /// `p50_us / floor_p50_us`.
+    pub p50_ratio: f64,
+    /// `p999_us / floor_p999_us`.
+    pub p999_ratio: f64,
+    /// Other work during the floor and during the run, % of all cores ([`Machine::others_pct`]).
+    pub floor_others_pct: f64,
+    /// See `floor_others_pct`.
+    pub others_pct: f64,
+    /// Samples lost by the floor and by the run.
+    pub floor_lost: u64,
+    /// See `floor_lost`.
+    pub lost: u64,
+}
+
+fn ratio(a: f64, b: f64) -> f64 {
+    if b > 0.0 { a / b } else { f64::NAN }
+}
+
+/// The median of `values` (the mean of the middle two for an even count); NaN for none. NaNs
+/// sort last, so a pair with an empty floor does not move the median of the others.
+fn median(values: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = values.collect();
+    v.sort_by(f64::total_cmp);
+    let finite = v.iter().take_while(|x| !x.is_nan()).count();
+    match finite {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// The smallest and largest of the finite `values`; NaN, NaN for none.
+fn spread(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    values
+        .filter(|x| x.is_finite())
+        .fold((f64::NAN, f64::NAN), |(lo, hi), x| (lo.min(x), hi.max(x)))
 }
 
 impl Baseline {
     /// `run` compared with `floor`.
     pub fn compare(run: &Report, floor: &Report) -> Self {
-        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
         Self {
             e2e_us: floor.e2e_us,
             lost: floor.lost,
             relay_cpu_avg_pct: floor.processes.estimator.as_ref().map(|p| p.cpu_avg_pct),
             p50_ratio: ratio(run.e2e_us.p50, floor.e2e_us.p50),
             p999_ratio: ratio(run.e2e_us.p999, floor.e2e_us.p999),
+            rounds: Vec::new(),
+            p50_ratio_median: None,
+            p999_ratio_median: None,
         }
+    }
+
+    /// `--rounds K`: the pairs `(floor, run)` in the order they ran. The fields of
+    /// [`compare`](Self::compare) are the last pair's; `rounds` has every pair, and the
+    /// medians of their ratios are the figures that a drift of the machine over the runs moves
+    /// least (each floor runs just before its run, so what changes slowly falls on both).
+    /// None for no pairs.
+    pub fn of_rounds(pairs: &[(Report, Report)]) -> Option<Self> {
+        let (last_floor, last_run) = pairs.last()?;
+        let mut b = Self::compare(last_run, last_floor);
+        if pairs.len() > 1 {
+            b.rounds = pairs
+                .iter()
+                .map(|(floor, run)| Round {
+                    floor_p50_us: floor.e2e_us.p50,
+                    floor_p999_us: floor.e2e_us.p999,
+                    p50_us: run.e2e_us.p50,
+                    p999_us: run.e2e_us.p999,
+                    p50_ratio: ratio(run.e2e_us.p50, floor.e2e_us.p50),
+                    p999_ratio: ratio(run.e2e_us.p999, floor.e2e_us.p999),
+                    floor_others_pct: floor.machine.others_pct,
+                    others_pct: run.machine.others_pct,
+                    floor_lost: floor.lost,
+                    lost: run.lost,
+                })
+                .collect();
+            b.p50_ratio_median = Some(median(b.rounds.iter().map(|r| r.p50_ratio)));
+            b.p999_ratio_median = Some(median(b.rounds.iter().map(|r| r.p999_ratio)));
+        }
+        Some(b)
     }
 }
 
@@ -428,6 +519,40 @@ impl Report {
                 b.p999_ratio,
                 b.lost
             );
+            if let (Some(p50), Some(p999)) = (b.p50_ratio_median, b.p999_ratio_median) {
+                let _ = writeln!(
+                    out,
+                    "  {} rounds, each floor just before its run (the figures above are the \
+                     last round's):",
+                    b.rounds.len()
+                );
+                for (i, r) in b.rounds.iter().enumerate() {
+                    let _ = writeln!(
+                        out,
+                        "    round {}: p50 {:.1} / {:.1} us = {:.2}x, p99.9 {:.1} / {:.1} us = \
+                         {:.2}x; other work {:.0} % / {:.0} %; lost {} / {}",
+                        i + 1,
+                        r.p50_us,
+                        r.floor_p50_us,
+                        r.p50_ratio,
+                        r.p999_us,
+                        r.floor_p999_us,
+                        r.p999_ratio,
+                        r.others_pct,
+                        r.floor_others_pct,
+                        r.lost,
+                        r.floor_lost
+                    );
+                }
+                let (lo50, hi50) = spread(b.rounds.iter().map(|r| r.p50_ratio));
+                let (lo999, hi999) = spread(b.rounds.iter().map(|r| r.p999_ratio));
+                let _ = writeln!(
+                    out,
+                    "  median of {} rounds: p50 {p50:.2}x (from {lo50:.2}x to {hi50:.2}x), \
+                     p99.9 {p999:.2}x (from {lo999:.2}x to {hi999:.2}x)",
+                    b.rounds.len()
+                );
+            }
         }
         if let Some(l) = &self.closed_loop {
             out.push_str(&closed_loop_lines(l));
@@ -558,4 +683,26 @@ pub fn machine_identity() -> (String, usize) {
         wec_process::machine::cpu_model(),
         wec_process::machine::hardware_threads(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{median, spread};
+
+    #[test]
+    fn the_median_of_the_rounds_ignores_an_empty_floor() {
+        assert_eq!(median([1.3, 1.1, 1.2].into_iter()), 1.2);
+        assert_eq!(median([1.4, 1.1, 1.2, 1.3].into_iter()), 0.5 * (1.2 + 1.3));
+        // A floor with no samples gives a NaN ratio: the median is the others'.
+        assert_eq!(median([f64::NAN, 1.1, 1.5].into_iter()), 0.5 * (1.1 + 1.5));
+        assert!(median([f64::NAN].into_iter()).is_nan());
+        assert!(median(std::iter::empty()).is_nan());
+    }
+
+    #[test]
+    fn the_spread_of_the_rounds_is_their_smallest_and_largest() {
+        assert_eq!(spread([1.3, f64::NAN, 0.9, 2.0].into_iter()), (0.9, 2.0));
+        let (lo, hi) = spread(std::iter::empty());
+        assert!(lo.is_nan() && hi.is_nan());
+    }
 }
