@@ -240,6 +240,9 @@ struct WaitCore {
     last_len: usize,
     timer_slack_set: bool,
     stats: WaitStats,
+    /// The listeners that woke the last blocking wait, drained once more before the next one
+    /// blocks ([`WaitCore::event_wait`]).
+    rearm: Fired,
 }
 
 /// How a blocking wait reaches the listeners: attach them for this wait only, or use the
@@ -329,6 +332,7 @@ impl Waiter {
                 last_len: 0,
                 timer_slack_set: false,
                 stats: WaitStats::default(),
+                rearm: [0; MAX_WAIT_SUBSCRIBERS / 64],
             },
         })
     }
@@ -462,6 +466,7 @@ impl WaitCore {
         }
         if subs.len() != self.last_len {
             self.last_arrival_ns = [None; MAX_WAIT_SUBSCRIBERS];
+            self.rearm = [0; MAX_WAIT_SUBSCRIBERS / 64];
             self.last_len = subs.len();
         }
         self.stats.calls += 1;
@@ -542,6 +547,24 @@ impl WaitCore {
         deadline_ns: u64,
         blocker: &Blocker<'_, '_>,
     ) -> Result<WaitOutcome> {
+        // Re-arm the listeners that woke the last wait before this one can block. iceoryx2
+        // 0.10's event (`iceoryx2-cal` `event::common`) keeps a per-listener state, idle or
+        // notified, and a notifier sends its datagram only when the state is not "notified". A
+        // notification sent while the listener drains (after the listener set the state to idle,
+        // before it emptied the socket) leaves the state "notified" with its datagram already
+        // read: from then on no notifier sends, and the listener wakes only by timeout. Seen
+        // with two estimator threads ticking one probe: 100 ms polling from the 56th second of a
+        // 60 s soak to its end. Draining again here, long after any such notifier has finished,
+        // returns the state to idle; a notification racing this drain sent its sample first,
+        // so the scan below finds the sample and nothing blocks on a stuck listener.
+        if self.rearm != [0; MAX_WAIT_SUBSCRIBERS / 64] {
+            for (i, sub) in subs.iter().enumerate() {
+                if fired_has(&self.rearm, i) {
+                    sub.drain_events()?;
+                }
+            }
+            self.rearm = [0; MAX_WAIT_SUBSCRIBERS / 64];
+        }
         loop {
             if shutdown.requested() {
                 return Ok(WaitOutcome::Shutdown);
@@ -558,9 +581,22 @@ impl WaitCore {
             // Consume the notifications that woke us, so the listener is armed again. Doing it
             // before the caller drains the samples means a sample sent after this point
             // notifies anew: no wake-up is lost.
+            let mut any = false;
             for (i, sub) in subs.iter().enumerate() {
                 if fired_has(&fired, i) {
                     sub.drain_events()?;
+                    any = true;
+                }
+            }
+            if any {
+                self.rearm = fired;
+            } else {
+                // Woken by the timeout: drain every listener, in case one was left notified
+                // before this waiter re-armed it (above), so that it cannot stay silent; and
+                // re-arm them all at the next wait, for a notification racing this drain.
+                for (i, sub) in subs.iter().enumerate() {
+                    sub.drain_events()?;
+                    self.rearm[i / 64] |= 1u64 << (i % 64);
                 }
             }
         }
@@ -740,6 +776,83 @@ mod tests {
         // silent for too long: ignored
         let far = 1_000_000 + (MAX_PROJECTED_PERIODS + 1) * 100_000;
         assert_eq!(w.core.next_due_ns(1, far), None);
+    }
+
+    /// iceoryx2 0.10's listener can be left "notified" with its datagram already read (a
+    /// notification that races the listener's drain after a wake-up, `WaitCore::event_wait`):
+    /// its notifiers then send nothing. The test puts a listener in that state by hand after a
+    /// wake-up (a notification whose datagram it reads off the socket itself) and checks that
+    /// the next wait still wakes by the next notification instead of sleeping until its 60 s
+    /// timeout.
+    #[test]
+    fn a_listener_left_notified_without_its_datagram_still_wakes() {
+        use crate::{TopicPublisher, TopicSubscriber, open_node, remove_prefix_files};
+        use iceoryx2::prelude::FileDescriptorBased;
+        use wec_messages::{SensorSample, sensors_service};
+        let prefix = format!("wu{}rearm_", std::process::id());
+        let node = open_node(&prefix, "rearm_test").unwrap();
+        let subs = [TopicSubscriber::<SensorSample>::open(&node, &sensors_service(0)).unwrap()];
+        let (to_sender, commands) = std::sync::mpsc::channel::<Duration>();
+        let (acks, sent) = std::sync::mpsc::channel::<()>();
+        let p = prefix.clone();
+        let sender = std::thread::spawn(move || {
+            let node = open_node(&p, "rearm_test_pub").unwrap();
+            let publisher =
+                TopicPublisher::<SensorSample>::open(&node, &sensors_service(0)).unwrap();
+            acks.send(()).unwrap();
+            // Each command: wait that long, send one sample (which notifies), acknowledge.
+            while let Ok(delay) = commands.recv() {
+                std::thread::sleep(delay);
+                publisher.send(&SensorSample::default()).unwrap();
+                acks.send(()).unwrap();
+            }
+        });
+        sent.recv().unwrap();
+        let shutdown = Shutdown::new();
+        let mut waiter =
+            Waiter::new(WaitConfig::event().with_timeout(Duration::from_secs(60))).unwrap();
+        let mut attached = waiter.attach(&subs).unwrap();
+
+        // An ordinary wake-up, by the listener (the sample comes while the waiter sleeps).
+        to_sender.send(Duration::from_millis(200)).unwrap();
+        assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Ready);
+        assert_eq!(attached.stats().event_wakeups, 1, "{:?}", attached.stats());
+        sent.recv().unwrap();
+        assert!(subs[0].try_recv().unwrap().is_some());
+
+        // The stuck state: notified, the datagram gone, the sample taken.
+        to_sender.send(Duration::ZERO).unwrap();
+        sent.recv().unwrap();
+        assert!(subs[0].try_recv().unwrap().is_some());
+        let fd = unsafe {
+            subs[0]
+                .listener()
+                .unwrap()
+                .file_descriptor()
+                .native_handle()
+        };
+        let mut buf = [0u8; 64];
+        let read =
+            unsafe { libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), libc::MSG_DONTWAIT) };
+        assert!(read > 0, "the notification's datagram was in the socket");
+
+        // The next sample comes while the waiter sleeps.
+        to_sender.send(Duration::from_millis(200)).unwrap();
+        let t0 = std::time::Instant::now();
+        assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Ready);
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "woken by the notification, not the 60 s timeout ({:?})",
+            attached.stats()
+        );
+        assert!(subs[0].try_recv().unwrap().is_some());
+        sent.recv().unwrap();
+        drop(to_sender);
+        sender.join().unwrap();
+        drop(attached);
+        drop(subs);
+        drop(node);
+        let _ = remove_prefix_files(&prefix);
     }
 
     #[test]
