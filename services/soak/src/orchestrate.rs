@@ -344,8 +344,11 @@ pub fn run(args: &SoakArgs, shutdown: &Shutdown) -> anyhow::Result<Report> {
         print!("{}", floor.table());
         println!("\nwec-soak: now the estimator");
         let mut report = run_once(&real, false, shutdown)?;
-        report.baseline = Some(Baseline::compare(&report, &floor));
-        write_report(&real.out, &report)?;
+        if rounds > 1 {
+            // The round's own report; with one round it is the final one, written below.
+            report.baseline = Some(Baseline::compare(&report, &floor));
+            write_report(&real.out, &report)?;
+        }
         if round < rounds {
             print!("{}", report.table());
         }

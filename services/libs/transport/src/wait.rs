@@ -258,6 +258,9 @@ enum Blocker<'g, 'w> {
 /// Bit set of subscriber positions (up to [`MAX_WAIT_SUBSCRIBERS`]).
 type Fired = [u64; MAX_WAIT_SUBSCRIBERS / 64];
 
+/// No listener fired.
+const NONE_FIRED: Fired = [0; MAX_WAIT_SUBSCRIBERS / 64];
+
 #[inline]
 fn fired_has(fired: &Fired, i: usize) -> bool {
     fired[i / 64] & (1u64 << (i % 64)) != 0
@@ -332,7 +335,7 @@ impl Waiter {
                 last_len: 0,
                 timer_slack_set: false,
                 stats: WaitStats::default(),
-                rearm: [0; MAX_WAIT_SUBSCRIBERS / 64],
+                rearm: NONE_FIRED,
             },
         })
     }
@@ -466,7 +469,7 @@ impl WaitCore {
         }
         if subs.len() != self.last_len {
             self.last_arrival_ns = [None; MAX_WAIT_SUBSCRIBERS];
-            self.rearm = [0; MAX_WAIT_SUBSCRIBERS / 64];
+            self.rearm = NONE_FIRED;
             self.last_len = subs.len();
         }
         self.stats.calls += 1;
@@ -557,13 +560,13 @@ impl WaitCore {
         // 60 s soak to its end. Draining again here, long after any such notifier has finished,
         // returns the state to idle; a notification racing this drain sent its sample first,
         // so the scan below finds the sample and nothing blocks on a stuck listener.
-        if self.rearm != [0; MAX_WAIT_SUBSCRIBERS / 64] {
+        if self.rearm != NONE_FIRED {
             for (i, sub) in subs.iter().enumerate() {
                 if fired_has(&self.rearm, i) {
                     sub.drain_events()?;
                 }
             }
-            self.rearm = [0; MAX_WAIT_SUBSCRIBERS / 64];
+            self.rearm = NONE_FIRED;
         }
         loop {
             if shutdown.requested() {
@@ -705,7 +708,7 @@ fn wait_fired(
     timeout: Duration,
     mut mark: impl FnMut(&WaitSetAttachmentId<ipc::Service>, &mut Fired),
 ) -> Result<Fired> {
-    let mut fired: Fired = [0; MAX_WAIT_SUBSCRIBERS / 64];
+    let mut fired = NONE_FIRED;
     let result = waitset.wait_and_process_once_with_timeout(
         |id| {
             mark(&id, &mut fired);
