@@ -448,19 +448,23 @@ fn a_wait_wakes_on_the_event_and_a_signal_interrupts_it() {
     // A publisher in another thread (its own node: iceoryx2 ports stay on their thread) sends
     // one estimate after a while; the wait (up to 30 s) returns when it arrives.
     let p = prefix.0.clone();
+    let (taken, keep) = std::sync::mpsc::channel::<()>();
     let publisher = std::thread::spawn(move || {
         let node = open_node(&p, "test_late_publisher").unwrap();
         let publisher =
             TopicPublisher::<Estimate>::open(&node, &estimate_service(5, FilterKind::Kf)).unwrap();
         std::thread::sleep(Duration::from_millis(200));
         publisher.send(&estimate(42)).unwrap();
-        // keep the publisher alive until the sample was taken
-        std::thread::sleep(Duration::from_millis(500));
+        // Keep the publisher until the sample was taken: a subscriber connects at its first
+        // receive after the publisher appeared, and a dropped publisher's samples are gone.
+        // (Disconnected at once if the test failed first.)
+        let _ = keep.recv_timeout(Duration::from_secs(60));
     });
     let mut e = Estimate::default();
     let rc = unsafe { wec_client_take_next(sub, 30_000, &mut e) };
     assert_eq!(rc, WEC_CLIENT_OK, "{}", last_error());
     assert_eq!(e.seq, 42);
+    let _ = taken.send(());
     publisher.join().unwrap();
 
     // SIGUSR2 to this thread during a wait: WEC_CLIENT_INTERRUPTED, not a hang or a crash.
@@ -473,11 +477,19 @@ fn a_wait_wakes_on_the_event_and_a_signal_interrupts_it() {
         assert_eq!(libc::sigaction(libc::SIGUSR2, &sa, ptr::null_mut()), 0);
     }
     let me = unsafe { libc::pthread_self() } as usize;
+    // Signalled again every 200 ms until the wait returns: a signal that comes before this
+    // thread has entered the wait (it may be off the CPU that long on a loaded machine) is
+    // handled and gone, and the wait would run to its timeout.
+    let (returned, until_returned) = std::sync::mpsc::channel::<()>();
     let signaller = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_millis(300));
-        unsafe { libc::pthread_kill(me as libc::pthread_t, libc::SIGUSR2) };
+        while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+            until_returned.recv_timeout(Duration::from_millis(200))
+        {
+            unsafe { libc::pthread_kill(me as libc::pthread_t, libc::SIGUSR2) };
+        }
     });
     let rc = unsafe { wec_client_wait(sub, 30_000) };
+    let _ = returned.send(());
     signaller.join().unwrap();
     expect(rc, WEC_CLIENT_INTERRUPTED, "a signal interrupted the wait");
 
@@ -495,6 +507,7 @@ fn a_topic_without_notifier_is_followed_on_the_estimates_tick() {
     let client = open(&prefix);
     let sub = subscribe(client, 7, "ekf", 0);
     let p = prefix.0.clone();
+    let (taken, keep) = std::sync::mpsc::channel::<()>();
     let sender = std::thread::spawn(move || {
         let node = open_node(&p, "test-daemon-without-topic-events").unwrap();
         let publisher = TopicPublisher::<Estimate>::open_without_notifier(
@@ -514,8 +527,8 @@ fn a_topic_without_notifier_is_followed_on_the_estimates_tick() {
             })
             .unwrap();
         tick.notify().unwrap();
-        // Keep the publisher until the client has taken the sample.
-        std::thread::sleep(Duration::from_millis(2000));
+        // Keep the publisher until the client has taken the sample (see the test above).
+        let _ = keep.recv_timeout(Duration::from_secs(60));
     });
     let start = Instant::now();
     let mut e = Estimate::default();
@@ -528,6 +541,7 @@ fn a_topic_without_notifier_is_followed_on_the_estimates_tick() {
         "{:?}",
         start.elapsed()
     );
+    let _ = taken.send(());
     sender.join().unwrap();
     unsafe { wec_client_unsubscribe(sub) };
     unsafe { wec_client_close(client) };

@@ -874,14 +874,17 @@ mod tests {
         let mut attached = waiter.attach(&subs).unwrap();
         for id in [N - 1, 3] {
             let p = prefix.clone();
+            let (taken, keep) = std::sync::mpsc::channel::<()>();
             let sender = std::thread::spawn(move || {
                 let node = open_node(&p, "attach_test_pub").unwrap();
                 let publisher =
                     TopicPublisher::<SensorSample>::open(&node, &sensors_service(id)).unwrap();
                 std::thread::sleep(Duration::from_millis(50));
                 publisher.send(&SensorSample::default()).unwrap();
-                // keep the publisher alive until the sample was taken
-                std::thread::sleep(Duration::from_millis(300));
+                // Keep the publisher until the sample was taken: a subscriber connects at its
+                // first receive after the publisher appeared, and a dropped publisher's samples
+                // are gone. (Disconnected if the test failed first.)
+                let _ = keep.recv_timeout(Duration::from_secs(30));
             });
             let t0 = std::time::Instant::now();
             assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Ready);
@@ -895,6 +898,7 @@ mod tests {
                 .filter_map(|(i, s)| s.try_recv().unwrap().map(|_| i))
                 .collect();
             assert_eq!(got, vec![id as usize]);
+            let _ = taken.send(());
             sender.join().unwrap();
         }
         assert!(
@@ -927,6 +931,7 @@ mod tests {
                     .unwrap();
             let mut attached = waiter.attach(&group).unwrap();
             let p = prefix.clone();
+            let (taken, keep) = std::sync::mpsc::channel::<()>();
             let sender = std::thread::spawn(move || {
                 let node = open_node(&p, "tick_test_pub").unwrap();
                 let pubs: Vec<_> = (0..N)
@@ -940,8 +945,8 @@ mod tests {
                     p.send(&SensorSample::default()).unwrap();
                 }
                 tick.notify().unwrap();
-                // keep the publishers until the samples were taken
-                std::thread::sleep(Duration::from_millis(1_000));
+                // keep the publishers until the samples were taken (see the test above)
+                let _ = keep.recv_timeout(Duration::from_secs(30));
             });
             let t0 = std::time::Instant::now();
             let mut got = 0;
@@ -954,6 +959,7 @@ mod tests {
                 }
             }
             assert_eq!(got, N as usize, "every topic's sample, after the tick");
+            let _ = taken.send(());
             let stats = attached.stats();
             assert!(stats.event_wakeups + stats.ready_on_entry >= 1, "{stats:?}");
             sender.join().unwrap();

@@ -5,8 +5,8 @@
 //! No test asserts a latency, and every wait is bounded by a generous timeout.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, mpsc};
 use std::thread;
 use std::time::{Duration, Instant};
 
@@ -180,15 +180,23 @@ fn wrong_payload_type_is_refused() {
 }
 
 /// Publishes `count` samples on `sensors_service(wec_id)` from its own thread (own node: iceoryx2
-/// ports are single-threaded), one every `period`, starting once `start` is raised.
+/// ports are single-threaded), one every `period`, starting once `start` is raised, and keeps
+/// the publisher until [`TestPublisher::finish`].
+///
+/// Keeping it matters: an iceoryx2 subscriber connects to a publisher lazily, at its first
+/// receive after the publisher appeared, and a publisher that is dropped before then takes its
+/// samples with it. On a loaded 2-core machine the receiving thread can be off the CPU for the
+/// whole 25-60 ms a send loop takes (seen in CI: "only 0 of 5 samples arrived"); the bridge's
+/// `--linger` is the same precaution for processes.
 fn spawn_publisher(
     prefix: String,
     wec_id: u32,
     count: u64,
     period: Duration,
     start: Arc<AtomicBool>,
-) -> thread::JoinHandle<()> {
-    thread::spawn(move || {
+) -> TestPublisher {
+    let (done, finished) = mpsc::channel::<()>();
+    let handle = thread::spawn(move || {
         let node = open_node(&prefix, "test_publisher").unwrap();
         let publisher =
             TopicPublisher::<SensorSample>::open(&node, &sensors_service(wec_id)).unwrap();
@@ -207,7 +215,26 @@ fn spawn_publisher(
                 })
                 .unwrap();
         }
-    })
+        // Until the receiver has everything, or gave up (its `TestPublisher` dropped, which
+        // disconnects the channel), or PATIENCE: whichever comes first.
+        let _ = finished.recv_timeout(PATIENCE);
+        drop(publisher);
+    });
+    TestPublisher { handle, done }
+}
+
+/// The thread of [`spawn_publisher`] and the means to let its publisher go.
+struct TestPublisher {
+    handle: thread::JoinHandle<()>,
+    done: mpsc::Sender<()>,
+}
+
+impl TestPublisher {
+    /// Lets the publisher go (the receiver has all it waited for) and joins its thread.
+    fn finish(self) {
+        let _ = self.done.send(());
+        self.handle.join().unwrap();
+    }
 }
 
 fn receive_all_with(config: WaitConfig, name: &str) -> WaitStats {
@@ -249,7 +276,7 @@ fn receive_all_with(config: WaitConfig, name: &str) -> WaitStats {
             }
         }
     }
-    publisher.join().unwrap();
+    publisher.finish();
     assert_eq!(
         seqs,
         (0..COUNT).collect::<Vec<_>>(),
@@ -328,7 +355,7 @@ fn event_wait_wakes_on_any_of_several_subscribers() {
             got += 1;
         }
     }
-    publisher.join().unwrap();
+    publisher.finish();
     assert!(waiter.stats().event_wakeups > 0);
 }
 
