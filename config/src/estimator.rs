@@ -145,10 +145,12 @@ pub struct Daemon {
     /// What wakes the daemon: the sensors' tick (default) or each WEC's own topic.
     #[serde(default)]
     pub wake: Wake,
-    /// Threads the WECs are spread over (each its own wait, pinned where permitted); 1 to
-    /// [`MAX_DAEMON_THREADS`].
+    /// Threads the WECs are spread over (each its own wait); 1 to [`MAX_DAEMON_THREADS`].
     #[serde(default = "one_thread")]
     pub threads: u32,
+    /// Whether several threads are pinned, thread k to CPU k (`--cpu` always pins).
+    #[serde(default)]
+    pub pin_threads: PinThreads,
     /// Whether each estimate and status topic has its own event service the daemon notifies
     /// (`auto`, the default: yes up to [`TOPIC_EVENTS_AUTO_MAX_WECS`] WECs, no above).
     #[serde(default)]
@@ -199,6 +201,45 @@ impl TopicEvents {
 
 /// Most threads of one daemon.
 pub const MAX_DAEMON_THREADS: u32 = 64;
+
+/// Whether the daemon's threads are pinned (`daemon.pin_threads`), thread k to CPU k.
+///
+/// A pinned thread waits for its CPU while another is idle; it pays when the daemon's threads
+/// leave CPUs to the publisher and the clients, and costs when they do not. On a 2-core VM with
+/// the publisher and a client beside a two-thread daemon, unpinned threads cut the sensor ->
+/// estimator p99.9 at 1,000 WECs about in half (README, "Pinned or not").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PinThreads {
+    /// Pinned if the threads are fewer than the CPUs this process may use, so that at least
+    /// one CPU is left for everything else; unpinned otherwise.
+    #[default]
+    Auto,
+    /// Always pinned (where permitted: a warning and the heartbeat's degraded flag if not).
+    On,
+    /// Never pinned: the scheduler places the threads.
+    Off,
+}
+
+impl PinThreads {
+    /// The name used in files and on command lines.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PinThreads::Auto => "auto",
+            PinThreads::On => "on",
+            PinThreads::Off => "off",
+        }
+    }
+
+    /// True if a daemon of `threads` threads (more than one) on `cpus` usable CPUs pins them.
+    pub fn pins(self, threads: usize, cpus: usize) -> bool {
+        match self {
+            PinThreads::Auto => threads < cpus,
+            PinThreads::On => true,
+            PinThreads::Off => false,
+        }
+    }
+}
 
 fn one_thread() -> u32 {
     1
@@ -1116,13 +1157,36 @@ mod tests {
     fn wake_and_threads_rules_and_defaults() {
         let d = EstimatorConfig::default().daemon;
         assert_eq!((d.wake, d.threads), (Wake::Tick, 1));
+        assert_eq!(d.pin_threads, PinThreads::Auto);
         // Absent keys: the defaults (files written before they existed still load).
         let old = with(|t| {
             t.replace("wake = \"tick\"", "")
                 .replace("threads = 1 ", "")
+                .replace("pin_threads = \"auto\"", "")
                 .replace("topic_events = \"auto\"", "")
         })
         .unwrap();
+        assert_eq!(old.daemon.pin_threads, PinThreads::Auto);
+        let off = with(|t| t.replace("pin_threads = \"auto\"", "pin_threads = \"off\"")).unwrap();
+        assert_eq!(off.daemon.pin_threads, PinThreads::Off);
+        // a boolean is refused, with the file and the key's line
+        let e = with(|t| t.replace("pin_threads = \"auto\"", "pin_threads = true")).unwrap_err();
+        let line = 1 + BUILTIN_ESTIMATOR_TOML
+            .lines()
+            .position(|l| l.starts_with("pin_threads"))
+            .unwrap();
+        let text = e.to_string();
+        assert!(
+            text.contains("e.toml") && text.contains(&format!("line {line},")),
+            "{text}"
+        );
+        let e =
+            with(|t| t.replace("pin_threads = \"auto\"", "pin_threads = \"always\"")).unwrap_err();
+        assert!(e.to_string().contains("always"), "{e}");
+        // auto: pinned only while a CPU is left over
+        assert!(PinThreads::Auto.pins(2, 4) && PinThreads::Auto.pins(3, 4));
+        assert!(!PinThreads::Auto.pins(2, 2) && !PinThreads::Auto.pins(4, 2));
+        assert!(PinThreads::On.pins(2, 2) && !PinThreads::Off.pins(2, 8));
         assert_eq!(old.daemon.topic_events, TopicEvents::Auto);
         assert_eq!((old.daemon.wake, old.daemon.threads), (Wake::Tick, 1));
         assert_eq!(d.topic_events, TopicEvents::Auto);

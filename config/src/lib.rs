@@ -18,7 +18,7 @@ pub mod wec;
 pub use error::{ConfigError, Origin};
 pub use estimator::{
     EstimatorConfig, FilterKind, FilterTuning, ForecastConfig, ForecastMethod, MAX_DAEMON_THREADS,
-    TOPIC_EVENTS_AUTO_MAX_WECS, TopicEvents, WaitMode, Wake,
+    PinThreads, TOPIC_EVENTS_AUTO_MAX_WECS, TopicEvents, WaitMode, Wake,
 };
 pub use scenario::{Load, Scenario};
 pub use wec::WecConfig;

@@ -62,6 +62,13 @@ fn forty_wecs_on_two_threads_reach_a_tick_reader_and_a_one_wec_client_without_lo
     start_estimator(&mut d, &["--wec-ids", "..40", "--threads", "2"]);
     let log = d.log("estimator");
     assert!(log.contains("threads=2"), "{log}");
+    // `daemon.pin_threads = "auto"`: two threads are pinned only if a CPU is left over
+    let said = if wec_process::available_cpus() > 2 {
+        "pinning the thread"
+    } else {
+        "thread unpinned"
+    };
+    assert_eq!(log.matches(said).count(), 2, "{log}");
     let node = open_node(&d.prefix, "test-farm-reader").unwrap();
     // the farm's reader: every WEC, woken by the estimates' tick
     let names: Vec<String> = (0..WECS as u32)

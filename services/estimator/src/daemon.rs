@@ -267,7 +267,7 @@ fn shares(wecs: &[u32], threads: usize) -> Vec<&[u32]> {
 }
 
 /// One thread's share of the WECs: real-time setup (thread k pinned to `cpu + k`, or to CPU k
-/// with several threads), its own node and topics, the event loop until shutdown, then a last
+/// with several threads as `daemon.pin_threads` says), its own node and topics, the event loop until shutdown, then a last
 /// heartbeat per channel.
 fn serve_share(
     settings: &DaemonSettings,
@@ -280,9 +280,25 @@ fn serve_share(
     let d = &settings.estimator.daemon;
     let cpu = match (settings.cpu, d.threads) {
         (Some(cpu), _) => Some(cpu + k),
-        (None, n) if n > 1 => Some(k % wec_process::available_cpus()),
+        (None, n)
+            if n > 1
+                && d.pin_threads
+                    .pins(n as usize, wec_process::available_cpus()) =>
+        {
+            Some(k % wec_process::available_cpus())
+        }
         (None, _) => None,
     };
+    match cpu {
+        Some(cpu) => tracing::info!(thread = k, cpu, "pinning the thread"),
+        None if d.threads > 1 => tracing::info!(
+            thread = k,
+            pin_threads = d.pin_threads.as_str(),
+            cpus = wec_process::available_cpus(),
+            "thread unpinned"
+        ),
+        None => {}
+    }
     let rt_degraded = realtime_setup(cpu, settings.fifo_priority);
     let status_flags = if rt_degraded { STATUS_RT_DEGRADED } else { 0 };
     let guard = opening.lock().unwrap_or_else(|e| e.into_inner());

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Parser;
 use wec_config::{
-    ConfigError, EstimatorConfig, FilterKind, TopicEvents, WaitMode, Wake, WecConfig,
+    ConfigError, EstimatorConfig, FilterKind, PinThreads, TopicEvents, WaitMode, Wake, WecConfig,
 };
 use wec_estimator::daemon::{DaemonSettings, run};
 use wec_process::cli::{self, Failure};
@@ -45,6 +45,17 @@ enum TopicEventsArg {
     /// Every estimate and status topic notifies its own event service.
     On,
     /// Only `wec/tick/estimates` is notified: three open files less per topic.
+    Off,
+}
+
+/// Whether several threads are pinned (`daemon.pin_threads`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PinThreadsArg {
+    /// Pinned while the threads are fewer than the usable CPUs.
+    Auto,
+    /// Always pinned, thread k to CPU k.
+    On,
+    /// Never pinned.
     Off,
 }
 
@@ -91,9 +102,13 @@ struct Args {
     #[arg(long)]
     no_forecast: bool,
     /// Threads to spread the WECs over, overriding `daemon.threads`; thread k is pinned to CPU
-    /// `--cpu + k` (or k) where permitted.
+    /// `--cpu + k`, or to CPU k as `--pin-threads` says, where permitted.
     #[arg(long, value_name = "N")]
     threads: Option<u32>,
+    /// Whether several threads are pinned, overriding `daemon.pin_threads`: `auto` pins them
+    /// while they are fewer than the usable CPUs (a CPU left for the publisher and clients).
+    #[arg(long, value_enum)]
+    pin_threads: Option<PinThreadsArg>,
     /// Pin the event loop (with `--threads`, the first thread) to this CPU (a warning if not
     /// permitted).
     #[arg(long, value_name = "CPU")]
@@ -175,6 +190,13 @@ fn settings(args: &Args) -> Result<DaemonSettings, ConfigError> {
     }
     if let Some(n) = args.threads {
         estimator.daemon.threads = n;
+    }
+    if let Some(p) = args.pin_threads {
+        estimator.daemon.pin_threads = match p {
+            PinThreadsArg::Auto => PinThreads::Auto,
+            PinThreadsArg::On => PinThreads::On,
+            PinThreadsArg::Off => PinThreads::Off,
+        };
     }
     estimator.validate(&cli)?;
     Ok(DaemonSettings {
