@@ -267,8 +267,8 @@ fn shares(wecs: &[u32], threads: usize) -> Vec<&[u32]> {
 }
 
 /// One thread's share of the WECs: real-time setup (thread k pinned to `cpu + k`, or to CPU k
-/// with several threads as `daemon.pin_threads` says), its own node and topics, the event loop until shutdown, then a last
-/// heartbeat per channel.
+/// with several threads as `daemon.pin_threads` says), its own node and topics, the event loop
+/// until shutdown, then a last heartbeat per channel.
 fn serve_share(
     settings: &DaemonSettings,
     k: usize,
@@ -278,23 +278,19 @@ fn serve_share(
     opened: std::sync::mpsc::Sender<()>,
 ) -> anyhow::Result<RunSummary> {
     let d = &settings.estimator.daemon;
-    let cpu = match (settings.cpu, d.threads) {
-        (Some(cpu), _) => Some(cpu + k),
-        (None, n)
-            if n > 1
-                && d.pin_threads
-                    .pins(n as usize, wec_process::available_cpus()) =>
-        {
-            Some(k % wec_process::available_cpus())
-        }
-        (None, _) => None,
+    let cpus = wec_process::available_cpus();
+    let threads = d.threads as usize;
+    let cpu = match settings.cpu {
+        Some(cpu) => Some(cpu + k),
+        None if threads > 1 && d.pin_threads.pins(threads, cpus) => Some(k % cpus),
+        None => None,
     };
     match cpu {
         Some(cpu) => tracing::info!(thread = k, cpu, "pinning the thread"),
-        None if d.threads > 1 => tracing::info!(
+        None if threads > 1 => tracing::info!(
             thread = k,
             pin_threads = d.pin_threads.as_str(),
-            cpus = wec_process::available_cpus(),
+            cpus,
             "thread unpinned"
         ),
         None => {}
