@@ -257,7 +257,8 @@ fn receive_all_with(config: WaitConfig, name: &str) -> WaitStats {
 
     let mut seqs = Vec::new();
     let t0 = Instant::now();
-    // The publisher's connection is set up on its first send; start it now.
+    // The subscriber exists, so the publisher connects to it at its creation; the subscriber
+    // connects at its first receive below, while the publisher is kept (`spawn_publisher`).
     start.store(true, Ordering::SeqCst);
     while (seqs.len() as u64) < COUNT {
         assert!(
