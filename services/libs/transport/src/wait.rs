@@ -240,8 +240,8 @@ struct WaitCore {
     last_len: usize,
     timer_slack_set: bool,
     stats: WaitStats,
-    /// The listeners that woke the last blocking wait, drained once more before the next one
-    /// blocks ([`WaitCore::event_wait`]).
+    /// The listeners to drain until a drain counts no event before the next blocking wait:
+    /// those that woke an earlier one, or all after a timeout ([`WaitCore::event_wait`]).
     rearm: Fired,
 }
 
@@ -550,27 +550,31 @@ impl WaitCore {
         deadline_ns: u64,
         blocker: &Blocker<'_, '_>,
     ) -> Result<WaitOutcome> {
-        // Re-arm the listeners that woke the last wait before this one can block. iceoryx2
-        // 0.10's event (`iceoryx2-cal` `event::common`) keeps a per-listener state, idle or
-        // notified, and a notifier sends its datagram only when the state is not "notified". A
-        // notification sent while the listener drains (after the listener set the state to idle,
-        // before it emptied the socket) leaves the state "notified" with its datagram already
-        // read: from then on no notifier sends, and the listener wakes only by timeout. Seen
-        // with two estimator threads ticking one probe: 100 ms polling from the 56th second of a
-        // 60 s soak to its end. Draining again here, long after any such notifier has finished,
-        // returns the state to idle; a notification racing this drain sent its sample first,
-        // so the scan below finds the sample and nothing blocks on a stuck listener.
-        if self.rearm != NONE_FIRED {
-            for (i, sub) in subs.iter().enumerate() {
-                if fired_has(&self.rearm, i) {
-                    sub.drain_events()?;
-                }
-            }
-            self.rearm = NONE_FIRED;
-        }
         loop {
             if shutdown.requested() {
                 return Ok(WaitOutcome::Shutdown);
+            }
+            // Re-arm the listeners that woke an earlier wait before this one can block.
+            // iceoryx2 0.10's event (`iceoryx2-cal` `event::common`) keeps a per-listener state,
+            // idle or notified, and a notifier sends its datagram only when the state is not
+            // "notified". A notification sent while the listener drains (after the listener set
+            // the state to idle, before it emptied the socket) leaves the state "notified" with
+            // its datagram already read: from then on no notifier sends, and the listener wakes
+            // only by timeout. Seen with two estimator threads ticking one probe: 100 ms polling
+            // from the 56th second of a 60 s soak to its end. Draining again here, long after
+            // any such notifier has finished, returns the state to idle. The drain that re-arms
+            // can race a notifier in the same way, but such a notifier activated its event id
+            // before it touched the state, so that drain counts at least one event: a listener
+            // counts as re-armed only when a drain counts none ([`drain_until_quiet`]).
+            // Re-arming once and trusting it left a listener stuck in a 60 s soak of 1,000 WECs
+            // on two threads: one second with an e2e p99 of 92 ms. The scan after the re-arm
+            // finds the sample of a notification that raced it.
+            if self.rearm != NONE_FIRED {
+                for (i, sub) in subs.iter().enumerate() {
+                    if fired_has(&self.rearm, i) && drain_until_quiet(sub)? {
+                        self.rearm[i / 64] &= !(1u64 << (i % 64));
+                    }
+                }
             }
             let now = monotonic_ns();
             if self.scan(subs, now)? {
@@ -581,27 +585,31 @@ impl WaitCore {
                 return Ok(WaitOutcome::Timeout);
             }
             let fired = block_once(blocker, subs, Duration::from_nanos(deadline_ns - now))?;
+            if fired == NONE_FIRED {
+                // Woken by the timeout: drain every listener before the deadline check (at the
+                // top of the loop), in case one was left notified without its datagram.
+                for i in 0..subs.len() {
+                    self.rearm[i / 64] |= 1u64 << (i % 64);
+                }
+                continue;
+            }
             // Consume the notifications that woke us, so the listener is armed again. Doing it
             // before the caller drains the samples means a sample sent after this point
-            // notifies anew: no wake-up is lost.
-            let mut any = false;
+            // notifies anew: no wake-up is lost. The second drain that makes sure of it waits
+            // for the next wait (above), off the path from the wake-up to the caller.
             for (i, sub) in subs.iter().enumerate() {
                 if fired_has(&fired, i) {
                     sub.drain_events()?;
-                    any = true;
                 }
             }
-            if any {
-                self.rearm = fired;
-            } else {
-                // Woken by the timeout: drain every listener, in case one was left notified
-                // before this waiter re-armed it (above), so that it cannot stay silent; and
-                // re-arm them all at the next wait, for a notification racing this drain.
-                for (i, sub) in subs.iter().enumerate() {
-                    sub.drain_events()?;
-                    self.rearm[i / 64] |= 1u64 << (i % 64);
-                }
+            for (word, bits) in self.rearm.iter_mut().zip(fired) {
+                *word |= bits;
             }
+            if self.scan(subs, monotonic_ns())? {
+                self.stats.event_wakeups += 1;
+                return Ok(WaitOutcome::Ready);
+            }
+            // A notification whose sample was taken before: re-arm, then block again.
         }
     }
 
@@ -666,6 +674,22 @@ impl WaitCore {
             })
             .min()
     }
+}
+
+/// Drains at most this many times in a row before a listener is left for the next wait.
+const MAX_QUIET_DRAINS: u32 = 4;
+
+/// Drains `sub`'s listener until a drain counts no event (true), at most [`MAX_QUIET_DRAINS`]
+/// times (false: notifications kept coming; the caller tries again at its next wait). A drain
+/// that counts none cannot have raced a notifier, so the listener is armed: idle, or notified
+/// with its datagram in the socket.
+fn drain_until_quiet<W: Waitable>(sub: &W) -> Result<bool> {
+    for _ in 0..MAX_QUIET_DRAINS {
+        if sub.drain_events()? == 0 {
+            return Ok(true);
+        }
+    }
+    Ok(false)
 }
 
 /// One WaitSet wait on all listeners; returns the set of subscriber positions whose listener
@@ -781,6 +805,56 @@ mod tests {
         assert_eq!(w.core.next_due_ns(1, far), None);
     }
 
+    /// A thread with a publisher of WEC 0's sensors under `prefix`: each Duration sent to it is
+    /// a delay, after which it sends one sample (which notifies) and acknowledges on the
+    /// receiver. Returns once the publisher is open; drop the sender to end the thread.
+    fn spawn_sender(
+        prefix: &str,
+    ) -> (
+        std::sync::mpsc::Sender<Duration>,
+        std::sync::mpsc::Receiver<()>,
+        std::thread::JoinHandle<()>,
+    ) {
+        use crate::{TopicPublisher, open_node};
+        use wec_messages::{SensorSample, sensors_service};
+        let (to_sender, commands) = std::sync::mpsc::channel::<Duration>();
+        let (acks, sent) = std::sync::mpsc::channel::<()>();
+        let p = prefix.to_owned();
+        let sender = std::thread::spawn(move || {
+            let node = open_node(&p, "wait_test_pub").unwrap();
+            let publisher =
+                TopicPublisher::<SensorSample>::open(&node, &sensors_service(0)).unwrap();
+            acks.send(()).unwrap();
+            while let Ok(delay) = commands.recv() {
+                std::thread::sleep(delay);
+                publisher.send(&SensorSample::default()).unwrap();
+                acks.send(()).unwrap();
+            }
+        });
+        sent.recv().unwrap();
+        (to_sender, sent, sender)
+    }
+
+    /// Has the sender send one sample in 200 ms and waits for it: returns once the wait was
+    /// woken (by the notification, not the 60 s timeout) and the sample taken.
+    fn wake_by_notification<W: Waitable>(
+        attached: &mut AttachedWaiter<'_, W>,
+        sub: &crate::TopicSubscriber<wec_messages::SensorSample>,
+        to_sender: &std::sync::mpsc::Sender<Duration>,
+        sent: &std::sync::mpsc::Receiver<()>,
+    ) {
+        to_sender.send(Duration::from_millis(200)).unwrap();
+        let t0 = std::time::Instant::now();
+        assert_eq!(attached.wait(&Shutdown::new()).unwrap(), WaitOutcome::Ready);
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "woken by the notification, not the 60 s timeout ({:?})",
+            attached.stats()
+        );
+        sent.recv().unwrap();
+        assert!(sub.try_recv().unwrap().is_some());
+    }
+
     /// iceoryx2 0.10's listener can be left "notified" with its datagram already read (a
     /// notification that races the listener's drain after a wake-up, `WaitCore::event_wait`):
     /// its notifiers then send nothing. The test puts a listener in that state by hand after a
@@ -789,71 +863,117 @@ mod tests {
     /// timeout.
     #[test]
     fn a_listener_left_notified_without_its_datagram_still_wakes() {
-        use crate::{TopicPublisher, TopicSubscriber, open_node, remove_prefix_files};
-        use iceoryx2::prelude::FileDescriptorBased;
+        use crate::{TopicSubscriber, open_node, remove_prefix_files};
         use wec_messages::{SensorSample, sensors_service};
         let prefix = format!("wu{}rearm_", std::process::id());
         let node = open_node(&prefix, "rearm_test").unwrap();
         let subs = [TopicSubscriber::<SensorSample>::open(&node, &sensors_service(0)).unwrap()];
-        let (to_sender, commands) = std::sync::mpsc::channel::<Duration>();
-        let (acks, sent) = std::sync::mpsc::channel::<()>();
-        let p = prefix.clone();
-        let sender = std::thread::spawn(move || {
-            let node = open_node(&p, "rearm_test_pub").unwrap();
-            let publisher =
-                TopicPublisher::<SensorSample>::open(&node, &sensors_service(0)).unwrap();
-            acks.send(()).unwrap();
-            // Each command: wait that long, send one sample (which notifies), acknowledge.
-            while let Ok(delay) = commands.recv() {
-                std::thread::sleep(delay);
-                publisher.send(&SensorSample::default()).unwrap();
-                acks.send(()).unwrap();
-            }
-        });
-        sent.recv().unwrap();
-        let shutdown = Shutdown::new();
+        let (to_sender, sent, sender) = spawn_sender(&prefix);
         let mut waiter =
             Waiter::new(WaitConfig::event().with_timeout(Duration::from_secs(60))).unwrap();
         let mut attached = waiter.attach(&subs).unwrap();
 
         // An ordinary wake-up, by the listener (the sample comes while the waiter sleeps).
-        to_sender.send(Duration::from_millis(200)).unwrap();
-        assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Ready);
+        wake_by_notification(&mut attached, &subs[0], &to_sender, &sent);
         assert_eq!(attached.stats().event_wakeups, 1, "{:?}", attached.stats());
-        sent.recv().unwrap();
-        assert!(subs[0].try_recv().unwrap().is_some());
 
         // The stuck state: notified, the datagram gone, the sample taken.
         to_sender.send(Duration::ZERO).unwrap();
         sent.recv().unwrap();
         assert!(subs[0].try_recv().unwrap().is_some());
-        let fd = unsafe {
-            subs[0]
-                .listener()
-                .unwrap()
-                .file_descriptor()
-                .native_handle()
-        };
-        let mut buf = [0u8; 64];
-        let read =
-            unsafe { libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), libc::MSG_DONTWAIT) };
-        assert!(read > 0, "the notification's datagram was in the socket");
+        read_datagram_by_hand(&subs[0]);
 
         // The next sample comes while the waiter sleeps.
-        to_sender.send(Duration::from_millis(200)).unwrap();
-        let t0 = std::time::Instant::now();
-        assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Ready);
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "woken by the notification, not the 60 s timeout ({:?})",
-            attached.stats()
-        );
-        assert!(subs[0].try_recv().unwrap().is_some());
-        sent.recv().unwrap();
+        wake_by_notification(&mut attached, &subs[0], &to_sender, &sent);
         drop(to_sender);
         sender.join().unwrap();
         drop(attached);
         drop(subs);
+        drop(node);
+        let _ = remove_prefix_files(&prefix);
+    }
+
+    /// A subscriber whose drain, once armed, is raced by a notifier the way a soak's probe is
+    /// by a second estimator thread: the notifier sends between the drain's reset of the state
+    /// and its emptying of the socket, so the drain reads the datagram, counts the event, and
+    /// leaves the state "notified".
+    struct RacedDrain<'a> {
+        inner: &'a crate::TopicSubscriber<wec_messages::SensorSample>,
+        race: std::cell::Cell<bool>,
+        to_sender: &'a std::sync::mpsc::Sender<Duration>,
+        sent: &'a std::sync::mpsc::Receiver<()>,
+    }
+
+    impl Waitable for RacedDrain<'_> {
+        fn service_name(&self) -> &str {
+            self.inner.service_name()
+        }
+        fn has_samples(&self) -> Result<bool> {
+            self.inner.has_samples()
+        }
+        fn listener(&self) -> Option<&iceoryx2::port::listener::Listener<ipc::Service>> {
+            self.inner.listener()
+        }
+        fn drain_events(&self) -> Result<u64> {
+            let drained = self.inner.drain_events()?;
+            if !self.race.replace(false) {
+                return Ok(drained);
+            }
+            self.to_sender.send(Duration::ZERO).unwrap();
+            self.sent.recv().unwrap();
+            read_datagram_by_hand(self.inner);
+            Ok(drained + 1)
+        }
+    }
+
+    /// Takes one datagram off a listener's socket, as a drain racing a notifier does; panics if
+    /// there was none.
+    fn read_datagram_by_hand(sub: &crate::TopicSubscriber<wec_messages::SensorSample>) {
+        use iceoryx2::prelude::FileDescriptorBased;
+        let fd = unsafe { sub.listener().unwrap().file_descriptor().native_handle() };
+        let mut buf = [0u8; 64];
+        let read =
+            unsafe { libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), libc::MSG_DONTWAIT) };
+        assert!(read > 0, "the notification's datagram was in the socket");
+    }
+
+    /// The re-arming drain itself can be raced (`WaitCore::event_wait`): the waiter returns the
+    /// racing notifier's sample, and the listener must still wake the wait after next. Fails
+    /// with a waiter that re-arms once and trusts it (it sleeps the 60 s timeout).
+    #[test]
+    fn a_raced_rearm_is_drained_again() {
+        use crate::{TopicSubscriber, open_node, remove_prefix_files};
+        use wec_messages::{SensorSample, sensors_service};
+        let prefix = format!("wu{}rerace_", std::process::id());
+        let node = open_node(&prefix, "rerace_test").unwrap();
+        let sub = TopicSubscriber::<SensorSample>::open(&node, &sensors_service(0)).unwrap();
+        let (to_sender, sent, sender) = spawn_sender(&prefix);
+        let subs = [RacedDrain {
+            inner: &sub,
+            race: std::cell::Cell::new(false),
+            to_sender: &to_sender,
+            sent: &sent,
+        }];
+        let shutdown = Shutdown::new();
+        let mut waiter =
+            Waiter::new(WaitConfig::event().with_timeout(Duration::from_secs(60))).unwrap();
+        let mut attached = waiter.attach(&subs).unwrap();
+
+        // An ordinary wake-up: its listener is re-armed at the next wait.
+        wake_by_notification(&mut attached, &sub, &to_sender, &sent);
+
+        // The next wait's re-arming drain is raced; the racing notifier's sample is returned.
+        subs[0].race.set(true);
+        assert_eq!(attached.wait(&shutdown).unwrap(), WaitOutcome::Ready);
+        assert!(!subs[0].race.get(), "the re-arming drain ran");
+        assert!(sub.try_recv().unwrap().is_some());
+
+        // The wait after next is woken by the next notification.
+        wake_by_notification(&mut attached, &sub, &to_sender, &sent);
+        drop(attached);
+        drop(to_sender);
+        sender.join().unwrap();
+        drop(sub);
         drop(node);
         let _ = remove_prefix_files(&prefix);
     }
