@@ -1178,6 +1178,13 @@ fn assemble_report(plan: &mut Plan, dep: &Deployment, end: RunEnd) -> anyhow::Re
         );
     }
     let pr = probe_report.as_ref();
+    if let Some(lost) = pr.map(|r| r.wait.found_after_timeout).filter(|&n| n > 0) {
+        warnings.push(format!(
+            "the probe found estimates queued after {lost} of its waits had slept to their \
+             timeout: a wake-up lost each time (messages/README.md, \"Consume again\"); the \
+             tail latencies hold these stalls"
+        ));
+    }
     let e2e = probe_histogram(pr.map(|r| &r.e2e))?;
     let stages = Stages {
         sensor_to_estimator: Percentiles::of_ns(&probe_histogram(

@@ -230,6 +230,9 @@ pub struct WaitCounts {
     pub fallbacks: u64,
     /// Calls that ended by timeout.
     pub timeouts: u64,
+    /// Waits that slept to the timeout and then found an estimate queued: a lost wake-up.
+    #[serde(default)]
+    pub found_after_timeout: u64,
 }
 
 impl From<WaitStats> for WaitCounts {
@@ -242,6 +245,7 @@ impl From<WaitStats> for WaitCounts {
             early_arrivals: s.early_arrivals,
             fallbacks: s.fallbacks,
             timeouts: s.timeouts,
+            found_after_timeout: s.found_after_timeout,
         }
     }
 }

@@ -581,8 +581,14 @@ impl Report {
         let _ = writeln!(
             out,
             "  probe waits: {} calls, {} ready on entry, {} event wake-ups, {} spin hits, {} \
-             fallbacks, {} timeouts",
-            w.calls, w.ready_on_entry, w.event_wakeups, w.spin_hits, w.fallbacks, w.timeouts
+             fallbacks, {} timeouts ({} found estimates only then: lost wake-ups)",
+            w.calls,
+            w.ready_on_entry,
+            w.event_wakeups,
+            w.spin_hits,
+            w.fallbacks,
+            w.timeouts,
+            w.found_after_timeout
         );
         let p = &self.processes;
         out.push('\n');

@@ -162,6 +162,11 @@ pub struct WaitStats {
     pub fallbacks: u64,
     /// Calls that ended by timeout.
     pub timeouts: u64,
+    /// Blocking waits that slept until the configured timeout and then found a sample queued:
+    /// a sample whose notification never woke the WaitSet (a publisher that does not notify,
+    /// or a listener left unarmed: `messages/README.md`, "Consume again"). 0 where samples come
+    /// more often than the timeout and every publisher notifies.
+    pub found_after_timeout: u64,
 }
 
 /// Waits for input: event-driven, busy-polling or predictive.
@@ -243,6 +248,8 @@ struct WaitCore {
     /// The listeners to drain until a drain counts no event before the next blocking wait:
     /// those that woke an earlier one, or all after a timeout ([`WaitCore::event_wait`]).
     rearm: Fired,
+    /// This wait's deadline is the configured timeout (not an earlier `wait_until`).
+    deadline_is_timeout: bool,
 }
 
 /// How a blocking wait reaches the listeners: attach them for this wait only, or use the
@@ -336,6 +343,7 @@ impl Waiter {
                 timer_slack_set: false,
                 stats: WaitStats::default(),
                 rearm: NONE_FIRED,
+                deadline_is_timeout: true,
             },
         })
     }
@@ -481,9 +489,9 @@ impl WaitCore {
             self.stats.ready_on_entry += 1;
             return Ok(WaitOutcome::Ready);
         }
-        let deadline_ns = start_ns
-            .saturating_add(duration_ns(self.config.timeout))
-            .min(until_ns.unwrap_or(u64::MAX));
+        let timeout_ns = start_ns.saturating_add(duration_ns(self.config.timeout));
+        let deadline_ns = timeout_ns.min(until_ns.unwrap_or(u64::MAX));
+        self.deadline_is_timeout = deadline_ns == timeout_ns;
         let outcome = if subs.is_empty() {
             idle_until(deadline_ns, shutdown)
         } else {
@@ -550,6 +558,7 @@ impl WaitCore {
         deadline_ns: u64,
         blocker: &Blocker<'_, '_>,
     ) -> Result<WaitOutcome> {
+        let mut slept_to_deadline = false;
         loop {
             if shutdown.requested() {
                 return Ok(WaitOutcome::Shutdown);
@@ -579,6 +588,9 @@ impl WaitCore {
             let now = monotonic_ns();
             if self.scan(subs, now)? {
                 self.stats.event_wakeups += 1;
+                if slept_to_deadline && self.deadline_is_timeout {
+                    self.stats.found_after_timeout += 1;
+                }
                 return Ok(WaitOutcome::Ready);
             }
             if now >= deadline_ns {
@@ -586,6 +598,7 @@ impl WaitCore {
             }
             let fired = block_once(blocker, subs, Duration::from_nanos(deadline_ns - now))?;
             if fired == NONE_FIRED {
+                slept_to_deadline = monotonic_ns() >= deadline_ns;
                 // Woken by the timeout: drain every listener before the deadline check (at the
                 // top of the loop), in case one was left notified without its datagram.
                 for i in 0..subs.len() {
@@ -970,10 +983,68 @@ mod tests {
 
         // The wait after next is woken by the next notification.
         wake_by_notification(&mut attached, &sub, &to_sender, &sent);
+        assert_eq!(attached.stats().found_after_timeout, 0);
         drop(attached);
         drop(to_sender);
         sender.join().unwrap();
         drop(sub);
+        drop(node);
+        let _ = remove_prefix_files(&prefix);
+    }
+
+    /// A sample whose publisher did not notify is found by the wait that slept to its timeout,
+    /// and counted so (`WaitStats::found_after_timeout`, behind the soak's lost-wake-up
+    /// warning); a notified one is not.
+    #[test]
+    fn a_sample_found_only_after_the_timeout_is_counted() {
+        use crate::{
+            BatchPublisher, BatchSubscriber, TickNotifier, open_node, remove_prefix_files,
+        };
+        use wec_messages::SensorSample;
+        let prefix = format!("wu{}unwoken_", std::process::id());
+        let node = open_node(&prefix, "unwoken_test").unwrap();
+        let subs =
+            [BatchSubscriber::<SensorSample>::open(&node, "wec/farm/sensors", "tick/t").unwrap()];
+        // Each command: in 100 ms send a batch of one, then notify the tick if told to.
+        let (to_sender, commands) = std::sync::mpsc::channel::<bool>();
+        let (acks, sent) = std::sync::mpsc::channel::<()>();
+        let p = prefix.clone();
+        let sender = std::thread::spawn(move || {
+            let node = open_node(&p, "unwoken_test_pub").unwrap();
+            let publisher =
+                BatchPublisher::<SensorSample>::open(&node, "wec/farm/sensors", 1).unwrap();
+            let tick = TickNotifier::open(&node, "tick/t").unwrap();
+            acks.send(()).unwrap();
+            while let Ok(notify) = commands.recv() {
+                std::thread::sleep(Duration::from_millis(100));
+                publisher.send_with(1, |_| SensorSample::default()).unwrap();
+                if notify {
+                    tick.notify().unwrap();
+                }
+                acks.send(()).unwrap();
+            }
+        });
+        sent.recv().unwrap();
+        let shutdown = Shutdown::new();
+        let mut waiter =
+            Waiter::new(WaitConfig::event().with_timeout(Duration::from_secs(2))).unwrap();
+        let mut attached = waiter.attach(&subs).unwrap();
+        for (notify, counted) in [(false, 1), (true, 1)] {
+            to_sender.send(notify).unwrap();
+            // Under load a wait may time out before the sample is sent: wait again.
+            while attached.wait(&shutdown).unwrap() != WaitOutcome::Ready {}
+            sent.recv().unwrap();
+            assert_eq!(subs[0].recv_each(|_| {}).unwrap(), Some(1));
+            let stats = attached.stats();
+            assert_eq!(
+                stats.found_after_timeout, counted,
+                "notify {notify}: {stats:?}"
+            );
+        }
+        drop(attached);
+        drop(to_sender);
+        sender.join().unwrap();
+        drop(subs);
         drop(node);
         let _ = remove_prefix_files(&prefix);
     }
