@@ -230,7 +230,8 @@ pub struct WaitCounts {
     pub fallbacks: u64,
     /// Calls that ended by timeout.
     pub timeouts: u64,
-    /// Waits that slept to the timeout and then found an estimate queued: a lost wake-up.
+    /// Waits that slept to the timeout and then found an estimate queued, after the first
+    /// estimates (`Recorder::after_drain`): each a lost wake-up.
     #[serde(default)]
     pub found_after_timeout: u64,
 }
@@ -281,6 +282,8 @@ pub struct Recorder {
     second: Histogram<u64>,
     second_end_ns: Option<u64>,
     series: Vec<SecondPoint>,
+    /// The waiter's `found_after_timeout` when the first estimates had arrived.
+    startup_found: Option<u64>,
 }
 
 impl Recorder {
@@ -295,6 +298,7 @@ impl Recorder {
             second: interval_histogram(),
             second_end_ns: None,
             series: Vec::with_capacity(expected_s + 64),
+            startup_found: None,
         }
     }
 
@@ -323,6 +327,17 @@ impl Recorder {
             .saturating_record(ns(receipt_ns, e.send_time_ns));
         if self.second_end_ns.is_none() {
             self.second_end_ns = Some(receipt_ns + 1_000_000_000);
+        }
+    }
+
+    /// Call after each drain with the waiter's `found_after_timeout`: the first time estimates
+    /// have arrived, remembers how many came with them, which the report leaves out. That is
+    /// the start-up: a subscriber connects to a new publisher lazily, so the first estimates of
+    /// a pipeline that starts after the probe can wait unseen for a wait's timeout.
+    #[inline]
+    pub fn after_drain(&mut self, found_after_timeout: u64) {
+        if self.startup_found.is_none() && self.second_end_ns.is_some() {
+            self.startup_found = Some(found_after_timeout);
         }
     }
 
@@ -373,7 +388,12 @@ impl Recorder {
             estimator_processing: encode(&self.estimator_processing)?,
             estimate_to_probe: encode(&self.estimate_to_probe)?,
             series: self.series,
-            wait: wait.into(),
+            wait: WaitCounts {
+                found_after_timeout: wait
+                    .found_after_timeout
+                    .saturating_sub(self.startup_found.unwrap_or(wait.found_after_timeout)),
+                ..wait.into()
+            },
             rt_degraded,
         })
     }
@@ -435,6 +455,7 @@ pub fn run(probe: &ProbeArgs, shutdown: &Shutdown) -> anyhow::Result<ProbeReport
                 rec.record(i, &e, monotonic_ns());
             }
         }
+        rec.after_drain(waiter.stats().found_after_timeout);
         rec.roll(monotonic_ns());
         if outcome == WaitOutcome::Shutdown {
             break;
@@ -485,6 +506,7 @@ fn run_farm(
                 break;
             }
         }
+        rec.after_drain(waiter.stats().found_after_timeout);
         rec.roll(monotonic_ns());
         if outcome == WaitOutcome::Shutdown {
             break;
@@ -547,6 +569,28 @@ mod tests {
         let t = t.tally;
         assert_eq!(t.matched, 3 * SEQ_WINDOW + 2);
         assert_eq!((t.duplicates, t.reordered, t.too_late), (0, 1, 1));
+    }
+
+    #[test]
+    fn lost_wake_ups_are_counted_after_the_first_estimates() {
+        let found = |n: u64| WaitStats {
+            found_after_timeout: n,
+            ..WaitStats::default()
+        };
+        let mut rec = Recorder::new(1, 10);
+        rec.after_drain(1); // waits before anything arrived
+        rec.record(0, &Estimate::default(), 1_000);
+        rec.after_drain(2); // the first estimates, found after a timeout
+        rec.after_drain(4);
+        let report = rec.finish(found(5), false).unwrap();
+        assert_eq!(report.wait.found_after_timeout, 3);
+        let mut idle = Recorder::new(1, 10);
+        idle.after_drain(2);
+        let report = idle.finish(found(2), false).unwrap();
+        assert_eq!(
+            report.wait.found_after_timeout, 0,
+            "no estimate ever arrived"
+        );
     }
 
     #[test]

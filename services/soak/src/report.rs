@@ -581,7 +581,8 @@ impl Report {
         let _ = writeln!(
             out,
             "  probe waits: {} calls, {} ready on entry, {} event wake-ups, {} spin hits, {} \
-             fallbacks, {} timeouts ({} found estimates only then: lost wake-ups)",
+             fallbacks, {} timeouts ({} found estimates only then, after the first: lost \
+             wake-ups)",
             w.calls,
             w.ready_on_entry,
             w.event_wakeups,
