@@ -1,8 +1,6 @@
 //! `wec-eval batch` on a `wec-sim record` output gives the same estimates as the in-process
 //! evaluation of the same scenario and seeds, bit for bit, and the same scores.
 
-use std::path::PathBuf;
-
 use wec_config::Scenario;
 use wec_eval::batch::{self, BatchOptions};
 use wec_eval::run::{EvalSettings, FILTERS, run_scenario, simulate};
@@ -11,10 +9,11 @@ use wec_messages::Estimate;
 use wec_plant::Plant;
 use wec_plant::record::{SENSORS_FILE, TRUTH_FILE};
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wec-eval-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("wec-eval-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 #[test]
@@ -24,9 +23,10 @@ fn batch_on_a_record_equals_the_in_process_run() {
         .with_duration_s(duration_s)
         .with_transient_s(0.0);
     let s1 = Scenario::builtin("s1").unwrap();
-    let dir = temp_dir("equivalence");
+    let dir_tmp = temp_dir("equivalence");
+    let dir = dir_tmp.path();
     let mut plant = Plant::new(&settings.wec, &s1, &settings.hydro).unwrap();
-    wec_plant::record::record(&mut plant, duration_s, &dir).unwrap();
+    wec_plant::record::record(&mut plant, duration_s, dir).unwrap();
 
     let mut t_s = Vec::new();
     let mut in_process: [Vec<Estimate>; 2] = [Vec::new(), Vec::new()];
@@ -81,5 +81,4 @@ fn batch_on_a_record_equals_the_in_process_run() {
         assert_eq!(transient, 0.0);
         assert_eq!(scores, scored.filter(filter).unwrap().scores, "{filter:?}");
     }
-    std::fs::remove_dir_all(&dir).unwrap();
 }

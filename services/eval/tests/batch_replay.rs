@@ -2,7 +2,6 @@
 //! through `wec-eval batch` as the daemon ran it: the rows the daemon's channel drops are
 //! dropped and counted, and the estimates are exactly what the channel publishes.
 
-use std::path::PathBuf;
 use std::process::Command;
 
 use wec_config::{EstimatorConfig, FilterKind, WecConfig};
@@ -11,10 +10,11 @@ use wec_eval::feed;
 use wec_formats::{CsvWriter, ESTIMATES_HEADER, SENSORS_HEADER};
 use wec_messages::SensorSample;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wec-eval-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("wec-eval-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// 3000 samples at 1 kHz as they arrived (3001 rows): seq 500 twice, 1001 before 1000.
@@ -37,7 +37,8 @@ fn arrivals() -> Vec<SensorSample> {
 
 #[test]
 fn duplicate_and_late_rows_are_dropped_as_the_daemon_drops_them() {
-    let dir = temp_dir("replay");
+    let dir_tmp = temp_dir("replay");
+    let dir = dir_tmp.path();
     let sensors = dir.join("sensors.csv");
     let samples = arrivals();
     let mut w = CsvWriter::create(&sensors, SENSORS_HEADER).unwrap();
@@ -109,5 +110,4 @@ fn duplicate_and_late_rows_are_dropped_as_the_daemon_drops_them() {
     assert_eq!(got.lines().count(), 3000);
     assert!(got == expected, "the estimates differ from the channel's");
     assert_eq!(std::fs::read(dir.join("cli.csv")).unwrap(), got.as_bytes());
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,16 +1,17 @@
 //! The binary: exit codes, one-line errors, and the files an evaluation writes (figures render).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use wec_config::{Scenario, WecConfig};
 
 use wec_model::HydroTable;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("wec-eval-cli-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("wec-eval-cli-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn wec_eval(args: &[&str]) -> Output {
@@ -55,7 +56,8 @@ fn a_config_error_exits_2_with_one_line() {
 
 #[test]
 fn evaluation_writes_summary_report_and_figure() {
-    let out = temp_dir("eval");
+    let out_tmp = temp_dir("eval");
+    let out = out_tmp.path();
     let o = wec_eval(&[
         "--scenario",
         "s1",
@@ -132,7 +134,6 @@ fn evaluation_writes_summary_report_and_figure() {
     }
     let fig = std::fs::metadata(out.join("fig_s1.png")).unwrap().len();
     assert!(fig > 30_000, "fig_s1.png: {fig} bytes");
-    std::fs::remove_dir_all(&out).unwrap();
 }
 
 fn record(dir: &Path, seconds: f64) {
@@ -143,8 +144,9 @@ fn record(dir: &Path, seconds: f64) {
 
 #[test]
 fn batch_scores_against_a_truth_and_reports_a_bad_row() {
-    let dir = temp_dir("batch");
-    record(&dir, 10.0);
+    let dir_tmp = temp_dir("batch");
+    let dir = dir_tmp.path();
+    record(dir, 10.0);
     let s = |name: &str| dir.join(name).to_str().unwrap().to_string();
     let o = wec_eval(&[
         "batch",
@@ -179,5 +181,4 @@ fn batch_scores_against_a_truth_and_reports_a_bad_row() {
     let err = stderr(&o);
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(err.contains("bad.csv:7: column 2 (`z_m`) = `zz"), "{err}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
