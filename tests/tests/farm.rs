@@ -808,3 +808,57 @@ fn the_bridge_replays_the_files_of_many_wecs_as_farm_batches_and_the_daemon_answ
         assert!(stdout.contains(&counted), "`{counted}` in\n{stdout}");
     }
 }
+
+#[test]
+fn a_backlog_of_farm_batches_is_answered_with_a_tick_for_each_batch() {
+    // Fifty periods queued before the daemon hears of them (one sensors tick after the last):
+    // its pass takes all fifty, and each batch of estimates is announced as soon as it is
+    // sent, not once at the pass's end (messages/README.md, "Farm batches").
+    const IDS: [u32; 3] = [0, 1, 2];
+    const N: u64 = 50;
+    let mut d = Deployment::new("farmbacklog");
+    start_estimator(&mut d, &["--wec-ids", "0,1,2", "--wake", "farm"]);
+    let node = open_node(&d.prefix, "test-farm-backlog").unwrap();
+    let batches = BatchSubscriber::<Estimate>::open(
+        &node,
+        &farm_estimate_service(FilterKind::Ekf),
+        ESTIMATES_TICK_SERVICE,
+    )
+    .unwrap();
+    let out = BatchPublisher::<SensorSample>::open(&node, FARM_SENSORS_SERVICE, 8).unwrap();
+    let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE).unwrap();
+    for k in 0..N {
+        let send_ns = monotonic_ns();
+        out.send_with(IDS.len(), |i| SensorSample {
+            send_time_ns: send_ns,
+            ..sample(IDS[i], k)
+        })
+        .unwrap();
+    }
+    tick.notify().unwrap();
+    let mut farm = Tally::new(IDS.len(), N as usize);
+    let waitables: [&dyn Waitable; 1] = [&batches];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&waitables).unwrap();
+    let shutdown = Shutdown::new();
+    let deadline = Instant::now() + LONG;
+    while Instant::now() < deadline && farm.total() < IDS.len() * N as usize {
+        waiter.wait(&shutdown).unwrap();
+        while batches
+            .recv_each(|e| farm.0[e.wec_id as usize][e.seq as usize] += 1)
+            .unwrap()
+            .is_some()
+        {}
+    }
+    d.stop("estimator", STOP);
+    assert_eq!(
+        farm.first_bad(N as usize),
+        None,
+        "(WEC, lost, duplicated) at the batch reader"
+    );
+    let log = d.log("estimator");
+    assert!(
+        log.contains(&format!("batches={N} ticks={N}")),
+        "one estimates tick per batch answered\n{log}"
+    );
+}

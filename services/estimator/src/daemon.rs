@@ -360,7 +360,9 @@ fn serve_share(
             farm.share_processing(&mut wecs);
             let mut waiter = waiter.attach(&batch)?;
             serving();
-            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| farm.drain(&batch[0], wecs))?;
+            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| {
+                farm.drain(&batch[0], wecs, &ticks)
+            })?;
             farm.log_counts();
             (last, waiter.stats())
         }
@@ -534,7 +536,8 @@ impl Loop<'_> {
     /// input goes stale), a summary log line every log period, the systemd watchdog (thread 0).
     /// Returns when shutdown is requested, with the time of the last heartbeat.
     /// `drain` takes every queued sample through the channels of `wecs` and says whether an
-    /// estimate was published.
+    /// estimate was published that no tick has announced yet (the farm's drain ticks after each
+    /// batch itself).
     fn serve<W: Waitable>(
         &self,
         wecs: &mut [WecOutputs],
@@ -626,6 +629,9 @@ struct Farm {
     outputs: Vec<FarmEstimates>,
     /// Batches taken, and their samples for no WEC of the daemon (counted by thread 0 only).
     batches: u64,
+    /// Estimates ticks sent for batches answered: one per batch (a tick per pass would be
+    /// fewer whenever a pass takes several).
+    ticks: u64,
     unknown_wec: u64,
     /// The counts are logged every `daemon.log_period_s` (checked once per pass).
     log_period_ns: u64,
@@ -680,6 +686,7 @@ impl Farm {
             thread,
             outputs,
             batches: 0,
+            ticks: 0,
             unknown_wec: 0,
             log_period_ns: (d.log_period_s * 1e9) as u64,
             next_log_ns: monotonic_ns() + (d.log_period_s * 1e9) as u64,
@@ -697,13 +704,20 @@ impl Farm {
 
     /// Every queued batch: each of this thread's samples through its WEC's channels (the
     /// estimates also on each WEC's own topic while it has a subscriber), then that batch's
-    /// estimates sent as one batch per filter. True if an estimate was published.
+    /// estimates sent as one batch per filter and announced by an estimates tick at once.
+    /// Returns false: nothing it published waits for the pass's tick.
+    ///
+    /// A tick per batch, not per pass: after the thread was held off for a while, the pass
+    /// works through every batch queued meanwhile, one period's work each, and a tick at the
+    /// pass's end held every batch already answered back until the last (measured at 1,000
+    /// WECs on one thread: estimate -> probe p99.9 25 to 54 ms). In steady state a pass takes
+    /// one batch, so the readers see one tick per period as before.
     fn drain(
         &mut self,
         batch: &BatchSubscriber<SensorSample>,
         wecs: &mut [WecOutputs],
+        ticks: &TickNotifier,
     ) -> anyhow::Result<bool> {
-        let mut published = false;
         loop {
             let mut failed = None;
             // A batch arrives whole: one receipt time for all its samples.
@@ -733,9 +747,10 @@ impl Farm {
                     self.log_counts();
                     self.next_log_ns = now + self.log_period_ns;
                 }
-                return Ok(published);
+                return Ok(false);
             }
             self.batches += 1;
+            let mut published = false;
             for out in self.outputs.iter_mut() {
                 if out.estimates.is_empty() {
                     continue;
@@ -757,6 +772,10 @@ impl Farm {
                 out.estimates.clear();
                 published = true;
             }
+            if published {
+                ticks.notify()?;
+                self.ticks += 1;
+            }
         }
     }
 
@@ -764,6 +783,7 @@ impl Farm {
         tracing::info!(
             thread = self.thread,
             batches = self.batches,
+            ticks = self.ticks,
             unknown_wec = self.unknown_wec,
             overflowed = self.outputs.iter().map(|o| o.overflowed).sum::<u64>(),
             "farm batches"

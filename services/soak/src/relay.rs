@@ -200,7 +200,8 @@ fn relay_loop(
 }
 
 /// The relay of a farm: each sensor batch answered by one estimate batch, as the daemon with
-/// `wake = "farm"` does (each WEC's own topic only while it has a subscriber).
+/// `wake = "farm"` does (each WEC's own topic only while it has a subscriber, a tick after
+/// each batch).
 fn farm_loop(
     batch: &BatchSubscriber<SensorSample>,
     out: &BatchPublisher<Estimate>,
@@ -218,7 +219,6 @@ fn farm_loop(
         if wait()? == WaitOutcome::Shutdown {
             break;
         }
-        let mut any = false;
         loop {
             relayed_now.clear();
             let taken = batch.recv_each(|s| {
@@ -256,10 +256,11 @@ fn farm_loop(
                     send_time_ns: send_ns,
                     ..relayed_now[j]
                 })?;
-                any = true;
+                // As the daemon: each batch's tick at once, not at the pass's end.
+                tick.notify()?;
             }
         }
-        after_pass(any, lanes, tick, start_ns, &mut next_heartbeat_ns)?;
+        after_pass(false, lanes, tick, start_ns, &mut next_heartbeat_ns)?;
     }
     if foreign > 0 {
         tracing::warn!(foreign, "samples for WECs beyond the run's");
