@@ -6,7 +6,7 @@
 //! and sends the estimate, and records the processing time in a fixed-bucket histogram: no
 //! allocation, no lock, no log on that path.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 use std::time::Duration;
 
@@ -107,6 +107,9 @@ struct Output {
     processing_ns: Processing,
     /// Received count at the last status message (for the input rate).
     received_at_last_status: u64,
+    /// When the last status message went out (0: none yet; the interval then starts at the
+    /// thread's start).
+    last_status_ns: u64,
     /// Whether the last check found the input stale (a heartbeat goes out on the transition).
     reported_stale: bool,
     /// The estimate topic had a subscriber at the last look ([`refresh_readers`]): estimates go
@@ -125,23 +128,51 @@ enum Processing {
     /// estimates of a batch have the batch's receipt and send times, so one record per batch
     /// (weighted by its estimates) gives every WEC in it the same percentiles as records of its
     /// own would, without touching a histogram per WEC and batch (at 1,000 WECs, a cache miss
-    /// per sample).
-    Shared(Rc<RefCell<Histogram<u32>>>),
+    /// per sample). Its heartbeats report the last whole status period's percentiles, read
+    /// once when the period ends ([`SharedProcessing::roll`]), not once per WEC.
+    Shared(Rc<SharedProcessing>),
+}
+
+/// A thread's farm batch processing times, for the heartbeats of all its channels of a filter.
+struct SharedProcessing {
+    /// The current status period's batches.
+    histogram: RefCell<Histogram<u32>>,
+    /// (p50, p99, max) in ns of the last whole status period (zeros before the first ends).
+    last_period: Cell<(u64, u64, u64)>,
+}
+
+impl SharedProcessing {
+    fn new() -> Rc<Self> {
+        Rc::new(Self {
+            histogram: RefCell::new(wec_process::latency::heartbeat_histogram()),
+            last_period: Cell::new((0, 0, 0)),
+        })
+    }
+
+    /// The status period ended: its percentiles are read once, for every channel's heartbeats
+    /// of the next period, and the histogram starts again.
+    fn roll(&self) {
+        let mut h = self.histogram.borrow_mut();
+        self.last_period.set(read_percentiles(&h));
+        h.reset();
+    }
+}
+
+/// (p50, p99, max) of `h` in ns; zeros when nothing was recorded.
+fn read_percentiles(h: &Histogram<u32>) -> (u64, u64, u64) {
+    if h.is_empty() {
+        (0, 0, 0)
+    } else {
+        (h.value_at_quantile(0.5), h.value_at_quantile(0.99), h.max())
+    }
 }
 
 impl Processing {
     /// (p50, p99, max) in ns; zeros when nothing was recorded.
     fn percentiles(&self) -> (u64, u64, u64) {
-        let read = |h: &Histogram<u32>| {
-            if h.is_empty() {
-                (0, 0, 0)
-            } else {
-                (h.value_at_quantile(0.5), h.value_at_quantile(0.99), h.max())
-            }
-        };
         match self {
-            Processing::Own(h) => read(h),
-            Processing::Shared(h) => read(&h.borrow()),
+            Processing::Own(h) => read_percentiles(h),
+            Processing::Shared(shared) => shared.last_period.get(),
         }
     }
 }
@@ -325,7 +356,7 @@ fn serve_share(
     };
     // Listeners attached once for the whole run, not per blocking wait (with many WECs the
     // per-wait attach and detach cost more than the wake-up).
-    let (last_status_ns, stats) = match d.wake {
+    let stats = match d.wake {
         Wake::Tick => {
             let names: Vec<String> = ids.iter().map(|&id| sensors_service(id)).collect();
             let group = [
@@ -335,8 +366,8 @@ fn serve_share(
             let mut waiter = waiter.attach(&group)?;
             serving();
             let subs = group[0].subscribers();
-            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| drain_topics(subs, wecs))?;
-            (last, waiter.stats())
+            loop_.serve(&mut wecs, &mut waiter, |wecs| drain_topics(subs, wecs))?;
+            waiter.stats()
         }
         Wake::PerTopic => {
             let sensors = ids
@@ -346,8 +377,8 @@ fn serve_share(
                 .map_err(|e| files_note(e.into(), |_| "opening the sensor topics".into()))?;
             let mut waiter = waiter.attach(&sensors)?;
             serving();
-            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| drain_topics(&sensors, wecs))?;
-            (last, waiter.stats())
+            loop_.serve(&mut wecs, &mut waiter, |wecs| drain_topics(&sensors, wecs))?;
+            waiter.stats()
         }
         Wake::Farm => {
             let batch = [BatchSubscriber::<SensorSample>::open(
@@ -360,11 +391,11 @@ fn serve_share(
             farm.share_processing(&mut wecs);
             let mut waiter = waiter.attach(&batch)?;
             serving();
-            let last = loop_.serve(&mut wecs, &mut waiter, |wecs| {
+            loop_.serve(&mut wecs, &mut waiter, |wecs| {
                 farm.drain(&batch[0], wecs, &ticks)
             })?;
             farm.log_counts();
-            (last, waiter.stats())
+            waiter.stats()
         }
     };
     let now = monotonic_ns();
@@ -373,7 +404,6 @@ fn serve_share(
             out,
             now,
             start_ns,
-            now.saturating_sub(last_status_ns) as f64 * 1e-9,
             d.wait,
             status_flags | STATUS_SHUTTING_DOWN,
         )?;
@@ -458,6 +488,7 @@ fn open_channels(
                 ),
                 processing_ns: Processing::Own(wec_process::latency::heartbeat_histogram()),
                 received_at_last_status: 0,
+                last_status_ns: 0,
                 reported_stale: false,
                 estimates_read: true,
             });
@@ -532,64 +563,80 @@ struct Loop<'a> {
 
 impl Loop<'_> {
     /// The event loop: wait, drain every WEC's sensors through its channels and publish the
-    /// estimates, then one estimates tick; heartbeats every status period (and at once when an
-    /// input goes stale), a summary log line every log period, the systemd watchdog (thread 0).
-    /// Returns when shutdown is requested, with the time of the last heartbeat.
-    /// `drain` takes every queued sample through the channels of `wecs` and says whether an
-    /// estimate was published that no tick has announced yet (the farm's drain ticks after each
-    /// batch itself).
+    /// estimates, then one estimates tick (the farm's drain ticks after each batch itself);
+    /// each channel's heartbeat once per status period, the channels' turns spread over the
+    /// period (and at once when an input goes stale), each channel's summary log line once per
+    /// log period, spread the same way, the systemd watchdog (thread 0). Returns when shutdown
+    /// is requested.
     fn serve<W: Waitable>(
         &self,
         wecs: &mut [WecOutputs],
         waiter: &mut wec_transport::AttachedWaiter<'_, W>,
-        mut drain: impl FnMut(&mut [WecOutputs]) -> anyhow::Result<bool>,
-    ) -> anyhow::Result<u64> {
+        mut drain: impl FnMut(&mut [WecOutputs]) -> anyhow::Result<Drained>,
+    ) -> anyhow::Result<()> {
         let d = &self.settings.estimator.daemon;
         let start_ns = self.start_ns;
         let mut watchdog = wec_process::systemd::Watchdog::from_env(start_ns);
-        let status_period_ns = (d.status_period_s * 1e9) as u64;
-        let log_period_ns = (d.log_period_s * 1e9) as u64;
-        let mut next_status_ns = start_ns + status_period_ns;
-        let mut last_status_ns = start_ns;
-        let mut next_log_ns = start_ns + log_period_ns;
+        let mut heartbeats =
+            wec_process::Stagger::new(wecs.len(), (d.status_period_s * 1e9) as u64, start_ns);
+        let mut summaries =
+            wec_process::Stagger::new(wecs.len(), (d.log_period_s * 1e9) as u64, start_ns);
         let mut reader_cursor = 0;
         loop {
             if waiter.wait(self.shutdown)? == WaitOutcome::Shutdown {
-                return Ok(last_status_ns);
+                return Ok(());
             }
             refresh_readers(wecs, &mut reader_cursor);
-            if drain(wecs)? {
+            let drained = drain(wecs)?;
+            if drained == Drained::Unannounced {
                 self.ticks.notify()?;
             }
             let now = monotonic_ns();
             if self.thread == 0 {
                 watchdog.feed(now);
             }
+            let mut beat = false;
             // A channel whose input just went stale reports it at once, between heartbeats.
-            let mut stale_now = false;
             for out in wecs.iter_mut().flatten() {
                 let stale = out.channel.is_stale(now);
-                stale_now |= stale && !out.reported_stale;
+                if stale && !out.reported_stale {
+                    publish_status(out, now, start_ns, d.wait, self.status_flags)?;
+                    beat = true;
+                }
                 out.reported_stale = stale;
             }
-            if now >= next_status_ns || stale_now {
-                let elapsed_s = now.saturating_sub(last_status_ns) as f64 * 1e-9;
-                for out in wecs.iter_mut().flatten() {
-                    publish_status(out, now, start_ns, elapsed_s, d.wait, self.status_flags)?;
-                }
-                reset_shared(wecs);
-                // Heartbeats wake the tick's readers too (the only wake-up a status reader
-                // gets with `daemon.topic_events` off).
+            // The heartbeats due by now: with 1,000 WECs and a 1 s period, about one per pass
+            // at 1 kHz, where all of them in one pass held that pass, and the batch behind it,
+            // up for milliseconds once a second (the soak's e2e maximum of every second).
+            let (due, new_period) = heartbeats.due(now);
+            if new_period {
+                roll_shared(wecs);
+            }
+            for out in wecs[due].iter_mut().flatten() {
+                publish_status(out, now, start_ns, d.wait, self.status_flags)?;
+                beat = true;
+            }
+            // Heartbeats wake the tick's readers too (the only wake-up a status reader gets
+            // with `daemon.topic_events` off): by their own tick when the pass announced no
+            // estimates, else by the next pass's.
+            if beat && drained == Drained::Nothing {
                 self.ticks.notify()?;
-                last_status_ns = now;
-                next_status_ns = now + status_period_ns;
             }
-            if now >= next_log_ns {
-                log_summary(wecs, now);
-                next_log_ns = now + log_period_ns;
-            }
+            let (due, _) = summaries.due(now);
+            log_summary(&wecs[due], now);
         }
     }
+}
+
+/// What a drain of the sensors did, for the pass's estimates tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Drained {
+    /// No estimate was published.
+    Nothing,
+    /// Estimates were published and no tick has announced them yet.
+    Unannounced,
+    /// Estimates were published and announced (the farm's drain ticks after each batch).
+    Announced,
 }
 
 /// Where a WEC id's samples go: a table indexed by id (`daemon.wecs` holds ids below 10,000,
@@ -642,7 +689,7 @@ struct FarmEstimates {
     publisher: BatchPublisher<EstimateMsg>,
     /// Receipt of a batch to its estimates' send, once per batch weighted by its estimates:
     /// the heartbeats' processing percentiles of every channel of this filter on the thread.
-    processing_ns: Rc<RefCell<Histogram<u32>>>,
+    processing_ns: Rc<SharedProcessing>,
     /// The estimates of the batch in hand.
     estimates: Vec<EstimateMsg>,
     /// Estimates beyond a batch's room (an input batch holding more than 64 samples beyond one
@@ -673,9 +720,7 @@ impl Farm {
             .map(|&kind| {
                 Ok(FarmEstimates {
                     publisher: BatchPublisher::open(node, &farm_estimate_service(kind), room)?,
-                    processing_ns: Rc::new(RefCell::new(
-                        wec_process::latency::heartbeat_histogram(),
-                    )),
+                    processing_ns: SharedProcessing::new(),
                     estimates: Vec::with_capacity(room),
                     overflowed: 0,
                 })
@@ -704,8 +749,8 @@ impl Farm {
 
     /// Every queued batch: each of this thread's samples through its WEC's channels (the
     /// estimates also on each WEC's own topic while it has a subscriber), then that batch's
-    /// estimates sent as one batch per filter and announced by an estimates tick at once.
-    /// Returns false: nothing it published waits for the pass's tick.
+    /// estimates sent as one batch per filter and announced by an estimates tick at once
+    /// ([`Drained::Announced`] if any was).
     ///
     /// A tick per batch, not per pass: after the thread was held off for a while, the pass
     /// works through every batch queued meanwhile, one period's work each, and a tick at the
@@ -717,7 +762,8 @@ impl Farm {
         batch: &BatchSubscriber<SensorSample>,
         wecs: &mut [WecOutputs],
         ticks: &TickNotifier,
-    ) -> anyhow::Result<bool> {
+    ) -> anyhow::Result<Drained> {
+        let mut drained = Drained::Nothing;
         loop {
             let mut failed = None;
             // A batch arrives whole: one receipt time for all its samples.
@@ -747,7 +793,7 @@ impl Farm {
                     self.log_counts();
                     self.next_log_ns = now + self.log_period_ns;
                 }
-                return Ok(false);
+                return Ok(drained);
             }
             self.batches += 1;
             let mut published = false;
@@ -765,16 +811,20 @@ impl Farm {
                     e
                 })?;
                 // Every estimate of the batch has its receipt time (`process_into_batch`).
-                out.processing_ns.borrow_mut().saturating_record_n(
-                    send_ns.saturating_sub(receive_ns).max(1),
-                    u32::try_from(out.estimates.len()).unwrap_or(u32::MAX),
-                );
+                out.processing_ns
+                    .histogram
+                    .borrow_mut()
+                    .saturating_record_n(
+                        send_ns.saturating_sub(receive_ns).max(1),
+                        u32::try_from(out.estimates.len()).unwrap_or(u32::MAX),
+                    );
                 out.estimates.clear();
                 published = true;
             }
             if published {
                 ticks.notify()?;
                 self.ticks += 1;
+                drained = Drained::Announced;
             }
         }
     }
@@ -845,18 +895,22 @@ fn refresh_readers(wecs: &mut [WecOutputs], cursor: &mut usize) {
 }
 
 /// Every queued sample of each WEC's own topic (`sensors[i]` feeds `wecs[i]`) through its
-/// channels. True if an estimate was published.
+/// channels; the pass's tick announces what was published.
 fn drain_topics(
     sensors: &[TopicSubscriber<SensorSample>],
     wecs: &mut [WecOutputs],
-) -> anyhow::Result<bool> {
+) -> anyhow::Result<Drained> {
     let mut published = false;
     for (sub, outputs) in sensors.iter().zip(wecs.iter_mut()) {
         while let Some(sample) = sub.try_recv()? {
             published |= process(&sample, outputs)?;
         }
     }
-    Ok(published)
+    Ok(if published {
+        Drained::Unannounced
+    } else {
+        Drained::Nothing
+    })
 }
 
 /// One sample through every channel of its WEC: the estimate sent (and its forecast when
@@ -895,14 +949,20 @@ fn process(sample: &SensorSample, outputs: &mut [Output]) -> anyhow::Result<bool
     Ok(published)
 }
 
+/// One channel's heartbeat, covering the time since its last (since `start_ns` for its first).
 fn publish_status(
     out: &mut Output,
     now: u64,
     start_ns: u64,
-    elapsed_s: f64,
     mode: WaitMode,
     base_flags: u32,
 ) -> anyhow::Result<()> {
+    let since_ns = if out.last_status_ns == 0 {
+        start_ns
+    } else {
+        out.last_status_ns
+    };
+    let elapsed_s = now.saturating_sub(since_ns) as f64 * 1e-9;
     let ch = &out.channel;
     let c = *ch.counters();
     let mut flags = base_flags;
@@ -943,19 +1003,21 @@ fn publish_status(
         slot.send_time_ns = monotonic_ns();
     })?;
     out.received_at_last_status = c.received;
-    // A shared histogram is cleared once all its channels have reported (`reset_shared`).
+    out.last_status_ns = now;
+    // A shared histogram is read and cleared once per status period (`roll_shared`).
     if let Processing::Own(h) = &mut out.processing_ns {
         h.reset();
     }
     Ok(())
 }
 
-/// Clears the farm batches' shared processing histograms once every channel has reported
-/// (every channel of a filter on a thread shares one: the first WEC's outputs reach them all).
-fn reset_shared(wecs: &[WecOutputs]) {
+/// A status period ended: the farm batches' shared processing histograms are read for the
+/// next period's heartbeats and cleared (every channel of a filter on a thread shares one: the
+/// first WEC's outputs reach them all).
+fn roll_shared(wecs: &[WecOutputs]) {
     for out in wecs.first().into_iter().flatten() {
-        if let Processing::Shared(h) = &out.processing_ns {
-            h.borrow_mut().reset();
+        if let Processing::Shared(shared) = &out.processing_ns {
+            shared.roll();
         }
     }
 }

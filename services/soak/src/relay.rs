@@ -175,7 +175,7 @@ fn relay_loop(
     start_ns: u64,
     mut wait: impl FnMut() -> wec_transport::Result<WaitOutcome>,
 ) -> anyhow::Result<()> {
-    let mut next_heartbeat_ns = start_ns;
+    let mut beats = heartbeats(lanes, start_ns);
     while !shutdown.requested() {
         if wait()? == WaitOutcome::Shutdown {
             break;
@@ -194,7 +194,10 @@ fn relay_loop(
                 any = true;
             }
         }
-        after_pass(any, lanes, tick, start_ns, &mut next_heartbeat_ns)?;
+        if any {
+            tick.notify()?;
+        }
+        after_pass(any, lanes, tick, start_ns, &mut beats)?;
     }
     Ok(())
 }
@@ -211,7 +214,7 @@ fn farm_loop(
     start_ns: u64,
     mut wait: impl FnMut() -> wec_transport::Result<WaitOutcome>,
 ) -> anyhow::Result<()> {
-    let mut next_heartbeat_ns = start_ns;
+    let mut beats = heartbeats(lanes, start_ns);
     let mut relayed_now: Vec<Estimate> = Vec::with_capacity(out.max_len());
     let mut foreign = 0u64;
     let mut cursor = 0;
@@ -219,6 +222,7 @@ fn farm_loop(
         if wait()? == WaitOutcome::Shutdown {
             break;
         }
+        let mut ticked = false;
         loop {
             relayed_now.clear();
             let taken = batch.recv_each(|s| {
@@ -258,9 +262,10 @@ fn farm_loop(
                 })?;
                 // As the daemon: each batch's tick at once, not at the pass's end.
                 tick.notify()?;
+                ticked = true;
             }
         }
-        after_pass(false, lanes, tick, start_ns, &mut next_heartbeat_ns)?;
+        after_pass(ticked, lanes, tick, start_ns, &mut beats)?;
     }
     if foreign > 0 {
         tracing::warn!(foreign, "samples for WECs beyond the run's");
@@ -268,27 +273,30 @@ fn farm_loop(
     Ok(())
 }
 
-/// What both loops do after a pass: the estimates' tick if anything was relayed, and each
-/// second a heartbeat per WEC, followed by the tick too (as the daemon: heartbeats wake the
-/// tick's readers).
+/// Each WEC's heartbeat once a second, the WECs' turns spread over the second (as the
+/// daemon's).
+fn heartbeats(lanes: &[Lane], start_ns: u64) -> wec_process::Stagger {
+    const HEARTBEAT_NS: u64 = 1_000_000_000;
+    wec_process::Stagger::new(lanes.len(), HEARTBEAT_NS, start_ns)
+}
+
+/// What both loops do after a pass (whose estimates were `announced` by a tick, or not): the
+/// heartbeats whose turn has come, followed by a tick of their own when the pass sent none
+/// (as the daemon: heartbeats wake the tick's readers).
 fn after_pass(
-    any: bool,
+    announced: bool,
     lanes: &[Lane],
     tick: &TickNotifier,
     start_ns: u64,
-    next_heartbeat_ns: &mut u64,
+    beats: &mut wec_process::Stagger,
 ) -> anyhow::Result<()> {
-    const HEARTBEAT_NS: u64 = 1_000_000_000;
-    if any {
-        tick.notify()?;
+    let (due, _) = beats.due(monotonic_ns());
+    let beat = !due.is_empty();
+    for lane in &lanes[due] {
+        heartbeat(lane, start_ns, 0)?;
     }
-    let now = monotonic_ns();
-    if now >= *next_heartbeat_ns {
-        for lane in lanes {
-            heartbeat(lane, start_ns, 0)?;
-        }
+    if beat && !announced {
         tick.notify()?;
-        *next_heartbeat_ns = now + HEARTBEAT_NS;
     }
     Ok(())
 }

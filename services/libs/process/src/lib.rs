@@ -13,7 +13,9 @@
 //!   (the demo, the soak harness and the multi-process tests);
 //! - [`latency`]: the latency histogram and the summaries every report prints;
 //! - [`systemd`]: readiness and watchdog notifications for `Type=notify` units;
-//! - [`machine`]: what machine a measurement was made on.
+//! - [`machine`]: what machine a measurement was made on;
+//! - [`Stagger`]: once-a-period work for many items (heartbeats, summary lines) spread over
+//!   the period.
 
 #![warn(missing_docs)]
 
@@ -22,8 +24,11 @@ pub mod latency;
 mod logging;
 pub mod machine;
 pub mod rt;
+mod stagger;
 pub mod supervise;
 pub mod systemd;
+
+pub use stagger::Stagger;
 
 pub use logging::{CommonArgs, LogFormat, init_logging};
 pub use rt::{
