@@ -20,7 +20,7 @@ use wec_messages::{
 };
 use wec_tests::{Deployment, start_estimator, wait_until};
 use wec_transport::{
-    BatchPublisher, BatchSubscriber, Shutdown, TickGroup, TickNotifier, TopicPublisher,
+    BatchPublisher, BatchSubscriber, IpcNode, Shutdown, TickGroup, TickNotifier, TopicPublisher,
     TopicSubscriber, WaitConfig, Waitable, Waiter, monotonic_ns, open_node,
     sleep_until_monotonic_ns,
 };
@@ -318,6 +318,40 @@ fn with_topic_events_off_a_one_wec_client_follows_the_estimates_tick_without_los
 }
 
 /// A valid sample of WEC `id`, period `k` at 1 kHz.
+/// The daemon's EKF estimate batches, on a node of the test's own in deployment `d`.
+fn farm_reader(d: &Deployment, node_name: &str) -> (IpcNode, BatchSubscriber<Estimate>) {
+    let node = open_node(&d.prefix, node_name).unwrap();
+    let batches = BatchSubscriber::<Estimate>::open(
+        &node,
+        &farm_estimate_service(FilterKind::Ekf),
+        ESTIMATES_TICK_SERVICE,
+    )
+    .unwrap();
+    (node, batches)
+}
+
+/// Every estimate of the batches that come, each to `take`, until `want` have come or `LONG`
+/// has passed; waits on the estimates tick, never polls.
+fn read_farm(batches: &BatchSubscriber<Estimate>, want: usize, mut take: impl FnMut(&Estimate)) {
+    let waitables = [batches];
+    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
+    let mut waiter = waiter.attach(&waitables).unwrap();
+    let shutdown = Shutdown::new();
+    let deadline = Instant::now() + LONG;
+    let mut got = 0;
+    while Instant::now() < deadline && got < want {
+        waiter.wait(&shutdown).unwrap();
+        while batches
+            .recv_each(|e| {
+                got += 1;
+                take(e)
+            })
+            .unwrap()
+            .is_some()
+        {}
+    }
+}
+
 fn sample(id: u32, k: u64) -> SensorSample {
     SensorSample {
         seq: k,
@@ -501,13 +535,7 @@ fn the_plant_sends_farm_batches_and_the_daemon_answers_every_sample() {
     let n = SECONDS * 1000;
     let mut d = Deployment::new("farmplant");
     start_estimator(&mut d, &["--wec-ids", "..3", "--wake", "farm"]);
-    let node = open_node(&d.prefix, "test-farm-plant-reader").unwrap();
-    let batches = BatchSubscriber::<Estimate>::open(
-        &node,
-        &farm_estimate_service(FilterKind::Ekf),
-        ESTIMATES_TICK_SERVICE,
-    )
-    .unwrap();
+    let (_node, batches) = farm_reader(&d, "test-farm-plant-reader");
     d.start(
         "plant",
         "wec-sim",
@@ -524,19 +552,7 @@ fn the_plant_sends_farm_batches_and_the_daemon_answers_every_sample() {
         ],
     );
     let mut farm = Tally::new(WECS, n + 10);
-    let waitables = [&batches];
-    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
-    let mut waiter = waiter.attach(&waitables).unwrap();
-    let shutdown = Shutdown::new();
-    let deadline = Instant::now() + LONG;
-    while Instant::now() < deadline && farm.total() < WECS * n {
-        waiter.wait(&shutdown).unwrap();
-        while batches
-            .recv_each(|e| farm.add(e.wec_id as usize, e))
-            .unwrap()
-            .is_some()
-        {}
-    }
+    read_farm(&batches, WECS * n, |e| farm.add(e.wec_id as usize, e));
     d.expect_success("plant", STOP);
     d.stop("estimator", STOP);
     assert_eq!(farm.first_bad(n), None, "(WEC, lost, duplicated)");
@@ -634,32 +650,16 @@ fn the_bridge_sends_farm_batches_of_udp_datagrams_and_the_daemon_answers_every_s
     let n = BRIDGE_N as usize;
     let mut d = Deployment::new("farmbridge");
     start_estimator(&mut d, &["--wec-ids", "2,5,11", "--wake", "farm"]);
-    let node = open_node(&d.prefix, "test-farm-bridge-reader").unwrap();
-    let batches = BatchSubscriber::<Estimate>::open(
-        &node,
-        &farm_estimate_service(FilterKind::Ekf),
-        ESTIMATES_TICK_SERVICE,
-    )
-    .unwrap();
+    let (_node, batches) = farm_reader(&d, "test-farm-bridge-reader");
     let sender = start_bridge_and_box(&mut d, &["--farm"]);
     let mut farm = Tally::new(BRIDGE_IDS.len(), n + 10);
     let mut foreign = 0;
-    let waitables = [&batches];
-    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
-    let mut waiter = waiter.attach(&waitables).unwrap();
-    let shutdown = Shutdown::new();
-    let deadline = Instant::now() + LONG;
-    while Instant::now() < deadline && farm.total() < BRIDGE_IDS.len() * n {
-        waiter.wait(&shutdown).unwrap();
-        while batches
-            .recv_each(|e| match BRIDGE_IDS.iter().position(|&id| id == e.wec_id) {
-                Some(w) => farm.0[w][e.seq as usize] += 1,
-                None => foreign += 1,
-            })
-            .unwrap()
-            .is_some()
-        {}
-    }
+    read_farm(&batches, BRIDGE_IDS.len() * n, |e| {
+        match BRIDGE_IDS.iter().position(|&id| id == e.wec_id) {
+            Some(w) => farm.0[w][e.seq as usize] += 1,
+            None => foreign += 1,
+        }
+    });
     sender.join().unwrap();
     assert_eq!(
         farm.first_bad(n),
@@ -737,13 +737,7 @@ fn the_bridge_replays_the_files_of_many_wecs_as_farm_batches_and_the_daemon_answ
         files.push(format!("{id}={}", path.display()));
     }
     start_estimator(&mut d, &["--wec-ids", "2,5", "--wake", "farm"]);
-    let node = open_node(&d.prefix, "test-farm-csv-reader").unwrap();
-    let batches = BatchSubscriber::<Estimate>::open(
-        &node,
-        &farm_estimate_service(FilterKind::Ekf),
-        ESTIMATES_TICK_SERVICE,
-    )
-    .unwrap();
+    let (_node, batches) = farm_reader(&d, "test-farm-csv-reader");
     d.start(
         "bridge",
         "wec-bridge",
@@ -766,26 +760,14 @@ fn the_bridge_replays_the_files_of_many_wecs_as_farm_batches_and_the_daemon_answ
     );
     let ids = [2u32, 5];
     let mut farm = Tally::new(ids.len(), n + 10);
-    let waitables = [&batches];
-    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
-    let mut waiter = waiter.attach(&waitables).unwrap();
-    let shutdown = Shutdown::new();
-    let deadline = Instant::now() + LONG;
     let want = 2 * n - 1;
-    while Instant::now() < deadline && farm.total() < want {
-        waiter.wait(&shutdown).unwrap();
-        while batches
-            .recv_each(|e| {
-                let w = ids
-                    .iter()
-                    .position(|&id| id == e.wec_id)
-                    .expect("a WEC served");
-                farm.0[w][e.seq as usize] += 1;
-            })
-            .unwrap()
-            .is_some()
-        {}
-    }
+    read_farm(&batches, want, |e| {
+        let w = ids
+            .iter()
+            .position(|&id| id == e.wec_id)
+            .expect("a WEC served");
+        farm.0[w][e.seq as usize] += 1;
+    });
     d.expect_success("bridge", LONG);
     d.stop("estimator", STOP);
     // WEC 5's malformed row 700 was never published: its estimate is the only one missing.
@@ -818,13 +800,7 @@ fn a_backlog_of_farm_batches_is_answered_with_a_tick_for_each_batch() {
     const N: u64 = 50;
     let mut d = Deployment::new("farmbacklog");
     start_estimator(&mut d, &["--wec-ids", "0,1,2", "--wake", "farm"]);
-    let node = open_node(&d.prefix, "test-farm-backlog").unwrap();
-    let batches = BatchSubscriber::<Estimate>::open(
-        &node,
-        &farm_estimate_service(FilterKind::Ekf),
-        ESTIMATES_TICK_SERVICE,
-    )
-    .unwrap();
+    let (node, batches) = farm_reader(&d, "test-farm-backlog");
     let out = BatchPublisher::<SensorSample>::open(&node, FARM_SENSORS_SERVICE, 8).unwrap();
     let tick = TickNotifier::open(&node, SENSORS_TICK_SERVICE).unwrap();
     for k in 0..N {
@@ -837,19 +813,9 @@ fn a_backlog_of_farm_batches_is_answered_with_a_tick_for_each_batch() {
     }
     tick.notify().unwrap();
     let mut farm = Tally::new(IDS.len(), N as usize);
-    let waitables: [&dyn Waitable; 1] = [&batches];
-    let mut waiter = Waiter::new(WaitConfig::event()).unwrap();
-    let mut waiter = waiter.attach(&waitables).unwrap();
-    let shutdown = Shutdown::new();
-    let deadline = Instant::now() + LONG;
-    while Instant::now() < deadline && farm.total() < IDS.len() * N as usize {
-        waiter.wait(&shutdown).unwrap();
-        while batches
-            .recv_each(|e| farm.0[e.wec_id as usize][e.seq as usize] += 1)
-            .unwrap()
-            .is_some()
-        {}
-    }
+    read_farm(&batches, IDS.len() * N as usize, |e| {
+        farm.0[e.wec_id as usize][e.seq as usize] += 1
+    });
     d.stop("estimator", STOP);
     assert_eq!(
         farm.first_bad(N as usize),
