@@ -678,7 +678,7 @@ struct Farm {
     batches: u64,
     /// Estimates ticks sent for batches answered: one per batch (a tick per pass would be
     /// fewer whenever a pass takes several).
-    ticks: u64,
+    ticks_sent: u64,
     unknown_wec: u64,
     /// The counts are logged every `daemon.log_period_s` (checked once per pass).
     log_period_ns: u64,
@@ -731,7 +731,7 @@ impl Farm {
             thread,
             outputs,
             batches: 0,
-            ticks: 0,
+            ticks_sent: 0,
             unknown_wec: 0,
             log_period_ns: (d.log_period_s * 1e9) as u64,
             next_log_ns: monotonic_ns() + (d.log_period_s * 1e9) as u64,
@@ -823,7 +823,7 @@ impl Farm {
             }
             if published {
                 ticks.notify()?;
-                self.ticks += 1;
+                self.ticks_sent += 1;
                 drained = Drained::Announced;
             }
         }
@@ -833,7 +833,7 @@ impl Farm {
         tracing::info!(
             thread = self.thread,
             batches = self.batches,
-            ticks = self.ticks,
+            ticks = self.ticks_sent,
             unknown_wec = self.unknown_wec,
             overflowed = self.outputs.iter().map(|o| o.overflowed).sum::<u64>(),
             "farm batches"
